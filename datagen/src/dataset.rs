@@ -1,0 +1,244 @@
+//! Labelled ray datasets (PROTOCOL §2): per scene, `rays_per_scene` distinct (receiver, emitter)
+//! pairs drawn uniformly without replacement, each with its 16 prior features and its exact
+//! oracle label.
+//!
+//! File layout (safetensors, see `docs/DATASETS.md`): `features` F64 [N, 16], `label` U8 [N]
+//! (1 = visible), `clearance` F64 [N], `scene_id` / `receiver_id` / `emitter_id` U32 [N].
+//! Metadata records family, split, scene range, rays per scene, generator version and a content
+//! checksum; [`RayDataset::load`] refuses a file in which any of them disagrees.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use safetensors::Dtype;
+
+use crate::error::{DatagenError, Result};
+use crate::rng::{SceneRng, Stream};
+use crate::scene::{self, EMITTERS, FAMILY, GENERATOR_VERSION, Scene, TERMS};
+use crate::splits::{SceneRange, Split};
+use crate::tensorfile::{self, Tensor, Values};
+
+pub const FORMAT: &str = "aureole-ray-dataset";
+pub const FORMAT_VERSION: &str = "1";
+/// PROTOCOL §2: 1,536 labelled rays per scene.
+pub const RAYS_PER_SCENE: usize = 1536;
+pub const FEATURES: usize = 16;
+
+/// A labelled ray dataset of one split, in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RayDataset {
+    pub split: String,
+    pub scenes: SceneRange,
+    pub rays_per_scene: usize,
+    /// Row-major [rows, 16].
+    pub features: Vec<f64>,
+    pub label: Vec<u8>,
+    pub clearance: Vec<f64>,
+    pub scene_id: Vec<u32>,
+    pub receiver_id: Vec<u32>,
+    pub emitter_id: Vec<u32>,
+}
+
+/// The pairs labelled in one scene: `n` distinct term indices `i * 36 + j` in draw order
+/// (a partial Fisher-Yates shuffle over all 73,728 terms).
+pub fn labelled_terms(scene_id: u32, n: usize) -> Vec<u32> {
+    assert!(n <= TERMS, "a scene has only {TERMS} distinct terms");
+    let mut rng = SceneRng::new(&format!("{GENERATOR_VERSION}/scene/{scene_id}"), Stream::Labels);
+    let mut pool: Vec<u32> = (0..TERMS as u32).collect();
+    for k in 0..n {
+        let pick = k + rng.below((TERMS - k) as u64) as usize;
+        pool.swap(k, pick);
+    }
+    pool.truncate(n);
+    pool
+}
+
+impl RayDataset {
+    pub fn rows(&self) -> usize {
+        self.label.len()
+    }
+
+    /// Mean exact visibility of the rows.
+    pub fn mean_visibility(&self) -> f64 {
+        self.label.iter().map(|&v| v as f64).sum::<f64>() / self.rows().max(1) as f64
+    }
+
+    /// Generate the dataset of `scenes`; `tick` is called once per finished scene.
+    pub fn generate(split: &str, scenes: SceneRange, rays_per_scene: usize, mut tick: impl FnMut()) -> Result<Self> {
+        let rows = scenes.len() * rays_per_scene;
+        let mut d = RayDataset {
+            split: split.into(),
+            scenes,
+            rays_per_scene,
+            features: Vec::with_capacity(rows * FEATURES),
+            label: Vec::with_capacity(rows),
+            clearance: Vec::with_capacity(rows),
+            scene_id: Vec::with_capacity(rows),
+            receiver_id: Vec::with_capacity(rows),
+            emitter_id: Vec::with_capacity(rows),
+        };
+        for id in scenes.ids() {
+            let scene = Scene::generate(id);
+            scene.validate()?;
+            let canonical = scene.canonical_spheres();
+            for t in labelled_terms(id, rays_per_scene) {
+                let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
+                let m = scene.clearance(i, j);
+                d.features.extend_from_slice(&scene.features(i, j, &canonical));
+                d.label.push(crate::oracle::visible_from_clearance(m) as u8);
+                d.clearance.push(m);
+                d.scene_id.push(id);
+                d.receiver_id.push(i as u32);
+                d.emitter_id.push(j as u32);
+            }
+            tick();
+        }
+        Ok(d)
+    }
+
+    /// The metadata this dataset's file carries (without the checksum, which encoding adds).
+    fn metadata(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        let mut put = |k: &str, v: String| m.insert(k.to_string(), v);
+        put("format", FORMAT.into());
+        put("format_version", FORMAT_VERSION.into());
+        put("family", FAMILY.into());
+        put("generator_version", GENERATOR_VERSION.into());
+        put("split", self.split.clone());
+        put("scene_ids", self.scenes.to_string());
+        put("rays_per_scene", self.rays_per_scene.to_string());
+        put("rows", self.rows().to_string());
+        put("feature_names", serde_json::to_string(&scene::FEATURE_NAMES).expect("strings"));
+        put("sphere_order", "ascending centre x, ties by y, z, radius".into());
+        put("label", "1 = visible (signed clearance > 0), tangency blocked".into());
+        m
+    }
+
+    /// Encode as safetensors bytes (deterministic).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let n = self.rows();
+        tensorfile::encode(
+            &[
+                Tensor { name: "features", shape: vec![n, FEATURES], data: Values::F64(&self.features) },
+                Tensor { name: "clearance", shape: vec![n], data: Values::F64(&self.clearance) },
+                Tensor { name: "label", shape: vec![n], data: Values::U8(&self.label) },
+                Tensor { name: "scene_id", shape: vec![n], data: Values::U32(&self.scene_id) },
+                Tensor { name: "receiver_id", shape: vec![n], data: Values::U32(&self.receiver_id) },
+                Tensor { name: "emitter_id", shape: vec![n], data: Values::U32(&self.emitter_id) },
+            ],
+            &self.metadata(),
+        )
+    }
+
+    /// Write atomically; refuses to replace an existing file unless `overwrite`.
+    pub fn save(&self, path: &Path, overwrite: bool) -> Result<()> {
+        tensorfile::write_atomic(path, &self.to_bytes(), overwrite)
+    }
+
+    /// Load and verify a dataset file. With `expect_split`, the file must be of that split.
+    pub fn load(path: &Path, expect_split: Option<Split>) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|source| DatagenError::Io { path: path.into(), source })?;
+        Self::from_bytes(path, &bytes, expect_split)
+    }
+
+    /// Verify and decode bytes read from `path` (the path only labels errors).
+    pub fn from_bytes(path: &Path, bytes: &[u8], expect_split: Option<Split>) -> Result<Self> {
+        let (st, meta) = tensorfile::parse_verified(path, bytes)?;
+        let get = |k: &str| meta.get(k).cloned();
+        let require = |k: &str, want: &str| -> Result<()> {
+            match get(k) {
+                Some(v) if v == want => Ok(()),
+                found => Err(DatagenError::Metadata { path: path.into(), key: k.into(), expected: want.into(), found }),
+            }
+        };
+        require("format", FORMAT)?;
+        require("format_version", FORMAT_VERSION)?;
+        require("family", FAMILY)?;
+        require("generator_version", GENERATOR_VERSION)?;
+        let split = get("split").unwrap_or_default();
+        if let Some(s) = expect_split {
+            require("split", s.name())?;
+        }
+        let meta_err = |k: &str, expected: &str| DatagenError::Metadata {
+            path: path.into(),
+            key: k.into(),
+            expected: expected.into(),
+            found: get(k),
+        };
+        let scenes: SceneRange =
+            get("scene_ids").and_then(|s| s.parse().ok()).ok_or_else(|| meta_err("scene_ids", "a range a-b"))?;
+        let rays_per_scene: usize = get("rays_per_scene")
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| meta_err("rays_per_scene", "a positive integer"))?;
+        let rows = scenes.len() * rays_per_scene;
+        require("rows", &rows.to_string())?;
+
+        let expected: [(&str, Dtype, Vec<usize>); 6] = [
+            ("features", Dtype::F64, vec![rows, FEATURES]),
+            ("clearance", Dtype::F64, vec![rows]),
+            ("label", Dtype::U8, vec![rows]),
+            ("scene_id", Dtype::U32, vec![rows]),
+            ("receiver_id", Dtype::U32, vec![rows]),
+            ("emitter_id", Dtype::U32, vec![rows]),
+        ];
+        let tensor_err = |name: &str, why: String| DatagenError::Tensor { path: path.into(), name: name.into(), why };
+        let mut names: Vec<&str> = st.names();
+        names.sort();
+        for n in &names {
+            if !expected.iter().any(|(e, ..)| e == n) {
+                return Err(tensor_err(n, "unexpected tensor in a ray dataset".into()));
+            }
+        }
+        let mut raw: BTreeMap<&str, &[u8]> = BTreeMap::new();
+        for (name, dtype, shape) in &expected {
+            let v = st.tensor(name).map_err(|_| tensor_err(name, "missing".into()))?;
+            if v.dtype() != *dtype {
+                return Err(tensor_err(name, format!("dtype {:?}, expected {dtype:?}", v.dtype())));
+            }
+            if v.shape() != shape.as_slice() {
+                return Err(tensor_err(name, format!("shape {:?}, expected {shape:?}", v.shape())));
+            }
+            raw.insert(name, v.data());
+        }
+        let f64s = |b: &[u8]| b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect::<Vec<_>>();
+        let u32s = |b: &[u8]| b.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect::<Vec<_>>();
+        let d = RayDataset {
+            split,
+            scenes,
+            rays_per_scene,
+            features: f64s(raw["features"]),
+            label: raw["label"].to_vec(),
+            clearance: f64s(raw["clearance"]),
+            scene_id: u32s(raw["scene_id"]),
+            receiver_id: u32s(raw["receiver_id"]),
+            emitter_id: u32s(raw["emitter_id"]),
+        };
+        d.check_content(path)?;
+        Ok(d)
+    }
+
+    /// Invariants a checksum cannot vouch for (a file re-hashed after editing, or one written by
+    /// another tool): finite values, binary labels that agree with the clearance sign, ids in range.
+    fn check_content(&self, path: &Path) -> Result<()> {
+        let bad = |why: String| Err(DatagenError::Content { path: path.into(), why });
+        if let Some(k) = self.features.iter().position(|v| !v.is_finite()) {
+            return bad(format!("feature value at row {} is not finite", k / FEATURES));
+        }
+        for r in 0..self.rows() {
+            let (l, m) = (self.label[r], self.clearance[r]);
+            if l > 1 {
+                return bad(format!("label {l} at row {r} is not 0 or 1"));
+            }
+            if m.is_nan() || (l == 1) != crate::oracle::visible_from_clearance(m) {
+                return bad(format!("label {l} at row {r} disagrees with its clearance {m}"));
+            }
+            if !self.scenes.contains(self.scene_id[r]) {
+                return bad(format!("scene id {} at row {r} is outside {}", self.scene_id[r], self.scenes));
+            }
+            if self.receiver_id[r] as usize >= scene::RECEIVERS || self.emitter_id[r] as usize >= EMITTERS {
+                return bad(format!("receiver or emitter id at row {r} is out of range"));
+            }
+        }
+        Ok(())
+    }
+}

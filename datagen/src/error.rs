@@ -1,0 +1,57 @@
+//! Typed errors of the datagen crate. Every message names the file, the field and what was
+//! expected, so a user can act on it without reading the source.
+
+use std::path::PathBuf;
+
+/// A scene that the oracle and estimators must not be given.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SceneError {
+    /// A field is out of its physical domain (non-finite, negative intensity, sphere through the
+    /// floor, wrong counts).
+    #[error("scene {id} is invalid: {what}")]
+    Invalid { id: u32, what: String },
+}
+
+/// Errors from scene ranges, dataset files and images.
+#[derive(Debug, thiserror::Error)]
+pub enum DatagenError {
+    /// An I/O failure, with the path it concerned.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// Refusing to replace a file the user already has.
+    #[error("{path} already exists (pass --force to replace it)")]
+    Exists { path: PathBuf },
+    /// A scene-id range that cannot be parsed or is empty.
+    #[error("invalid scene-id range '{text}': {why}")]
+    BadRange { text: String, why: String },
+    /// Two uses of scene ids overlap: training on evaluation scenes would leak.
+    #[error("scene ids {a} ({a_use}) and {b} ({b_use}) overlap; splits must be disjoint")]
+    Overlap { a: String, a_use: String, b: String, b_use: String },
+    /// An unknown split name.
+    #[error("unknown split '{0}' (expected train, val, test or all)")]
+    UnknownSplit(String),
+    /// The file is not a well-formed safetensors file.
+    #[error("{path}: not a valid safetensors file: {why}")]
+    Malformed { path: PathBuf, why: String },
+    /// A tensor is missing, extra, or of the wrong dtype or shape.
+    #[error("{path}: tensor '{name}': {why}")]
+    Tensor { path: PathBuf, name: String, why: String },
+    /// A metadata entry is missing or differs from what the loader requires.
+    #[error("{path}: metadata '{key}' is {found:?}, expected {expected:?}")]
+    Metadata { path: PathBuf, key: String, expected: String, found: Option<String> },
+    /// The content does not hash to the recorded checksum: truncated or edited.
+    #[error(
+        "{path}: content checksum mismatch (recorded {recorded}, computed {computed}); the file was edited or corrupted"
+    )]
+    Checksum { path: PathBuf, recorded: String, computed: String },
+    /// Values that violate the dataset's invariants (non-finite features, labels not 0/1,
+    /// label disagreeing with the clearance sign, ids out of range).
+    #[error("{path}: {why}")]
+    Content { path: PathBuf, why: String },
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("PNG encoding failed: {0}")]
+    Png(String),
+}
+
+pub type Result<T, E = DatagenError> = std::result::Result<T, E>;

@@ -1,0 +1,85 @@
+//! Pictures of scenes: the exact direct-light image of the floor (all 36 terms, true
+//! visibility), supersampled `scale` pixels per receiver cell, for people to look at.
+//!
+//! Radiance is computed in linear RGB and tone-mapped (`1 - exp(-x)`, then the sRGB curve) for
+//! display only; no metric anywhere reads these pixels.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::error::{DatagenError, Result};
+use crate::oracle;
+use crate::scene::{COLS, FLOOR_X, FLOOR_Y, ROWS, Scene, unoccluded_at};
+
+/// An 8-bit RGB image.
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
+
+fn srgb(linear: f64) -> u8 {
+    let x = (1.0 - (-linear * 1.6).exp()).clamp(0.0, 1.0);
+    let s = if x <= 0.0031308 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// Render `scene` with `scale` pixels per receiver cell: image rows follow x (32 cells), columns
+/// follow y (64 cells). With `outline`, the spheres' top-down silhouettes are drawn in white.
+pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
+    let (h, w) = (ROWS * scale, COLS * scale);
+    let px = (FLOOR_X.1 - FLOOR_X.0) / h as f64;
+    let py = (FLOOR_Y.1 - FLOOR_Y.0) / w as f64;
+    let mut rgb = vec![0u8; h * w * 3];
+    rgb.par_chunks_mut(w * 3).enumerate().for_each(|(row, line)| {
+        for col in 0..w {
+            let p = DVec3::new(FLOOR_X.0 + (row as f64 + 0.5) * px, FLOOR_Y.0 + (col as f64 + 0.5) * py, 0.0);
+            let albedo = scene.albedo[(row / scale) * COLS + col / scale];
+            let mut out = [0.0; 3];
+            for e in &scene.emitters {
+                if oracle::visible(p, e.position, &scene.spheres) {
+                    let b = unoccluded_at(p, albedo, e);
+                    (0..3).for_each(|c| out[c] += b[c]);
+                }
+            }
+            let on_rim = outline
+                && scene.spheres.iter().any(|s| {
+                    let d = ((p.x - s.center.x).powi(2) + (p.y - s.center.y).powi(2)).sqrt();
+                    (d - s.radius).abs() < 0.75 * px.max(py)
+                });
+            let pix = if on_rim { [255; 3] } else { out.map(srgb) };
+            line[col * 3..col * 3 + 3].copy_from_slice(&pix);
+        }
+    });
+    Image { width: w, height: h, rgb }
+}
+
+/// Tile images (all the same size) into a sheet `columns` wide with a `gap`-pixel dark border.
+pub fn contact_sheet(tiles: &[Image], columns: usize, gap: usize) -> Image {
+    let (tw, th) = (tiles[0].width, tiles[0].height);
+    let rows = tiles.len().div_ceil(columns);
+    let (w, h) = (columns * (tw + gap) + gap, rows * (th + gap) + gap);
+    let mut rgb = vec![24u8; w * h * 3];
+    for (k, t) in tiles.iter().enumerate() {
+        let (x0, y0) = (gap + (k % columns) * (tw + gap), gap + (k / columns) * (th + gap));
+        for y in 0..th {
+            let dst = ((y0 + y) * w + x0) * 3;
+            rgb[dst..dst + tw * 3].copy_from_slice(&t.rgb[y * tw * 3..(y + 1) * tw * 3]);
+        }
+    }
+    Image { width: w, height: h, rgb }
+}
+
+impl Image {
+    /// PNG bytes of the image.
+    pub fn to_png(&self) -> Result<Vec<u8>> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, self.width as u32, self.height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().map_err(|e| DatagenError::Png(e.to_string()))?;
+        writer.write_image_data(&self.rgb).map_err(|e| DatagenError::Png(e.to_string()))?;
+        writer.finish().map_err(|e| DatagenError::Png(e.to_string()))?;
+        Ok(out)
+    }
+}

@@ -1,0 +1,70 @@
+//! Counter-based, platform-independent randomness for scene generation.
+//!
+//! Every draw goes through [`SceneRng::uniform`], which maps 53 bits of a ChaCha20 word to
+//! `[0, 1)` by our own arithmetic, so scenes do not depend on how a `rand` release happens to
+//! implement float or range sampling. The key is a SHA-256 of a human-readable tag; distinct
+//! purposes (emitters, spheres, albedo, labels) use distinct ChaCha streams, so adding draws to
+//! one purpose never shifts another.
+
+use rand_chacha::ChaCha20Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use sha2::{Digest, Sha256};
+
+/// One independent stream of scene randomness.
+pub struct SceneRng(ChaCha20Rng);
+
+/// What a stream is used for; the discriminant is the ChaCha stream number.
+#[derive(Clone, Copy, Debug)]
+pub enum Stream {
+    Emitters = 1,
+    Spheres = 2,
+    Appearance = 3,
+    Labels = 4,
+    Motion = 5,
+    Relight = 6,
+}
+
+impl SceneRng {
+    /// The stream `stream` of the key derived from `tag` (e.g. `floor36/v1/scene/17`).
+    pub fn new(tag: &str, stream: Stream) -> Self {
+        let seed: [u8; 32] = Sha256::digest(tag.as_bytes()).into();
+        let mut rng = ChaCha20Rng::from_seed(seed);
+        rng.set_stream(stream as u64);
+        SceneRng(rng)
+    }
+
+    /// Uniform on `[0, 1)` with 53 random bits.
+    pub fn uniform(&mut self) -> f64 {
+        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform on `[lo, hi)`.
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+
+    /// Exactly uniform integer in `0..n` (Lemire's multiply-shift with rejection).
+    pub fn below(&mut self, n: u64) -> u64 {
+        assert!(n > 0, "below(0) has no values");
+        let threshold = n.wrapping_neg() % n;
+        loop {
+            let m = (self.0.next_u64() as u128) * (n as u128);
+            if (m as u64) >= threshold {
+                return (m >> 64) as u64;
+            }
+        }
+    }
+
+    /// A uniformly random direction on the unit sphere (Marsaglia 1972).
+    pub fn unit_vector(&mut self) -> glam::DVec3 {
+        loop {
+            let a = self.range(-1.0, 1.0);
+            let b = self.range(-1.0, 1.0);
+            let s = a * a + b * b;
+            if s < 1.0 && s > 0.0 {
+                let f = 2.0 * (1.0 - s).sqrt();
+                return glam::DVec3::new(a * f, b * f, 1.0 - 2.0 * s);
+            }
+        }
+    }
+}

@@ -1,0 +1,280 @@
+//! The scene family `floor36` (PROTOCOL §1): a Lambertian floor of 2,048 canonical receivers,
+//! 36 jittered isotropic point emitters and 3 opaque spheres.
+//!
+//! A scene is a pure function of `(family, id)`: [`Scene::generate`] draws from counter-based
+//! ChaCha streams keyed by `floor36/v1/scene/{id}`, so the same id gives bit-identical scenes on
+//! every machine. Geometry, albedo and intensities are engine-owned inputs; nothing here is
+//! learned. [`Scene::validate`] guards every other way of building a scene (moved spheres,
+//! hand-edited JSON) so the oracle never sees an invalid one.
+
+use glam::DVec3;
+use std::f64::consts::PI;
+
+use crate::error::SceneError;
+use crate::oracle::{self, Sphere};
+use crate::rng::{SceneRng, Stream};
+
+/// Receiver grid: rows index x, columns index y (PROTOCOL §1).
+pub const ROWS: usize = 32;
+pub const COLS: usize = 64;
+pub const RECEIVERS: usize = ROWS * COLS;
+pub const EMITTERS: usize = 36;
+pub const SPHERES: usize = 3;
+/// Every (receiver, emitter) pair is one term of the direct-light sum.
+pub const TERMS: usize = RECEIVERS * EMITTERS;
+pub const FLOOR_X: (f64, f64) = (-2.0, 2.0);
+pub const FLOOR_Y: (f64, f64) = (-4.0, 4.0);
+pub const EMITTER_HEIGHT: f64 = 4.0;
+/// The mean unoccluded receiver radiance (over receivers and channels) every scene is scaled to.
+pub const TARGET_MEAN_RADIANCE: f64 = 0.5;
+/// Bumped whenever a generator change would alter any scene's bytes.
+pub const GENERATOR_VERSION: &str = "floor36/v1";
+pub const FAMILY: &str = "floor36";
+
+/// Rec. 709 luminance weights.
+pub const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+pub type Rgb = [f64; 3];
+
+/// An isotropic point emitter.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Emitter {
+    pub position: DVec3,
+    pub intensity: Rgb,
+}
+
+/// One floor36 scene.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scene {
+    pub id: u32,
+    /// Per-receiver albedo in `[0.05, 0.95]`, engine-known.
+    pub albedo: Vec<Rgb>,
+    pub emitters: Vec<Emitter>,
+    /// Spheres in draw order. Indices are identities (the motion ledger follows them);
+    /// the prior's canonical feature order is [`Scene::canonical_spheres`].
+    pub spheres: Vec<Sphere>,
+}
+
+/// Position of receiver `id = r * 64 + c`: the centre of its cell.
+#[inline]
+pub fn receiver_position(id: usize) -> DVec3 {
+    let (r, c) = (id / COLS, id % COLS);
+    let dx = (FLOOR_X.1 - FLOOR_X.0) / ROWS as f64;
+    let dy = (FLOOR_Y.1 - FLOOR_Y.0) / COLS as f64;
+    DVec3::new(FLOOR_X.0 + (r as f64 + 0.5) * dx, FLOOR_Y.0 + (c as f64 + 0.5) * dy, 0.0)
+}
+
+/// `b_c = albedo_c / π · I_c · cos / d²` at floor point `p`, `cos = (l.z - p.z) / d`.
+/// An emitter at or below the horizon of `p` contributes an exact zero.
+#[inline]
+pub fn unoccluded_at(p: DVec3, albedo: Rgb, e: &Emitter) -> Rgb {
+    let v = e.position - p;
+    let d2 = v.length_squared();
+    let cos = v.z / d2.sqrt();
+    if cos <= 0.0 {
+        return [0.0; 3];
+    }
+    let g = cos / (PI * d2);
+    [albedo[0] * e.intensity[0] * g, albedo[1] * e.intensity[1] * g, albedo[2] * e.intensity[2] * g]
+}
+
+/// Luminance of an RGB triple.
+#[inline]
+pub fn luminance(c: Rgb) -> f64 {
+    LUMA[0] * c[0] + LUMA[1] * c[1] + LUMA[2] * c[2]
+}
+
+impl Scene {
+    /// The scene `id` of the floor36 family.
+    pub fn generate(id: u32) -> Scene {
+        let tag = format!("{GENERATOR_VERSION}/scene/{id}");
+
+        // Emitters: 6 x 6 grid over x in [-2.5, 2.5], y in [-4.5, 4.5], jittered by U(-0.2, 0.2).
+        let mut rng = SceneRng::new(&tag, Stream::Emitters);
+        let base = [rng.range(0.6, 1.0), rng.range(0.6, 1.0), rng.range(0.6, 1.0)];
+        let mut emitters = Vec::with_capacity(EMITTERS);
+        for ix in 0..6 {
+            for iy in 0..6 {
+                let x = -2.5 + ix as f64 + rng.range(-0.2, 0.2);
+                let y = -4.5 + 1.8 * iy as f64 + rng.range(-0.2, 0.2);
+                let k = rng.range(0.5, 1.5);
+                emitters.push(Emitter { position: DVec3::new(x, y, EMITTER_HEIGHT), intensity: base.map(|b| b * k) });
+            }
+        }
+
+        // Spheres (PROTOCOL §1 ranges); z keeps every sphere clear of the floor.
+        let mut rng = SceneRng::new(&tag, Stream::Spheres);
+        let spheres = (0..SPHERES)
+            .map(|_| {
+                let r = rng.range(0.6, 1.2);
+                let x = rng.range(-1.6, 1.6);
+                let y = rng.range(-3.4, 3.4);
+                let z = rng.range(f64::max(0.9, r + 0.05), f64::max(1.8, r + 0.1));
+                Sphere { center: DVec3::new(x, y, z), radius: r }
+            })
+            .collect();
+
+        let albedo = albedo_texture(&mut SceneRng::new(&tag, Stream::Appearance));
+        let mut scene = Scene { id, albedo, emitters, spheres };
+        scene.normalise_intensity();
+        scene
+    }
+
+    /// Scale all intensities so the mean unoccluded radiance is [`TARGET_MEAN_RADIANCE`].
+    fn normalise_intensity(&mut self) {
+        let mut total = 0.0;
+        for i in 0..RECEIVERS {
+            for j in 0..EMITTERS {
+                total += self.unoccluded(i, j).iter().sum::<f64>();
+            }
+        }
+        let scale = TARGET_MEAN_RADIANCE / (total / (3 * RECEIVERS) as f64);
+        for e in &mut self.emitters {
+            e.intensity = e.intensity.map(|v| v * scale);
+        }
+    }
+
+    /// Unoccluded contribution `b_ijc` of emitter `j` at receiver `i` (PROTOCOL §1).
+    #[inline]
+    pub fn unoccluded(&self, i: usize, j: usize) -> Rgb {
+        unoccluded_at(receiver_position(i), self.albedo[i], &self.emitters[j])
+    }
+
+    /// Signed clearance of the shadow ray from receiver `i` to emitter `j`.
+    #[inline]
+    pub fn clearance(&self, i: usize, j: usize) -> f64 {
+        oracle::clearance(receiver_position(i), self.emitters[j].position, &self.spheres)
+    }
+
+    /// Exact visibility of term (i, j).
+    #[inline]
+    pub fn visible(&self, i: usize, j: usize) -> bool {
+        oracle::visible_from_clearance(self.clearance(i, j))
+    }
+
+    /// True linear radiance `I_ic = Σ_j b_ijc v_ij` of receiver `i`.
+    pub fn radiance(&self, i: usize) -> Rgb {
+        let mut out = [0.0; 3];
+        for j in 0..EMITTERS {
+            if self.visible(i, j) {
+                let b = self.unoccluded(i, j);
+                for c in 0..3 {
+                    out[c] += b[c];
+                }
+            }
+        }
+        out
+    }
+
+    /// Spheres in the prior's canonical order: ascending centre x, ties broken by y, z, radius.
+    /// Sorting makes the feature vector a function of the sphere *set*, so the prior never has
+    /// to learn that slot order is arbitrary.
+    pub fn canonical_spheres(&self) -> Vec<Sphere> {
+        let mut s = self.spheres.clone();
+        s.sort_by(|a, b| {
+            let ka = [a.center.x, a.center.y, a.center.z, a.radius];
+            let kb = [b.center.x, b.center.y, b.center.z, b.radius];
+            ka.partial_cmp(&kb).expect("validated scenes are finite")
+        });
+        s
+    }
+
+    /// The 16 prior features of term (i, j) (PROTOCOL §2): receiver (x, y), emitter (x, y), then
+    /// (cx, cy, cz, r) of each sphere in canonical order.
+    pub fn features(&self, i: usize, j: usize, canonical: &[Sphere]) -> [f64; 16] {
+        prior_features(receiver_position(i), self.emitters[j].position, canonical)
+    }
+
+    /// Refuse a scene the oracle and the estimators cannot treat soundly.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let bad = |what: String| Err(SceneError::Invalid { id: self.id, what });
+        if self.albedo.len() != RECEIVERS {
+            return bad(format!("{} albedo entries, expected {RECEIVERS}", self.albedo.len()));
+        }
+        if self.emitters.len() != EMITTERS {
+            return bad(format!("{} emitters, expected {EMITTERS}", self.emitters.len()));
+        }
+        if self.spheres.is_empty() {
+            return bad("no spheres".into());
+        }
+        if let Some(i) = self.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
+            return bad(format!("albedo of receiver {i} is outside [0, 1] or not a number"));
+        }
+        for (j, e) in self.emitters.iter().enumerate() {
+            if !e.position.is_finite() || e.position.z <= 0.0 {
+                return bad(format!("emitter {j} is not finite or not above the floor"));
+            }
+            if e.intensity.iter().any(|&v| !v.is_finite() || v < 0.0) {
+                return bad(format!("emitter {j} has a negative or non-finite intensity"));
+            }
+        }
+        for (s, sp) in self.spheres.iter().enumerate() {
+            if !sp.center.is_finite() || !sp.radius.is_finite() || sp.radius <= 0.0 {
+                return bad(format!("sphere {s} is not finite or has a non-positive radius"));
+            }
+            if sp.center.z < sp.radius {
+                return bad(format!("sphere {s} penetrates the floor (z {} < r {})", sp.center.z, sp.radius));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The prior's feature vector from raw geometry; `canonical` must already be sorted.
+pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere]) -> [f64; 16] {
+    let mut f = [0.0; 16];
+    f[..4].copy_from_slice(&[p.x, p.y, l.x, l.y]);
+    for (k, s) in canonical.iter().take(SPHERES).enumerate() {
+        f[4 + 4 * k..8 + 4 * k].copy_from_slice(&[s.center.x, s.center.y, s.center.z, s.radius]);
+    }
+    f
+}
+
+/// Names of the 16 prior features, in order; they travel in dataset and checkpoint metadata.
+pub const FEATURE_NAMES: [&str; 16] = [
+    "receiver_x",
+    "receiver_y",
+    "emitter_x",
+    "emitter_y",
+    "sphere0_cx",
+    "sphere0_cy",
+    "sphere0_cz",
+    "sphere0_r",
+    "sphere1_cx",
+    "sphere1_cy",
+    "sphere1_cz",
+    "sphere1_r",
+    "sphere2_cx",
+    "sphere2_cy",
+    "sphere2_cz",
+    "sphere2_r",
+];
+
+/// Only IEEE-exact operations (+, -, *, /, sqrt) are used in generation, so scenes are
+/// bit-identical on every platform.
+///
+/// Albedo: a 2-cell checker (high frequency) modulated by a per-scene colour gradient along a
+/// random direction, mapped into `[0.05, 0.95]`.
+fn albedo_texture(rng: &mut SceneRng) -> Vec<Rgb> {
+    let a = [rng.range(0.3, 1.0), rng.range(0.3, 1.0), rng.range(0.3, 1.0)];
+    let b = [rng.range(0.3, 1.0), rng.range(0.3, 1.0), rng.range(0.3, 1.0)];
+    // Direction by rejection sampling and sqrt only: IEEE-exact everywhere, unlike libm's
+    // sin/cos/hypot, which may differ in the last bit between platforms.
+    let (c, s) = loop {
+        let (x, y) = (rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let n2 = x * x + y * y;
+        if n2 > 1e-6 && n2 <= 1.0 {
+            break (x / n2.sqrt(), y / n2.sqrt());
+        }
+    };
+    let reach = (FLOOR_X.1 * FLOOR_X.1 + FLOOR_Y.1 * FLOOR_Y.1).sqrt();
+    (0..RECEIVERS)
+        .map(|i| {
+            let p = receiver_position(i);
+            let t = (0.5 + 0.5 * (p.x * c + p.y * s) / reach).clamp(0.0, 1.0);
+            let (r, col) = (i / COLS, i % COLS);
+            let level = if (r / 2 + col / 2) % 2 == 0 { 1.0 } else { 0.35 };
+            std::array::from_fn(|k| 0.05 + 0.9 * level * (a[k] + (b[k] - a[k]) * t))
+        })
+        .collect()
+}

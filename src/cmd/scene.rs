@@ -1,0 +1,86 @@
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use datagen::image::{contact_sheet, render};
+use datagen::scene::{EMITTERS, RECEIVERS};
+use datagen::tensorfile::write_atomic;
+use datagen::{Scene, SceneRange, Split, SplitPlan};
+use rayon::prelude::*;
+
+/// Render the exact direct-light image of the floor to a PNG.
+///
+/// All 36 emitter terms with true (oracle) visibility, in linear RGB, tone-mapped for display
+/// only. Pixels supersample the 32 x 64 receiver grid (`--scale` pixels per cell; image rows
+/// follow x, columns follow y); white rings mark the spheres' top-down silhouettes. With
+/// `--split` or `--ids`, a contact sheet of every scene in the range. Also prints each scene's
+/// geometry and its mean visibility over all 73,728 terms.
+#[derive(clap::Args)]
+pub struct Args {
+    /// One scene id.
+    #[arg(long, conflicts_with_all = ["split", "ids"])]
+    id: Option<u32>,
+    /// A prior split (train, val, test) rendered as a contact sheet.
+    #[arg(long, conflicts_with = "ids")]
+    split: Option<String>,
+    /// An inclusive id range (`a-b`) rendered as a contact sheet.
+    #[arg(long)]
+    ids: Option<String>,
+    /// Output PNG file.
+    #[arg(long)]
+    png: PathBuf,
+    /// Pixels per receiver cell (default 8 for one scene, 2 for a sheet).
+    #[arg(long)]
+    scale: Option<usize>,
+    /// Do not draw sphere silhouettes.
+    #[arg(long)]
+    no_outline: bool,
+    /// Replace an existing PNG.
+    #[arg(long)]
+    force: bool,
+}
+
+fn describe(s: &Scene) {
+    let vis = (0..RECEIVERS).into_par_iter().map(|i| (0..EMITTERS).filter(|&j| s.visible(i, j)).count()).sum::<usize>();
+    let spheres: Vec<String> = s
+        .spheres
+        .iter()
+        .map(|sp| format!("({:.3}, {:.3}, {:.3}; r {:.3})", sp.center.x, sp.center.y, sp.center.z, sp.radius))
+        .collect();
+    println!(
+        "scene {:>4}: mean visibility {:.4} over {} terms; spheres {}",
+        s.id,
+        vis as f64 / (RECEIVERS * EMITTERS) as f64,
+        RECEIVERS * EMITTERS,
+        spheres.join(" ")
+    );
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let range: SceneRange = match (a.id, &a.split, &a.ids) {
+        (Some(id), _, _) => SceneRange::new(id, id)?,
+        (None, Some(s), _) => SplitPlan::default().range(Split::parse(s)?),
+        (None, None, Some(r)) => r.parse()?,
+        _ => bail!("give --id N, --split NAME or --ids a-b"),
+    };
+    if range.len() > 1000 {
+        bail!("{} scenes is more than a contact sheet should hold (at most 1,000)", range.len());
+    }
+    if a.png.exists() && !a.force {
+        bail!("{} already exists (pass --force to replace it)", a.png.display());
+    }
+    let single = range.len() == 1;
+    let scale = a.scale.unwrap_or(if single { 8 } else { 2 });
+    if !(1..=64).contains(&scale) {
+        bail!("--scale must be in 1..=64");
+    }
+    let scenes: Vec<Scene> = range.ids().map(Scene::generate).collect();
+    for s in &scenes {
+        s.validate()?;
+        describe(s);
+    }
+    let tiles: Vec<_> = scenes.iter().map(|s| render(s, scale, !a.no_outline)).collect();
+    let image = if single { tiles.into_iter().next().expect("one scene") } else { contact_sheet(&tiles, 6, 4) };
+    write_atomic(&a.png, &image.to_png()?, a.force)?;
+    println!("wrote {} ({} x {} px)", a.png.display(), image.width, image.height);
+    Ok(())
+}

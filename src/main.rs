@@ -1,0 +1,42 @@
+//! `aureole`: the one command-line front end of AUREOLE-R. Library crates return typed errors;
+//! this binary turns them into messages (anyhow) and a non-zero exit status.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// AUREOLE-R: certified innovation rendering.
+///
+/// Generate labelled ray datasets from exact physical oracles, look at scenes, and (as the
+/// remaining crates land) train visibility priors and render with them behind the fixed
+/// correction boundary. Every subcommand has its own --help.
+#[derive(Parser)]
+#[command(name = "aureole", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    // Each subcommand's help is the doc comment of its Args struct.
+    Demo(cmd::demo::Args),
+    Datagen(cmd::datagen::Args),
+    Scene(cmd::scene::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Datagen(a) => cmd::datagen::run(a),
+        Command::Scene(a) => cmd::scene::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

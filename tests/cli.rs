@@ -1,0 +1,103 @@
+//! The `aureole` binary as a user meets it: outputs, determinism and clear refusals.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn aureole(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aureole")).args(args).output().expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_refused(o: &Output, want: &str) {
+    assert!(!o.status.success(), "should fail: {}", String::from_utf8_lossy(&o.stdout));
+    let e = stderr(o);
+    assert!(e.contains(want), "stderr should mention '{want}': {e}");
+    assert!(!e.contains("panicked"), "a refusal is never a panic: {e}");
+}
+
+#[test]
+fn datagen_writes_three_identical_files_twice_and_summarises() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    for d in [a.path(), b.path()] {
+        let o = aureole(&["datagen", "--split", "all", "--out", d.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        for (split, rows) in [("train", "73728"), ("val", "12288"), ("test", "12288")] {
+            let line = out.lines().find(|l| l.starts_with(split)).expect("a summary row per split");
+            assert!(line.contains(rows), "{line}");
+            let vis: f64 = line.split_whitespace().nth(4).unwrap().parse().unwrap();
+            assert!((0.55..0.75).contains(&vis), "mean visibility {vis} far from PROTOCOL's ~0.65");
+        }
+    }
+    for s in ["train", "val", "test"] {
+        let f = format!("floor36-{s}.safetensors");
+        let (x, y) = (std::fs::read(a.path().join(&f)).unwrap(), std::fs::read(b.path().join(&f)).unwrap());
+        assert_eq!(x, y, "{f} differs between runs");
+        datagen::RayDataset::load(&a.path().join(&f), Some(datagen::Split::parse(s).unwrap())).unwrap();
+    }
+}
+
+#[test]
+fn datagen_refuses_bad_input_without_partial_output() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().to_str().unwrap();
+    assert_refused(&aureole(&["datagen", "--split", "tran", "--out", out]), "unknown split 'tran'");
+    assert_refused(&aureole(&["datagen", "--out", out, "--val-ids", "40-50"]), "overlap");
+    assert_refused(&aureole(&["datagen", "--out", out, "--test-ids", "100-107"]), "E8 study");
+    assert_refused(&aureole(&["datagen", "--out", out, "--train-ids", "9-3"]), "invalid scene-id range");
+    assert!(std::fs::read_dir(d.path()).unwrap().next().is_none(), "refused runs leave nothing behind");
+
+    assert!(aureole(&["datagen", "--split", "val", "--out", out]).status.success());
+    let before = std::fs::read(d.path().join("floor36-val.safetensors")).unwrap();
+    assert_refused(&aureole(&["datagen", "--split", "val", "--out", out]), "already exists (pass --force");
+    assert_eq!(std::fs::read(d.path().join("floor36-val.safetensors")).unwrap(), before);
+    // `all` refuses before writing train, because val exists.
+    assert_refused(&aureole(&["datagen", "--split", "all", "--out", out]), "already exists");
+    assert!(!d.path().join("floor36-train.safetensors").exists());
+    assert!(aureole(&["datagen", "--split", "val", "--out", out, "--force"]).status.success());
+}
+
+#[test]
+fn datagen_reports_an_unwritable_destination() {
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("not-a-dir");
+    std::fs::write(&file, b"x").unwrap();
+    assert_refused(&aureole(&["datagen", "--split", "val", "--out", file.to_str().unwrap()]), "cannot create");
+}
+
+#[test]
+fn scene_png_and_contact_sheet() {
+    let d = tempfile::tempdir().unwrap();
+    let one = d.path().join("s.png");
+    let o = aureole(&["scene", "--id", "100", "--png", one.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_png(&one, 512, 256);
+    assert_refused(&aureole(&["scene", "--id", "100", "--png", one.to_str().unwrap()]), "already exists");
+    let sheet = d.path().join("val.png");
+    let o = aureole(&["scene", "--split", "val", "--png", sheet.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_png(&sheet, 6 * (128 + 4) + 4, 2 * (64 + 4) + 4);
+    assert_refused(&aureole(&["scene", "--split", "nope", "--png", sheet.to_str().unwrap()]), "unknown split");
+}
+
+fn assert_png(p: &Path, w: u32, h: u32) {
+    let bytes = std::fs::read(p).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), w);
+    assert_eq!(u32::from_be_bytes(bytes[20..24].try_into().unwrap()), h);
+}
+
+#[test]
+fn help_explains_every_subcommand() {
+    let o = aureole(&["--help"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    for sub in ["demo", "datagen", "scene"] {
+        assert!(text.contains(sub), "{text}");
+    }
+    let o = aureole(&["datagen", "--help"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("disjoint"));
+}

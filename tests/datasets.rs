@@ -1,0 +1,267 @@
+//! Ray-label datasets: determinism, disjoint splits, and refusal of damaged files.
+
+use std::path::Path;
+
+use datagen::dataset::{RAYS_PER_SCENE, labelled_terms};
+use datagen::scene::{EMITTERS, TERMS};
+use datagen::splits::{PROTECTED, check_disjoint};
+use datagen::tensorfile::{Tensor, Values, encode};
+use datagen::{DatagenError, RayDataset, Scene, SceneRange, Split, SplitPlan};
+
+fn small() -> RayDataset {
+    RayDataset::generate("val", SceneRange::new(48, 49).unwrap(), 64, || {}).unwrap()
+}
+
+#[test]
+fn scenes_are_pure_functions_of_their_id() {
+    assert_eq!(Scene::generate(17), Scene::generate(17));
+    assert_ne!(Scene::generate(17).spheres, Scene::generate(18).spheres);
+    // Pin the bits of one scene so a generator change cannot slip through unversioned:
+    // the digest of the JSON form changes iff any value changes.
+    let json = serde_json::to_string(&Scene::generate(0)).unwrap();
+    let digest = sha256_hex(json.as_bytes());
+    let pinned = include_str!("data/scene0.sha256").trim();
+    assert_eq!(digest, pinned, "scene 0 changed: bump GENERATOR_VERSION and re-pin tests/data/scene0.sha256");
+}
+
+fn sha256_hex(b: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
+}
+
+#[test]
+fn generated_scenes_respect_the_protocol_ranges() {
+    for id in 0..200 {
+        let s = Scene::generate(id);
+        s.validate().unwrap();
+        for sp in &s.spheres {
+            assert!((0.6..1.2).contains(&sp.radius));
+            assert!((-1.6..1.6).contains(&sp.center.x) && (-3.4..3.4).contains(&sp.center.y));
+            assert!(sp.center.z >= f64::max(0.9, sp.radius + 0.05) && sp.center.z < f64::max(1.8, sp.radius + 0.1));
+        }
+        for (j, e) in s.emitters.iter().enumerate() {
+            let (ix, iy) = (j / 6, j % 6);
+            assert!((e.position.x - (-2.5 + ix as f64)).abs() <= 0.2);
+            assert!((e.position.y - (-4.5 + 1.8 * iy as f64)).abs() <= 0.2);
+            assert_eq!(e.position.z, 4.0);
+        }
+        assert!(s.albedo.iter().flatten().all(|&a| (0.05..=0.95).contains(&a)));
+        let mean: f64 = (0..datagen::scene::RECEIVERS)
+            .map(|i| (0..EMITTERS).map(|j| s.unoccluded(i, j).iter().sum::<f64>()).sum::<f64>())
+            .sum::<f64>()
+            / (3 * datagen::scene::RECEIVERS) as f64;
+        assert!((mean - 0.5).abs() < 1e-12, "mean unoccluded radiance {mean}");
+    }
+}
+
+#[test]
+fn invalid_scenes_are_refused() {
+    let mut s = Scene::generate(3);
+    s.spheres[1].radius = -0.1;
+    assert!(s.validate().unwrap_err().to_string().contains("sphere 1"));
+    let mut s = Scene::generate(3);
+    s.spheres[0].center.z = s.spheres[0].radius * 0.5;
+    assert!(s.validate().unwrap_err().to_string().contains("penetrates the floor"));
+    let mut s = Scene::generate(3);
+    s.emitters[4].intensity[2] = f64::NAN;
+    assert!(s.validate().is_err());
+    let mut s = Scene::generate(3);
+    s.albedo.pop();
+    assert!(s.validate().is_err());
+}
+
+#[test]
+fn labelled_terms_are_distinct_and_cover_the_domain() {
+    let t = labelled_terms(5, RAYS_PER_SCENE);
+    let mut u = t.clone();
+    u.sort();
+    u.dedup();
+    assert_eq!(u.len(), RAYS_PER_SCENE, "no duplicate pairs within a scene");
+    assert!(t.iter().all(|&k| (k as usize) < TERMS));
+    // All of the domain when asked for all of it.
+    let mut all = labelled_terms(5, TERMS);
+    all.sort();
+    assert!(all.iter().enumerate().all(|(k, &v)| k as u32 == v));
+}
+
+#[test]
+fn dataset_rows_match_the_oracle_and_round_trip() {
+    let d = small();
+    assert_eq!(d.rows(), 2 * 64);
+    for r in 0..d.rows() {
+        let s = Scene::generate(d.scene_id[r]);
+        let (i, j) = (d.receiver_id[r] as usize, d.emitter_id[r] as usize);
+        assert_eq!(d.clearance[r], s.clearance(i, j));
+        assert_eq!(d.label[r] == 1, s.visible(i, j));
+        assert_eq!(&d.features[16 * r..16 * r + 16], &s.features(i, j, &s.canonical_spheres()));
+    }
+    let bytes = d.to_bytes();
+    assert_eq!(bytes, small().to_bytes(), "same inputs, same bytes");
+    let back = RayDataset::from_bytes(Path::new("mem"), &bytes, Some(Split::Val)).unwrap();
+    assert_eq!(back, d);
+}
+
+#[test]
+fn canonical_sphere_order_is_sorted_by_x() {
+    for id in 0..50 {
+        let c = Scene::generate(id).canonical_spheres();
+        assert!(c.windows(2).all(|w| w[0].center.x <= w[1].center.x));
+    }
+}
+
+fn expect_err(bytes: &[u8], want: &str) {
+    let e = RayDataset::from_bytes(Path::new("f.safetensors"), bytes, Some(Split::Val)).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains(want), "error '{msg}' should mention '{want}'");
+}
+
+#[test]
+fn damaged_files_are_refused_with_a_named_reason() {
+    let good = small().to_bytes();
+    expect_err(&good[..good.len() - 100], "not a valid safetensors");
+    expect_err(&good[..5], "not a valid safetensors");
+    let mut flipped = good.clone();
+    let n = flipped.len();
+    flipped[n - 3] ^= 0x01;
+    expect_err(&flipped, "checksum mismatch");
+    // Wrong split requested.
+    let e = RayDataset::from_bytes(Path::new("f"), &good, Some(Split::Train)).unwrap_err();
+    assert!(e.to_string().contains("'split'"), "{e}");
+}
+
+/// Re-encode a small dataset's tensors with some change, with a valid checksum, so the loader's
+/// structural checks (not the checksum) must catch it.
+fn rebuilt(
+    edit: impl FnOnce(
+        &mut std::collections::BTreeMap<String, String>,
+        &mut Vec<(String, Vec<usize>, Vec<u8>, &'static str)>,
+    ),
+) -> Vec<u8> {
+    let d = small();
+    let n = d.rows();
+    let b64 = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let b32 = |v: &[u32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let mut t: Vec<(String, Vec<usize>, Vec<u8>, &'static str)> = vec![
+        ("features".into(), vec![n, 16], b64(&d.features), "f64"),
+        ("clearance".into(), vec![n], b64(&d.clearance), "f64"),
+        ("label".into(), vec![n], d.label.clone(), "u8"),
+        ("scene_id".into(), vec![n], b32(&d.scene_id), "u32"),
+        ("receiver_id".into(), vec![n], b32(&d.receiver_id), "u32"),
+        ("emitter_id".into(), vec![n], b32(&d.emitter_id), "u32"),
+    ];
+    let (_, meta) = datagen::tensorfile::parse_verified(Path::new("x"), &d.to_bytes()).unwrap();
+    let mut meta = meta;
+    meta.remove("content_sha256");
+    edit(&mut meta, &mut t);
+    let f64v: Vec<Vec<f64>> =
+        t.iter().map(|x| x.2.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect()).collect();
+    let u32v: Vec<Vec<u32>> =
+        t.iter().map(|x| x.2.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect()).collect();
+    let f32v: Vec<Vec<f32>> =
+        t.iter().map(|x| x.2.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()).collect();
+    let tensors: Vec<Tensor> = t
+        .iter()
+        .enumerate()
+        .map(|(k, (name, shape, bytes, ty))| Tensor {
+            name,
+            shape: shape.clone(),
+            data: match *ty {
+                "f64" => Values::F64(&f64v[k]),
+                "u32" => Values::U32(&u32v[k]),
+                "f32" => Values::F32(&f32v[k]),
+                _ => Values::U8(bytes),
+            },
+        })
+        .collect();
+    encode(&tensors, &meta)
+}
+
+#[test]
+fn structurally_wrong_files_are_refused_even_with_a_valid_checksum() {
+    expect_err(
+        &rebuilt(|m, _| {
+            m.insert("family".into(), "floor99".into());
+        }),
+        "'family'",
+    );
+    expect_err(
+        &rebuilt(|m, _| {
+            m.insert("generator_version".into(), "floor36/v0".into());
+        }),
+        "'generator_version'",
+    );
+    expect_err(
+        &rebuilt(|m, _| {
+            m.insert("rows".into(), "7".into());
+        }),
+        "'rows'",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t[0].0 = "feature".into();
+        }),
+        "unexpected tensor",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t.remove(5);
+        }),
+        "'emitter_id': missing",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            // features as float32: wrong dtype
+            let f: Vec<u8> = t[0]
+                .2
+                .chunks_exact(8)
+                .flat_map(|c| (f64::from_le_bytes(c.try_into().unwrap()) as f32).to_le_bytes())
+                .collect();
+            t[0].2 = f;
+            t[0].3 = "f32";
+        }),
+        "dtype F32, expected F64",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t[1].1 = vec![t[1].1[0] / 2, 2];
+        }),
+        "shape",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t[0].2[0..8].copy_from_slice(&f64::NAN.to_le_bytes());
+        }),
+        "not finite",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t[2].2[3] ^= 1; // flip a label: disagrees with its clearance
+        }),
+        "disagrees with its clearance",
+    );
+    expect_err(
+        &rebuilt(|_, t| {
+            t[3].2[0..4].copy_from_slice(&900u32.to_le_bytes());
+        }),
+        "outside 48-49",
+    );
+}
+
+#[test]
+fn overlapping_splits_are_refused() {
+    let r = |s: &str| s.parse::<SceneRange>().unwrap();
+    assert!(SplitPlan::new(r("0-47"), r("48-55"), r("56-63")).is_ok());
+    let e = SplitPlan::new(r("0-47"), r("47-55"), r("56-63")).unwrap_err();
+    assert!(matches!(e, DatagenError::Overlap { .. }), "{e}");
+    assert!(SplitPlan::new(r("0-47"), r("48-55"), r("10")).is_err());
+    // Study and reserved scenes can never become prior training data.
+    for (name, range) in PROTECTED {
+        let e = SplitPlan::new(SceneRange::new(range.last, range.last).unwrap(), r("10000-10007"), r("10008-10015"))
+            .unwrap_err();
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    assert!(check_disjoint(&[("a".into(), r("1-5")), ("b".into(), r("6-9"))]).is_ok());
+    assert!(check_disjoint(&[("a".into(), r("1-5")), ("b".into(), r("5-9"))]).is_err());
+    assert!("9-3".parse::<SceneRange>().is_err());
+    assert!("x-3".parse::<SceneRange>().is_err());
+}

@@ -1,0 +1,191 @@
+//! The physical oracle against an independent formulation, and at its extremes.
+//!
+//! The oracle computes a signed clearance from the closest point of the trimmed segment. The
+//! independent formulation here never computes a distance: it solves the ray-sphere quadratic
+//! `|p + uD - c|² = r²` with the cancellation-free discriminant `Δ = a (r² - |f⊥|²)` (pbrt-v4,
+//! `f⊥` the component of `p - c` orthogonal to `D`) and the stable root pair `q/a`, `cc/q`, and
+//! asks whether the root interval meets `[ε, 1 - ε]`. The two must agree on visibility
+//! everywhere outside a band `|d| <= BAND · scale` around tangency, `scale` being the largest
+//! coordinate magnitude of the configuration.
+
+use datagen::oracle::{SEGMENT_TRIM, Sphere, clearance, segment_distance, visible, visible_from_clearance};
+use datagen::rng::{SceneRng, Stream};
+use glam::DVec3;
+
+/// Relative half-width of the tangency band in which the two formulations may disagree.
+const BAND: f64 = 1e-12;
+
+/// Independent: does the trimmed segment meet the closed ball?
+fn blocked_by_quadratic(p: DVec3, l: DVec3, s: &Sphere) -> bool {
+    let d = l - p;
+    let f = p - s.center;
+    let a = d.dot(d);
+    let b = f.dot(d);
+    let cc = f.dot(f) - s.radius * s.radius;
+    let perp = f - (b / a) * d;
+    let disc = a * (s.radius * s.radius - perp.dot(perp));
+    if disc < 0.0 {
+        return false;
+    }
+    let q = -(b + b.signum() * disc.sqrt());
+    let (mut u0, mut u1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, cc / q) };
+    if u0 > u1 {
+        std::mem::swap(&mut u0, &mut u1);
+    }
+    u0 <= 1.0 - SEGMENT_TRIM && u1 >= SEGMENT_TRIM
+}
+
+fn scale_of(p: DVec3, l: DVec3, spheres: &[Sphere]) -> f64 {
+    spheres
+        .iter()
+        .map(|s| s.center.abs().max_element().max(s.radius))
+        .fold(p.abs().max_element().max(l.abs().max_element()), f64::max)
+}
+
+/// Returns (checked, disagreements outside the band, largest |d|/scale among all disagreements).
+fn compare(p: DVec3, l: DVec3, spheres: &[Sphere]) -> (bool, f64) {
+    let d = clearance(p, l, spheres);
+    let independent = !spheres.iter().any(|s| blocked_by_quadratic(p, l, s));
+    let scale = scale_of(p, l, spheres);
+    if visible_from_clearance(d) == independent { (true, 0.0) } else { (d.abs() <= BAND * scale, d.abs() / scale) }
+}
+
+fn rand_vec(rng: &mut SceneRng, lo: f64, hi: f64) -> DVec3 {
+    DVec3::new(rng.range(lo, hi), rng.range(lo, hi), rng.range(lo, hi))
+}
+
+#[test]
+fn agrees_with_quadratic_on_two_million_random_segments() {
+    let mut rng = SceneRng::new("tests/oracle/random", Stream::Labels);
+    let (mut worst, mut mismatches) = (0.0f64, 0);
+    for k in 0..2_000_000 {
+        // Sweep scene scales 1e-6 .. 1e6 (a new decade every 1/13 of the run).
+        let scale = 10f64.powi((k % 13) as i32 - 6);
+        let p = rand_vec(&mut rng, -4.0, 4.0) * scale;
+        let l = rand_vec(&mut rng, -4.0, 4.0) * scale;
+        let spheres: Vec<Sphere> = (0..3)
+            .map(|_| Sphere { center: rand_vec(&mut rng, -4.0, 4.0) * scale, radius: rng.range(0.05, 2.0) * scale })
+            .collect();
+        let (ok, rel) = compare(p, l, &spheres);
+        assert!(ok, "disagreement outside the band: p {p} l {l} spheres {spheres:?}");
+        if rel > 0.0 {
+            mismatches += 1;
+            worst = worst.max(rel);
+        }
+    }
+    // Random segments essentially never land inside the band.
+    assert!(mismatches < 5, "{mismatches} in-band disagreements (worst {worst:e})");
+}
+
+/// A sphere placed at exactly `r + delta` from the segment's interior closest point.
+fn tangent_config(rng: &mut SceneRng, scale: f64, delta_rel: f64) -> (DVec3, DVec3, Sphere, f64) {
+    let p = rand_vec(rng, -4.0, 4.0) * scale;
+    let l = p + rng.unit_vector() * rng.range(0.5, 6.0) * scale;
+    let u = rng.range(0.05, 0.95);
+    let dir = (l - p).normalize();
+    let n = (rng.unit_vector() - dir * rng.unit_vector().dot(dir)).normalize_or_zero();
+    let n = if n == DVec3::ZERO { dir.any_orthonormal_vector() } else { (n - dir * n.dot(dir)).normalize() };
+    let r = rng.range(0.1, 2.0) * scale;
+    let delta = delta_rel * scale;
+    let c = p + u * (l - p) + n * (r + delta);
+    (p, l, Sphere { center: c, radius: r }, delta)
+}
+
+#[test]
+fn grazing_and_tangent_segments_have_the_constructed_clearance() {
+    let mut rng = SceneRng::new("tests/oracle/tangent", Stream::Labels);
+    for k in 0..200_000 {
+        let scale = 10f64.powi((k % 13) as i32 - 6);
+        let delta_rel = [0.0, 1e-15, -1e-15, 1e-11, -1e-11, 1e-6, -1e-6, 1e-3, -1e-3][k % 9];
+        let (p, l, s, delta) = tangent_config(&mut rng, scale, delta_rel);
+        let d = clearance(p, l, &[s]);
+        // Clearance is accurate to a few ulps of the configuration's scale.
+        let tol = 64.0 * f64::EPSILON * scale_of(p, l, &[s]);
+        assert!((d - delta).abs() <= tol, "clearance {d:e} vs constructed {delta:e} (tol {tol:e})");
+        let (ok, _) = compare(p, l, &[s]);
+        assert!(ok, "disagreement outside band at constructed delta {delta:e}");
+        if delta.abs() > tol {
+            assert_eq!(visible(p, l, &[s]), delta > 0.0, "sign of a clear grazing case");
+        }
+    }
+}
+
+#[test]
+fn exact_tangency_is_blocked_and_has_no_positive_margin() {
+    // Axis-aligned so every quantity is exact in binary floating point.
+    for scale in [2f64.powi(-20), 0.5, 1.0, 8.0, 2f64.powi(20)] {
+        let p = DVec3::new(0.0, 0.0, 0.0) * scale;
+        let l = DVec3::new(0.0, 0.0, 4.0) * scale;
+        let s = Sphere { center: DVec3::new(1.0, 0.0, 2.0) * scale, radius: scale };
+        assert_eq!(clearance(p, l, &[s]), 0.0);
+        assert!(!visible(p, l, &[s]), "tangency must be blocked");
+        assert!(blocked_by_quadratic(p, l, &s), "closed-ball convention in the independent oracle too");
+    }
+}
+
+#[test]
+fn sphere_resting_on_the_floor_blocks_the_receiver_beneath_it() {
+    let mut rng = SceneRng::new("tests/oracle/floor", Stream::Labels);
+    for _ in 0..10_000 {
+        let r = rng.range(0.6, 1.2);
+        let c = DVec3::new(rng.range(-1.6, 1.6), rng.range(-3.4, 3.4), r); // touching z = 0
+        let p = DVec3::new(c.x, c.y, 0.0);
+        let l = DVec3::new(rng.range(-2.7, 2.7), rng.range(-4.7, 4.7), 4.0);
+        let s = Sphere { center: c, radius: r };
+        assert!(!visible(p, l, &[s]), "receiver at the contact point must be shadowed");
+        assert!(blocked_by_quadratic(p, l, &s));
+    }
+}
+
+#[test]
+fn receiver_directly_below_an_emitter() {
+    let p = DVec3::new(0.25, -1.5, 0.0);
+    let l = DVec3::new(0.25, -1.5, 4.0);
+    for (offset, want_visible) in [(0.5 + 1e-9, true), (0.5 - 1e-9, false), (0.5, false), (2.0, true)] {
+        let s = Sphere { center: DVec3::new(0.25 + offset, -1.5, 2.0), radius: 0.5 };
+        assert_eq!(visible(p, l, &[s]), want_visible, "offset {offset}");
+        assert!((clearance(p, l, &[s]) - (offset - 0.5)).abs() < 1e-15);
+        assert_eq!(!blocked_by_quadratic(p, l, &s), want_visible);
+    }
+}
+
+#[test]
+fn trimming_ignores_spheres_touching_only_the_endpoints() {
+    // A sphere that contains only a sliver of the segment below u = 1e-4 does not block.
+    let p = DVec3::ZERO;
+    let l = DVec3::new(0.0, 0.0, 4.0);
+    let s = Sphere { center: DVec3::new(0.0, 0.0, -1.0), radius: 1.0 + 2e-4 }; // reaches u = 5e-5
+    assert!(visible(p, l, &[s]));
+    assert!(!blocked_by_quadratic(p, l, &s));
+    // Distance is measured to the trimmed segment, not to the line.
+    assert!((segment_distance(p, l, DVec3::new(0.0, 0.0, 10.0)) - (10.0 - 4.0 * (1.0 - SEGMENT_TRIM))).abs() < 1e-12);
+}
+
+#[test]
+fn powers_of_two_scale_clearance_exactly() {
+    let mut rng = SceneRng::new("tests/oracle/scale", Stream::Labels);
+    for _ in 0..100_000 {
+        let p = rand_vec(&mut rng, -4.0, 4.0);
+        let l = rand_vec(&mut rng, -4.0, 4.0);
+        let spheres: Vec<Sphere> =
+            (0..3).map(|_| Sphere { center: rand_vec(&mut rng, -4.0, 4.0), radius: rng.range(0.1, 2.0) }).collect();
+        let d = clearance(p, l, &spheres);
+        for e in [-20, -7, 7, 20] {
+            let k = 2f64.powi(e);
+            let scaled: Vec<Sphere> =
+                spheres.iter().map(|s| Sphere { center: s.center * k, radius: s.radius * k }).collect();
+            assert_eq!(clearance(p * k, l * k, &scaled), d * k);
+        }
+    }
+}
+
+#[test]
+fn degenerate_and_non_finite_inputs_never_claim_visibility() {
+    let s = Sphere { center: DVec3::new(0.0, 0.0, 2.0), radius: 0.5 };
+    // A zero-length segment is a point: visible iff the point is outside every sphere.
+    assert!(visible(DVec3::ZERO, DVec3::ZERO, &[s]));
+    assert!(!visible(DVec3::new(0.0, 0.0, 2.0), DVec3::new(0.0, 0.0, 2.0), &[s]));
+    let nan = DVec3::new(f64::NAN, 0.0, 0.0);
+    assert!(!visible(nan, DVec3::new(0.0, 0.0, 4.0), &[s]), "NaN geometry is blocked, never visible");
+    assert_eq!(clearance(DVec3::ZERO, DVec3::ONE, &[]), f64::INFINITY);
+}
