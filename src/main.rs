@@ -4,6 +4,8 @@
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod embedded;
+mod figures;
 
 /// AUREOLE-R: certified innovation rendering.
 ///
@@ -23,6 +25,8 @@ enum Command {
     Demo(cmd::demo::Args),
     Datagen(cmd::datagen::Args),
     Scene(cmd::scene::Args),
+    Train(cmd::train::Args),
+    Eval(cmd::eval::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -31,6 +35,8 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Datagen(a) => cmd::datagen::run(a),
         Command::Scene(a) => cmd::scene::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

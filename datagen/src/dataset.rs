@@ -39,6 +39,11 @@ pub struct RayDataset {
     pub emitter_id: Vec<u32>,
 }
 
+/// The file a split's dataset has inside a dataset directory: `floor36-<split>.safetensors`.
+pub fn dataset_path(dir: &Path, split: Split) -> std::path::PathBuf {
+    dir.join(format!("{FAMILY}-{split}.safetensors"))
+}
+
 /// The pairs labelled in one scene: `n` distinct term indices `i * 36 + j` in draw order
 /// (a partial Fisher-Yates shuffle over all 73,728 terms).
 pub fn labelled_terms(scene_id: u32, n: usize) -> Vec<u32> {
@@ -128,6 +133,13 @@ impl RayDataset {
             ],
             &self.metadata(),
         )
+    }
+
+    /// The `content_sha256` this dataset's file carries.
+    pub fn checksum(&self) -> String {
+        let bytes = self.to_bytes();
+        let (_, meta) = tensorfile::parse_verified(Path::new("<memory>"), &bytes).expect("our own encoding parses");
+        meta["content_sha256"].clone()
     }
 
     /// Write atomically; refuses to replace an existing file unless `overwrite`.

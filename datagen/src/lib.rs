@@ -32,7 +32,7 @@ pub mod scene;
 pub mod splits;
 pub mod tensorfile;
 
-pub use dataset::RayDataset;
+pub use dataset::{RayDataset, dataset_path};
 pub use error::{DatagenError, SceneError};
 pub use scene::Scene;
 pub use splits::{SceneRange, Split, SplitPlan};

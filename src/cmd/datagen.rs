@@ -1,9 +1,9 @@
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use datagen::dataset::RAYS_PER_SCENE;
-use datagen::{DatagenError, RayDataset, SceneRange, Split, SplitPlan};
+use datagen::{DatagenError, RayDataset, SceneRange, Split, SplitPlan, dataset_path};
 
 /// Write labelled ray datasets: one safetensors file per split, `DIR/floor36-<split>.safetensors`.
 ///
@@ -37,11 +37,6 @@ pub struct Args {
     /// Replace existing files.
     #[arg(long)]
     force: bool,
-}
-
-/// The file a split's dataset is written to inside `dir`.
-pub fn dataset_path(dir: &Path, split: Split) -> PathBuf {
-    dir.join(format!("floor36-{split}.safetensors"))
 }
 
 pub fn run(a: Args) -> Result<()> {

@@ -2,7 +2,9 @@
 
 pub mod datagen;
 pub mod demo;
+pub mod eval;
 pub mod scene;
+pub mod train;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -16,4 +18,40 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
     );
     pb.set_prefix(what.to_string());
     pb
+}
+
+/// The dataset of `split` over `range`: loaded (and verified) from `dir` when given, else
+/// generated in memory; both give identical rows.
+pub fn dataset(
+    dir: Option<&std::path::Path>,
+    split: ::datagen::Split,
+    range: ::datagen::SceneRange,
+    rays: usize,
+) -> anyhow::Result<::datagen::RayDataset> {
+    match dir {
+        Some(d) => {
+            let path = ::datagen::dataset_path(d, split);
+            let ds = ::datagen::RayDataset::load(&path, Some(split))?;
+            if ds.scenes != range || ds.rays_per_scene != rays {
+                anyhow::bail!(
+                    "{} covers scenes {} with {} rays each, but this run needs {} with {}",
+                    path.display(),
+                    ds.scenes,
+                    ds.rays_per_scene,
+                    range,
+                    rays
+                );
+            }
+            Ok(ds)
+        }
+        None => Ok(::datagen::RayDataset::generate(split.name(), range, rays, || {})?),
+    }
+}
+
+/// The prior at `path`, or the default embedded in the binary.
+pub fn checkpoint(path: Option<&std::path::Path>) -> anyhow::Result<infer::Checkpoint> {
+    Ok(match path {
+        Some(p) => infer::Checkpoint::load(p)?,
+        None => crate::embedded::prior()?,
+    })
 }

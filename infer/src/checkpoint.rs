@@ -1,0 +1,273 @@
+//! The checkpoint file format (documented for users in `checkpoints/README.md`).
+//!
+//! Tensors, all F32, in PyTorch's layout so `torch.nn.Sequential(Linear, ReLU, ..., Linear)`
+//! loads them as its state dict: `net.{2k}.weight` `[out, in]` and `net.{2k}.bias` `[out]` for
+//! layer k, then `input.mean` and `input.std` `[inputs]` (standardisation from the training
+//! split). The output is one logit; probabilities are its sigmoid.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use datagen::tensorfile::{self, Tensor, Values};
+use safetensors::Dtype;
+
+pub const FORMAT: &str = "aureole-prior-checkpoint";
+pub const FORMAT_VERSION: &str = "1";
+/// Metadata a checkpoint must carry to be trusted.
+const REQUIRED_META: [&str; 6] =
+    ["format", "format_version", "architecture", "head", "feature_names", "generator_version"];
+
+/// Why a checkpoint was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// Not a parseable safetensors file, or its content checksum does not match.
+    #[error("{0}")]
+    File(#[from] datagen::DatagenError),
+    /// A tensor is missing, unexpected, or of the wrong dtype or shape.
+    #[error("{path}: tensor '{name}': {why}")]
+    Tensor { path: PathBuf, name: String, why: String },
+    /// A weight, bias or standardisation value is NaN or infinite, or a scale is not positive.
+    #[error("{path}: tensor '{name}' has an invalid value at index {index} ({value})")]
+    Value { path: PathBuf, name: String, index: usize, value: f32 },
+    /// Metadata is missing or inconsistent with the tensors.
+    #[error("{path}: metadata '{key}': {why}")]
+    Metadata { path: PathBuf, key: String, why: String },
+}
+
+/// One dense layer: `y = W x + b`, `W` row-major `[out, in]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dense {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// A validated MLP prior: ReLU hidden layers, one logit out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    pub(crate) layers: Vec<Dense>,
+    pub(crate) input_mean: Vec<f32>,
+    pub(crate) input_std: Vec<f32>,
+    pub(crate) metadata: BTreeMap<String, String>,
+    /// `W` transposed to `[in, out]` per layer, for the forward kernel's contiguous inner loop.
+    pub(crate) transposed: Vec<Vec<f32>>,
+}
+
+fn t_err(path: &Path, name: &str, why: String) -> CheckpointError {
+    CheckpointError::Tensor { path: path.into(), name: name.into(), why }
+}
+
+fn check_finite(path: &Path, name: &str, v: &[f32], positive: bool) -> Result<(), CheckpointError> {
+    match v.iter().position(|x| !x.is_finite() || (positive && *x <= 0.0)) {
+        Some(index) => Err(CheckpointError::Value { path: path.into(), name: name.into(), index, value: v[index] }),
+        None => Ok(()),
+    }
+}
+
+impl Checkpoint {
+    /// Build and validate a checkpoint from its parts. `path` only labels errors.
+    pub fn new(
+        layers: Vec<Dense>,
+        input_mean: Vec<f32>,
+        input_std: Vec<f32>,
+        mut metadata: BTreeMap<String, String>,
+    ) -> Result<Self, CheckpointError> {
+        let path = Path::new("<checkpoint>");
+        metadata.insert("format".into(), FORMAT.into());
+        metadata.insert("format_version".into(), FORMAT_VERSION.into());
+        metadata.insert("architecture".into(), architecture(&layers));
+        Self::validated(path, layers, input_mean, input_std, metadata)
+    }
+
+    fn validated(
+        path: &Path,
+        layers: Vec<Dense>,
+        input_mean: Vec<f32>,
+        input_std: Vec<f32>,
+        mut metadata: BTreeMap<String, String>,
+    ) -> Result<Self, CheckpointError> {
+        metadata.remove("content_sha256");
+        if layers.is_empty() {
+            return Err(t_err(path, "net.0.weight", "missing".into()));
+        }
+        let inputs = layers[0].inputs;
+        for (k, l) in layers.iter().enumerate() {
+            let (w, b) = (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k));
+            if l.weight.len() != l.inputs * l.outputs {
+                return Err(t_err(
+                    path,
+                    &w,
+                    format!("{} values for shape [{}, {}]", l.weight.len(), l.outputs, l.inputs),
+                ));
+            }
+            if l.bias.len() != l.outputs {
+                return Err(t_err(path, &b, format!("shape [{}], expected [{}]", l.bias.len(), l.outputs)));
+            }
+            if k > 0 && l.inputs != layers[k - 1].outputs {
+                return Err(t_err(
+                    path,
+                    &w,
+                    format!("takes {} inputs but layer {} gives {}", l.inputs, k - 1, layers[k - 1].outputs),
+                ));
+            }
+            check_finite(path, &w, &l.weight, false)?;
+            check_finite(path, &b, &l.bias, false)?;
+        }
+        let last = layers.last().expect("non-empty");
+        if last.outputs != 1 {
+            return Err(t_err(
+                path,
+                &format!("net.{}.weight", 2 * (layers.len() - 1)),
+                format!("{} outputs, a prior has 1 logit", last.outputs),
+            ));
+        }
+        if input_mean.len() != inputs || input_std.len() != inputs {
+            return Err(t_err(
+                path,
+                "input.mean",
+                format!("standardisation has {} / {} entries for {inputs} inputs", input_mean.len(), input_std.len()),
+            ));
+        }
+        check_finite(path, "input.mean", &input_mean, false)?;
+        check_finite(path, "input.std", &input_std, true)?;
+        let meta_err = |key: &str, why: String| CheckpointError::Metadata { path: path.into(), key: key.into(), why };
+        for key in REQUIRED_META {
+            if !metadata.contains_key(key) {
+                return Err(meta_err(key, "missing".into()));
+            }
+        }
+        if metadata["format"] != FORMAT {
+            return Err(meta_err("format", format!("'{}', expected '{FORMAT}'", metadata["format"])));
+        }
+        if metadata["format_version"] != FORMAT_VERSION {
+            return Err(meta_err(
+                "format_version",
+                format!("'{}', this build reads '{FORMAT_VERSION}'", metadata["format_version"]),
+            ));
+        }
+        if metadata["architecture"] != architecture(&layers) {
+            return Err(meta_err(
+                "architecture",
+                format!("says '{}' but the tensors are {}", metadata["architecture"], architecture(&layers)),
+            ));
+        }
+        let names: Vec<String> = serde_json::from_str(&metadata["feature_names"])
+            .map_err(|e| meta_err("feature_names", format!("not a JSON list of strings: {e}")))?;
+        if names.len() != inputs {
+            return Err(meta_err("feature_names", format!("{} names for {inputs} inputs", names.len())));
+        }
+        let transposed = layers
+            .iter()
+            .map(|l| {
+                let mut t = vec![0.0f32; l.weight.len()];
+                for o in 0..l.outputs {
+                    for i in 0..l.inputs {
+                        t[i * l.outputs + o] = l.weight[o * l.inputs + i];
+                    }
+                }
+                t
+            })
+            .collect();
+        Ok(Checkpoint { layers, input_mean, input_std, metadata, transposed })
+    }
+
+    pub fn layers(&self) -> &[Dense] {
+        &self.layers
+    }
+    pub fn inputs(&self) -> usize {
+        self.layers[0].inputs
+    }
+    pub fn input_mean(&self) -> &[f32] {
+        &self.input_mean
+    }
+    pub fn input_std(&self) -> &[f32] {
+        &self.input_std
+    }
+    pub fn metadata(&self) -> &BTreeMap<String, String> {
+        &self.metadata
+    }
+    /// Number of trainable parameters (3,217 for 16-48-48-1).
+    pub fn parameters(&self) -> usize {
+        self.layers.iter().map(|l| l.weight.len() + l.bias.len()).sum()
+    }
+
+    /// Deterministic safetensors bytes (same checkpoint, same bytes).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let names: Vec<(String, String)> =
+            (0..self.layers.len()).map(|k| (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k))).collect();
+        let mut tensors = Vec::new();
+        for (l, (w, b)) in self.layers.iter().zip(&names) {
+            tensors.push(Tensor { name: w, shape: vec![l.outputs, l.inputs], data: Values::F32(&l.weight) });
+            tensors.push(Tensor { name: b, shape: vec![l.outputs], data: Values::F32(&l.bias) });
+        }
+        let n = self.inputs();
+        tensors.push(Tensor { name: "input.mean", shape: vec![n], data: Values::F32(&self.input_mean) });
+        tensors.push(Tensor { name: "input.std", shape: vec![n], data: Values::F32(&self.input_std) });
+        tensorfile::encode(&tensors, &self.metadata)
+    }
+
+    /// Write atomically; an existing file is replaced only with `overwrite`.
+    pub fn save(&self, path: &Path, overwrite: bool) -> Result<(), CheckpointError> {
+        Ok(tensorfile::write_atomic(path, &self.to_bytes(), overwrite)?)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.into(), source })?;
+        Self::from_bytes(path, &bytes)
+    }
+
+    /// Parse and validate checkpoint bytes; `path` labels errors.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, CheckpointError> {
+        let (st, metadata) = tensorfile::parse_verified(path, bytes)?;
+        let read = |name: &str| -> Result<(Vec<usize>, Vec<f32>), CheckpointError> {
+            let v = st.tensor(name).map_err(|_| t_err(path, name, "missing".into()))?;
+            if v.dtype() != Dtype::F32 {
+                return Err(t_err(path, name, format!("dtype {:?}, expected F32", v.dtype())));
+            }
+            let vals = v.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
+            Ok((v.shape().to_vec(), vals))
+        };
+        let mut layers = Vec::new();
+        let mut expected = vec!["input.mean".to_string(), "input.std".to_string()];
+        while st.tensor(&format!("net.{}.weight", 2 * layers.len())).is_ok() {
+            let k = layers.len();
+            let (wn, bn) = (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k));
+            let (ws, weight) = read(&wn)?;
+            let (bs, bias) = read(&bn)?;
+            if ws.len() != 2 {
+                return Err(t_err(path, &wn, format!("shape {ws:?}, expected [out, in]")));
+            }
+            if bs != [ws[0]] {
+                return Err(t_err(path, &bn, format!("shape {bs:?}, expected [{}]", ws[0])));
+            }
+            layers.push(Dense { outputs: ws[0], inputs: ws[1], weight, bias });
+            expected.extend([wn, bn]);
+        }
+        for name in st.names() {
+            if !expected.iter().any(|e| e == name) {
+                return Err(t_err(
+                    path,
+                    name,
+                    "unexpected tensor (names are net.{2k}.weight/bias, input.mean, input.std)".into(),
+                ));
+            }
+        }
+        let (ms, mean) = read("input.mean")?;
+        let (ss, std) = read("input.std")?;
+        if ms.len() != 1 || ss.len() != 1 {
+            return Err(t_err(path, "input.mean", "standardisation tensors are 1-D".into()));
+        }
+        Self::validated(path, layers, mean, std, metadata)
+    }
+}
+
+/// `16-48-48-1` style architecture string.
+fn architecture(layers: &[Dense]) -> String {
+    let mut dims = vec![layers.first().map_or(0, |l| l.inputs)];
+    dims.extend(layers.iter().map(|l| l.outputs));
+    dims.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("-")
+}

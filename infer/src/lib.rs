@@ -1,0 +1,27 @@
+//! # infer: prior checkpoints without burn
+//!
+//! Loads, validates and evaluates the MLP priors that `train` writes. The renderer evaluates
+//! 2,048 x 36 terms per scene (more per frame under motion), so evaluation is a fused, blocked
+//! f32 kernel rather than a tensor library call.
+//!
+//! **Invariants**
+//! - No burn dependency: a checkpoint is usable wherever this crate builds.
+//! - A [`Checkpoint`] in memory is always valid: names, shapes, dtypes, finiteness, positive
+//!   standardisation scales and required metadata were checked when it was built or loaded,
+//!   and a file whose content checksum does not match is refused.
+//! - The standardisation here ([`standardize_into`]) is the one training uses, so burn and
+//!   `infer` see bit-identical network inputs; they differ only in summation order.
+//!
+//! ```no_run
+//! let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();
+//! let features = vec![0.0f64; 16]; // one row of prior features (PROTOCOL §2)
+//! let p = ck.predict(&features);   // visibility probabilities
+//! assert_eq!(p.len(), 1);
+//! ```
+
+mod checkpoint;
+mod forward;
+pub mod metrics;
+
+pub use checkpoint::{Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION};
+pub use forward::standardize_into;

@@ -1,0 +1,75 @@
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use datagen::{SceneRange, Split, SplitPlan};
+use infer::metrics::{Scores, score};
+
+/// Score a prior checkpoint on a split against the constant predictor.
+///
+/// Reports BCE, Brier, accuracy, expected calibration error and a reliability table (10 bins of
+/// predicted probability, observed visible frequency). The constant predictor is the
+/// checkpoint's own training-split mean visibility. Without --checkpoint, the embedded default
+/// prior is scored.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Checkpoint file (default: the prior embedded in this binary).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// train, val or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// Read the split's dataset from this directory instead of generating it.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Also write the scores as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Replace an existing --json file.
+    #[arg(long)]
+    force: bool,
+}
+
+fn row(name: &str, s: &Scores) {
+    println!("{name:<10} {:>10.6} {:>10.6} {:>9.4} {:>8.4}", s.bce, s.brier, s.accuracy, s.ece);
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let ck = super::checkpoint(a.checkpoint.as_deref())?;
+    let split = Split::parse(&a.split)?;
+    let m = ck.metadata();
+    let range: SceneRange = match split {
+        Split::Train => m.get("train_scene_ids").map(|s| s.parse()).transpose()?,
+        Split::Val => m.get("val_scene_ids").map(|s| s.parse()).transpose()?,
+        Split::Test => None,
+    }
+    .unwrap_or_else(|| SplitPlan::default().range(split));
+    let Some(p_const) = m.get("train_mean_visibility").and_then(|v| v.parse::<f64>().ok()) else {
+        bail!("checkpoint has no 'train_mean_visibility' metadata, so there is no constant predictor to compare with");
+    };
+    let ds = super::dataset(a.data.as_deref(), split, range, datagen::dataset::RAYS_PER_SCENE)?;
+    let prior = score(&ck.predict(&ds.features), &ds.label);
+    let constant = score(&vec![p_const as f32; ds.rows()], &ds.label);
+    println!(
+        "{} prior on {} (scenes {}, {} rays); constant = training mean visibility {:.4}",
+        m["architecture"],
+        split,
+        range,
+        ds.rows(),
+        p_const
+    );
+    println!("{:<10} {:>10} {:>10} {:>9} {:>8}", "predictor", "BCE", "Brier", "accuracy", "ECE");
+    row("prior", &prior);
+    row("constant", &constant);
+    println!("Brier reduction vs constant: {:.1}%", 100.0 * (1.0 - prior.brier / constant.brier));
+    println!("reliability (prior): bin, mean predicted, observed frequency, rays");
+    for (k, (mp, fy, c)) in prior.reliability.iter().enumerate() {
+        if *c > 0 {
+            println!("  [{:.1}, {:.1})  {mp:.3}  {fy:.3}  {c}", k as f64 / 10.0, (k + 1) as f64 / 10.0);
+        }
+    }
+    if let Some(j) = a.json {
+        let v = serde_json::json!({"split": split.name(), "scene_ids": range.to_string(), "prior": prior, "constant": constant, "constant_p": p_const, "checkpoint_sha256": m.get("content_sha256")});
+        datagen::tensorfile::write_atomic(&j, serde_json::to_string_pretty(&v)?.as_bytes(), a.force)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,266 @@
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use datagen::{SceneRange, Split, SplitPlan};
+use train::{Augment, Backend, TrainConfig, TrainingData};
+
+use crate::figures::{self, Marker, Series};
+
+/// Train a visibility prior (16-48-48-1 by default) with burn, choosing the checkpoint of the
+/// epoch with the lowest validation BCE.
+///
+/// Presets: `paper` is E7 as published (48 training scenes, the labelled rays as they are,
+/// 40 epochs); `improved` (the shipped default) adds the oracle's exact reflection symmetries as
+/// augmentation (x/y reflections and sphere-slot orders, 24 variants per labelled ray). Any field of a preset can be overridden. The test split is never used for
+/// choice; it is scored once, afterwards, with the constant predictor beside it.
+///
+/// Writes into --out: `checkpoint.safetensors`, `curve.csv` (per-epoch train BCE, validation BCE
+/// and Brier), `curve.png` (the curve with the selected epoch marked), and `run.json`. While
+/// running, `state/` holds the last completed epoch: run the same command again after an
+/// interruption and it resumes there, giving the same checkpoint bytes as an uninterrupted run.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output directory for the run.
+    #[arg(long)]
+    out: PathBuf,
+    /// Recipe to start from: paper or improved.
+    #[arg(long, default_value = "improved")]
+    preset: String,
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long)]
+    epochs: Option<usize>,
+    #[arg(long)]
+    batch_size: Option<usize>,
+    #[arg(long)]
+    learning_rate: Option<f64>,
+    /// Hidden widths, comma-separated (e.g. 48,48).
+    #[arg(long, value_delimiter = ',')]
+    hidden: Option<Vec<usize>>,
+    /// none, reflections (4 variants per row) or symmetries (reflections x 6 sphere-slot orders).
+    #[arg(long)]
+    augment: Option<String>,
+    /// flex (default), ndarray, or wgpu (needs the `wgpu` cargo feature).
+    #[arg(long)]
+    backend: Option<String>,
+    /// Training scene ids (inclusive a-b); must not overlap validation, test or study ranges.
+    #[arg(long)]
+    train_ids: Option<String>,
+    #[arg(long)]
+    val_ids: Option<String>,
+    /// Test scene ids scored after training.
+    #[arg(long, default_value = "56-63")]
+    test_ids: String,
+    #[arg(long)]
+    rays_per_scene: Option<usize>,
+    /// Read datasets from this directory (written by `aureole datagen`) instead of generating
+    /// them in memory; they are verified and must match the requested scene ranges.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Discard an existing run (outputs and resume state) in --out and start over.
+    #[arg(long)]
+    force: bool,
+    /// Stop after this many epochs, keeping resume state (to test interruption).
+    #[arg(long, hide = true)]
+    stop_after_epoch: Option<usize>,
+}
+
+pub fn config_from(a: &Args) -> Result<TrainConfig> {
+    let mut c = match a.preset.as_str() {
+        "paper" => TrainConfig::paper(),
+        "improved" => TrainConfig::improved(),
+        other => bail!("unknown preset '{other}' (expected paper or improved)"),
+    };
+    if let Some(v) = a.seed {
+        c.seed = v;
+    }
+    if let Some(v) = a.epochs {
+        c.epochs = v;
+    }
+    if let Some(v) = a.batch_size {
+        c.batch_size = v;
+    }
+    if let Some(v) = a.learning_rate {
+        c.learning_rate = v;
+    }
+    if let Some(v) = &a.hidden {
+        c.hidden = v.clone();
+    }
+    if let Some(v) = &a.augment {
+        c.augment = match v.as_str() {
+            "none" => Augment::None,
+            "reflections" => Augment::Reflections,
+            "symmetries" => Augment::Symmetries,
+            o => bail!("unknown augmentation '{o}' (expected none, reflections or symmetries)"),
+        };
+    }
+    if let Some(v) = &a.backend {
+        c.backend = parse_backend(v)?;
+    }
+    if let Some(v) = &a.train_ids {
+        c.train_ids = v.parse()?;
+    }
+    if let Some(v) = &a.val_ids {
+        c.val_ids = v.parse()?;
+    }
+    if let Some(v) = a.rays_per_scene {
+        c.rays_per_scene = v;
+    }
+    Ok(c)
+}
+
+pub fn parse_backend(v: &str) -> Result<Backend> {
+    Ok(match v {
+        "flex" => Backend::Flex,
+        "ndarray" => Backend::Ndarray,
+        "wgpu" => Backend::Wgpu,
+        o => bail!("unknown backend '{o}' (expected flex, ndarray or wgpu)"),
+    })
+}
+
+/// Everything one training run leaves on disk, and its summary.
+pub struct Finished {
+    pub outcome: train::RunOutcome,
+    pub test: infer::metrics::Scores,
+    pub test_constant: infer::metrics::Scores,
+}
+
+/// Run (or resume) one training run into `out`; used by `train` and by the E7 study.
+pub fn run_into(
+    c: &TrainConfig,
+    test_ids: SceneRange,
+    data_dir: Option<&Path>,
+    out: &Path,
+    force: bool,
+    stop_after: Option<usize>,
+    quiet: bool,
+) -> Result<Option<Finished>> {
+    let plan = SplitPlan::new(c.train_ids, c.val_ids, test_ids)?;
+    let ck_path = out.join("checkpoint.safetensors");
+    let state = out.join("state");
+    if force {
+        for f in ["checkpoint.safetensors", "curve.csv", "curve.png", "run.json"] {
+            let _ = std::fs::remove_file(out.join(f));
+        }
+        let _ = std::fs::remove_dir_all(&state);
+    } else if ck_path.exists() {
+        bail!("{} already holds a finished run (pass --force to train again)", out.display());
+    }
+    std::fs::create_dir_all(&state).with_context(|| format!("cannot create {}", state.display()))?;
+
+    let train_ds = super::dataset(data_dir, Split::Train, plan.range(Split::Train), c.rays_per_scene)?;
+    let val_ds = super::dataset(data_dir, Split::Val, plan.range(Split::Val), c.rays_per_scene)?;
+    let test_ds = super::dataset(data_dir, Split::Test, plan.range(Split::Test), c.rays_per_scene)?;
+    let data = TrainingData::new(&train_ds, &val_ds, c.augment);
+
+    let pb = super::progress(c.epochs as u64, "epochs");
+    if quiet {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let outcome = train::train(c, &data, Some(&state), stop_after, |r, best| {
+        pb.set_position(r.epoch as u64);
+        pb.set_message(format!("train {:.4} val {:.4} (best epoch {best})", r.train_bce, r.val_bce));
+    })?;
+    pb.finish_and_clear();
+    let Some(outcome) = outcome else {
+        return Ok(None);
+    };
+
+    let ck = &outcome.checkpoint;
+    let test = infer::metrics::score(&ck.predict(&test_ds.features), &test_ds.label);
+    let constant = vec![data.train_mean_visibility as f32; test_ds.rows()];
+    let test_constant = infer::metrics::score(&constant, &test_ds.label);
+
+    ck.save(&ck_path, true)?;
+    write_curve(out, &outcome)?;
+    let summary = serde_json::json!({
+        "config": c,
+        "command": c.command(),
+        "architecture": ck.metadata()["architecture"],
+        "parameters": ck.parameters(),
+        "selected_epoch": outcome.selected_epoch,
+        "epochs": c.epochs,
+        "train_seconds": outcome.train_seconds,
+        "epochs_run_in_last_process": outcome.epochs_run_here,
+        "train_rows": data.train.rows(),
+        "train_mean_visibility": data.train_mean_visibility,
+        "validation": {"bce": outcome.curve[outcome.selected_epoch - 1].val_bce, "brier": outcome.curve[outcome.selected_epoch - 1].val_brier},
+        "test": test,
+        "test_constant": test_constant,
+        "checkpoint_sha256": ck.metadata().get("content_sha256"),
+    });
+    datagen::tensorfile::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&summary)?.as_bytes(), true)?;
+    std::fs::remove_dir_all(&state).ok();
+    Ok(Some(Finished { outcome, test, test_constant }))
+}
+
+fn write_curve(out: &Path, o: &train::RunOutcome) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["epoch", "train_bce", "val_bce", "val_brier", "seconds", "selected"])?;
+    for r in &o.curve {
+        w.write_record([
+            r.epoch.to_string(),
+            format!("{:.9}", r.train_bce),
+            format!("{:.9}", r.val_bce),
+            format!("{:.9}", r.val_brier),
+            format!("{:.4}", r.seconds),
+            ((r.epoch == o.selected_epoch) as u8).to_string(),
+        ])?;
+    }
+    datagen::tensorfile::write_atomic(&out.join("curve.csv"), &w.into_inner()?, true)?;
+    let pts = |f: fn(&train::EpochRecord) -> f64| o.curve.iter().map(|r| (r.epoch as f64, f(r))).collect();
+    figures::line_chart(
+        &out.join("curve.png"),
+        "Prior training: binary cross-entropy per epoch",
+        "epoch",
+        "BCE (nats)",
+        &[
+            Series { name: "train (mean over epoch)", points: pts(|r| r.train_bce), color: figures::BLUE },
+            Series { name: "validation", points: pts(|r| r.val_bce), color: figures::ORANGE },
+        ],
+        Some(Marker { x: o.selected_epoch as f64, label: &format!("selected epoch {}", o.selected_epoch) }),
+        true,
+    )
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let c = config_from(&a)?;
+    let test_ids: SceneRange = a.test_ids.parse()?;
+    let resuming = a.out.join("state").join("state.safetensors").exists() && !a.force;
+    if resuming {
+        eprintln!("resuming the run in {}", a.out.display());
+    }
+    let Some(f) = run_into(&c, test_ids, a.data.as_deref(), &a.out, a.force, a.stop_after_epoch, false)? else {
+        println!(
+            "stopped after epoch {} as asked; run the same command again to resume",
+            a.stop_after_epoch.unwrap_or(0)
+        );
+        return Ok(());
+    };
+    let o = &f.outcome;
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "{} prior ({} parameters), backend {}, seed {}",
+        o.checkpoint.metadata()["architecture"],
+        o.checkpoint.parameters(),
+        c.backend.name(),
+        c.seed
+    )?;
+    writeln!(
+        out,
+        "selected epoch {} of {} (lowest validation BCE {:.6})",
+        o.selected_epoch,
+        c.epochs,
+        o.curve[o.selected_epoch - 1].val_bce
+    )?;
+    writeln!(out, "training time {:.2}s ({} epochs in this process)", o.train_seconds, o.epochs_run_here)?;
+    writeln!(
+        out,
+        "test ({}): Brier {:.6} vs constant {:.6}; BCE {:.6} vs {:.6}",
+        test_ids, f.test.brier, f.test_constant.brier, f.test.bce, f.test_constant.bce
+    )?;
+    writeln!(out, "wrote {}/{{checkpoint.safetensors, curve.csv, curve.png, run.json}}", a.out.display())?;
+    Ok(())
+}

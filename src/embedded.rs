@@ -1,0 +1,11 @@
+//! The default prior, compiled into the binary so `aureole demo` needs no files.
+
+use std::path::Path;
+
+/// `checkpoints/prior.safetensors` at build time.
+static PRIOR: &[u8] = include_bytes!("../checkpoints/prior.safetensors");
+
+/// The embedded default prior, validated like any file.
+pub fn prior() -> Result<infer::Checkpoint, infer::CheckpointError> {
+    infer::Checkpoint::from_bytes(Path::new("<embedded checkpoints/prior.safetensors>"), PRIOR)
+}

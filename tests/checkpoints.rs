@@ -1,0 +1,177 @@
+//! Checkpoint files: every kind of damage is refused with an error that names it.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use datagen::tensorfile::{Tensor, Values, encode, parse_verified};
+use infer::{Checkpoint, Dense};
+
+fn good() -> Checkpoint {
+    let layers = vec![
+        Dense { inputs: 16, outputs: 4, weight: (0..64).map(|k| k as f32 * 0.01).collect(), bias: vec![0.1; 4] },
+        Dense { inputs: 4, outputs: 1, weight: vec![0.5, -0.5, 0.25, 1.0], bias: vec![0.0] },
+    ];
+    let mut m = BTreeMap::new();
+    m.insert("head".into(), "visibility-prior".into());
+    m.insert("generator_version".into(), datagen::scene::GENERATOR_VERSION.into());
+    m.insert("feature_names".into(), serde_json::to_string(&datagen::scene::FEATURE_NAMES).unwrap());
+    Checkpoint::new(layers, vec![0.0; 16], vec![1.0; 16], m).unwrap()
+}
+
+fn err_of(bytes: &[u8]) -> String {
+    Checkpoint::from_bytes(Path::new("ck.safetensors"), bytes).unwrap_err().to_string()
+}
+
+/// Re-encode `good()` after editing its tensors and metadata (with a fresh, valid checksum).
+fn edited(f: impl FnOnce(&mut Vec<(String, Vec<usize>, Vec<f32>)>, &mut BTreeMap<String, String>)) -> Vec<u8> {
+    let ck = good();
+    let (st, mut meta) = {
+        let b = ck.to_bytes();
+        let (st, m) = parse_verified(Path::new("x"), &b).unwrap();
+        let t: Vec<(String, Vec<usize>, Vec<f32>)> = st
+            .names()
+            .iter()
+            .map(|n| {
+                let v = st.tensor(n).unwrap();
+                (
+                    n.to_string(),
+                    v.shape().to_vec(),
+                    v.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect(),
+                )
+            })
+            .collect();
+        (t, m)
+    };
+    let mut st = st;
+    meta.remove("content_sha256");
+    f(&mut st, &mut meta);
+    let tensors: Vec<Tensor> =
+        st.iter().map(|(n, s, v)| Tensor { name: n, shape: s.clone(), data: Values::F32(v) }).collect();
+    encode(&tensors, &meta)
+}
+
+#[test]
+fn a_good_checkpoint_round_trips() {
+    let ck = good();
+    let back = Checkpoint::from_bytes(Path::new("x"), &ck.to_bytes()).unwrap();
+    assert_eq!(back.layers(), ck.layers());
+    assert_eq!(back.to_bytes(), ck.to_bytes());
+    assert_eq!(ck.parameters(), 64 + 4 + 4 + 1);
+    assert_eq!(ck.metadata()["architecture"], "16-4-1");
+}
+
+#[test]
+fn truncated_and_edited_files_are_refused() {
+    let b = good().to_bytes();
+    assert!(err_of(&b[..b.len() - 7]).contains("not a valid safetensors"));
+    assert!(err_of(&b[..3]).contains("not a valid safetensors"));
+    let mut flipped = b.clone();
+    let n = flipped.len() - 5;
+    flipped[n] ^= 0x40;
+    assert!(err_of(&flipped).contains("checksum mismatch"));
+}
+
+#[test]
+fn renamed_missing_and_extra_tensors_are_refused() {
+    let e = err_of(&edited(|t, _| t.iter_mut().find(|x| x.0 == "net.2.bias").unwrap().0 = "net.2.b".into()));
+    assert!(e.contains("net.2.bias") || e.contains("net.2.b"), "{e}");
+    let e = err_of(&edited(|t, _| t.retain(|x| x.0 != "input.std")));
+    assert!(e.contains("'input.std': missing"), "{e}");
+    let e = err_of(&edited(|t, _| t.push(("extra".into(), vec![1], vec![0.0]))));
+    assert!(e.contains("'extra': unexpected tensor"), "{e}");
+}
+
+#[test]
+fn wrong_shapes_and_dtypes_are_refused() {
+    let e = err_of(&edited(|t, _| {
+        let w = t.iter_mut().find(|x| x.0 == "net.0.weight").unwrap();
+        w.1 = vec![8, 8]; // 64 values, but 8 inputs where standardisation has 16
+    }));
+    assert!(e.contains("input.mean") || e.contains("net."), "{e}");
+    let e = err_of(&edited(|t, _| t.iter_mut().find(|x| x.0 == "net.2.bias").unwrap().1 = vec![1, 1]));
+    assert!(e.contains("net.2.bias"), "{e}");
+    // F64 instead of F32: rebuild that one tensor by hand.
+    let ck = good();
+    let (st, mut meta) = {
+        let b = ck.to_bytes();
+        let (st, m) = parse_verified(Path::new("x"), &b).unwrap();
+        (
+            st.names()
+                .iter()
+                .map(|n| (n.to_string(), st.tensor(n).unwrap().shape().to_vec(), st.tensor(n).unwrap().data().to_vec()))
+                .collect::<Vec<_>>(),
+            m,
+        )
+    };
+    meta.remove("content_sha256");
+    let f64s: Vec<f64> = vec![0.0; 16];
+    let f32s: Vec<Vec<f32>> = st
+        .iter()
+        .map(|(_, _, d)| d.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect())
+        .collect();
+    let tensors: Vec<Tensor> = st
+        .iter()
+        .zip(&f32s)
+        .map(|((n, s, _), v)| Tensor {
+            name: n,
+            shape: s.clone(),
+            data: if n == "input.mean" { Values::F64(&f64s) } else { Values::F32(v) },
+        })
+        .collect();
+    let e = err_of(&encode(&tensors, &meta));
+    assert!(e.contains("'input.mean': dtype F64, expected F32"), "{e}");
+}
+
+#[test]
+fn non_finite_weights_and_bad_scales_are_refused() {
+    let e = err_of(&edited(|t, _| t.iter_mut().find(|x| x.0 == "net.0.weight").unwrap().2[5] = f32::NAN));
+    assert!(e.contains("'net.0.weight' has an invalid value at index 5"), "{e}");
+    let e = err_of(&edited(|t, _| t.iter_mut().find(|x| x.0 == "net.2.bias").unwrap().2[0] = f32::INFINITY));
+    assert!(e.contains("net.2.bias"), "{e}");
+    let e = err_of(&edited(|t, _| t.iter_mut().find(|x| x.0 == "input.std").unwrap().2[3] = 0.0));
+    assert!(e.contains("'input.std' has an invalid value at index 3"), "{e}");
+}
+
+#[test]
+fn inconsistent_metadata_is_refused() {
+    let e = err_of(&edited(|_, m| {
+        m.insert("architecture".into(), "16-48-48-1".into());
+    }));
+    assert!(e.contains("'architecture'") && e.contains("16-4-1"), "{e}");
+    let e = err_of(&edited(|_, m| {
+        m.remove("feature_names");
+    }));
+    assert!(e.contains("'feature_names': missing"), "{e}");
+    let e = err_of(&edited(|_, m| {
+        m.insert("format".into(), "something-else".into());
+    }));
+    assert!(e.contains("'format'"), "{e}");
+    let e = err_of(&edited(|_, m| {
+        m.insert("format_version".into(), "99".into());
+    }));
+    assert!(e.contains("format_version"), "{e}");
+}
+
+#[test]
+fn the_shipped_prior_loads_and_is_sane() {
+    let ck =
+        Checkpoint::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/checkpoints/prior.safetensors"))).unwrap();
+    assert_eq!(ck.metadata()["architecture"], "16-48-48-1");
+    assert_eq!(ck.parameters(), 3217);
+    for key in [
+        "train_scene_ids",
+        "val_scene_ids",
+        "selected_epoch",
+        "validation_bce",
+        "train_dataset_sha256",
+        "val_dataset_sha256",
+        "seed",
+        "backend",
+        "command",
+        "train_mean_visibility",
+    ] {
+        assert!(ck.metadata().contains_key(key), "shipped checkpoint lacks '{key}'");
+    }
+    let p = ck.predict(&[0.0; 32]);
+    assert!(p.iter().all(|v| (0.0..=1.0).contains(v)));
+}

@@ -1,0 +1,191 @@
+//! burn training: determinism, exact resume, validation-based choice, and agreement between
+//! burn's forward and the burn-free `infer` path. All burn-using tests live in this one file so
+//! the suite links burn into one test binary.
+
+use datagen::oracle::{Sphere, clearance};
+use datagen::{RayDataset, SceneRange, Split, SplitPlan};
+use glam::DVec3;
+use train::{Augment, TrainConfig, TrainingData};
+
+fn tiny(augment: Augment) -> (TrainConfig, TrainingData) {
+    let cfg = TrainConfig {
+        epochs: 4,
+        rays_per_scene: 96,
+        train_ids: SceneRange::new(0, 7).unwrap(),
+        val_ids: SceneRange::new(48, 49).unwrap(),
+        hidden: vec![12, 12],
+        augment,
+        ..TrainConfig::paper()
+    };
+    let tr = RayDataset::generate("train", cfg.train_ids, cfg.rays_per_scene, || {}).unwrap();
+    let va = RayDataset::generate("val", cfg.val_ids, cfg.rays_per_scene, || {}).unwrap();
+    let data = TrainingData::new(&tr, &va, augment);
+    (cfg, data)
+}
+
+fn run(
+    cfg: &TrainConfig,
+    data: &TrainingData,
+    dir: Option<&std::path::Path>,
+    stop: Option<usize>,
+) -> Option<train::RunOutcome> {
+    train::train(cfg, data, dir, stop, |_, _| {}).unwrap()
+}
+
+#[test]
+fn same_seed_same_checkpoint_bytes_and_a_new_seed_differs() {
+    let (cfg, data) = tiny(Augment::Reflections);
+    let a = run(&cfg, &data, None, None).unwrap().checkpoint.to_bytes();
+    let b = run(&cfg, &data, None, None).unwrap().checkpoint.to_bytes();
+    assert_eq!(a, b);
+    let other = TrainConfig { seed: 2, ..cfg };
+    assert_ne!(run(&other, &data, None, None).unwrap().checkpoint.to_bytes(), a);
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_bytes() {
+    let (cfg, data) = tiny(Augment::None);
+    let whole = run(&cfg, &data, None, None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    assert!(run(&cfg, &data, Some(dir.path()), Some(2)).is_none(), "stopped after epoch 2");
+    let resumed = run(&cfg, &data, Some(dir.path()), None).unwrap();
+    assert_eq!(resumed.epochs_run_here, 2, "only epochs 3 and 4 run after the resume");
+    assert_eq!(resumed.checkpoint.to_bytes(), whole.checkpoint.to_bytes());
+    let strip = |c: &[train::EpochRecord]| c.iter().map(|r| (r.epoch, r.train_bce, r.val_bce)).collect::<Vec<_>>();
+    assert_eq!(strip(&resumed.curve), strip(&whole.curve), "curve identical apart from wall times");
+    // A different configuration refuses to resume someone else's state.
+    let dir2 = tempfile::tempdir().unwrap();
+    run(&cfg, &data, Some(dir2.path()), Some(1));
+    let other = TrainConfig { learning_rate: 5e-3, ..cfg };
+    let e = train::train(&other, &data, Some(dir2.path()), None, |_, _| {}).unwrap_err();
+    assert!(e.to_string().contains("different configuration"), "{e}");
+}
+
+#[test]
+fn the_checkpoint_is_the_epoch_with_the_lowest_validation_bce() {
+    let (cfg, data) = tiny(Augment::None);
+    let cfg = TrainConfig { epochs: 8, learning_rate: 1e-2, ..cfg };
+    let o = run(&cfg, &data, None, None).unwrap();
+    let best = o.curve.iter().min_by(|a, b| a.val_bce.partial_cmp(&b.val_bce).unwrap()).unwrap();
+    assert_eq!(o.selected_epoch, best.epoch);
+    assert_eq!(o.checkpoint.metadata()["selected_epoch"], best.epoch.to_string());
+    // The checkpoint really holds that epoch's weights: its validation BCE, recomputed by
+    // `infer`, matches the curve's entry for the selected epoch.
+    let va = RayDataset::generate("val", cfg.val_ids, cfg.rays_per_scene, || {}).unwrap();
+    let p = o.checkpoint.predict(&va.features);
+    let s = infer::metrics::score(&p, &va.label);
+    assert!((s.bce - best.val_bce).abs() < 1e-5, "{} vs {}", s.bce, best.val_bce);
+}
+
+/// f64 reference logits of standardised rows, and for each row a rigorous bound on the error of
+/// any f32 evaluation (summation in any order, with or without FMA): per layer
+/// `|δout| <= γ_{n+1} (|b| + Σ|w||a|) + Σ|w| |δin|`, `γ_k = k u / (1 - k u)`, `u = 2^-24`, ReLU
+/// 1-Lipschitz; input rounding of the f32 standardised values is the same on both paths.
+fn reference_with_bound(ck: &infer::Checkpoint, x: &[f32]) -> Vec<(f64, f64)> {
+    let u = 2f64.powi(-24);
+    let layers = ck.layers();
+    x.chunks_exact(16)
+        .map(|row| {
+            let mut a: Vec<f64> = row.iter().map(|&v| v as f64).collect();
+            let mut err = vec![0.0f64; 16];
+            for (k, l) in layers.iter().enumerate() {
+                let g = (l.inputs + 1) as f64 * u / (1.0 - (l.inputs + 1) as f64 * u);
+                let (mut na, mut ne) = (vec![0.0; l.outputs], vec![0.0; l.outputs]);
+                for o in 0..l.outputs {
+                    let w = &l.weight[o * l.inputs..(o + 1) * l.inputs];
+                    let s: f64 = l.bias[o] as f64 + w.iter().zip(&a).map(|(&w, &a)| w as f64 * a).sum::<f64>();
+                    let mag: f64 =
+                        (l.bias[o] as f64).abs() + w.iter().zip(&a).map(|(&w, &a)| (w as f64 * a).abs()).sum::<f64>();
+                    let prop: f64 = w.iter().zip(&err).map(|(&w, &e)| (w as f64).abs() * e).sum();
+                    let last = k + 1 == layers.len();
+                    na[o] = if last { s } else { s.max(0.0) };
+                    ne[o] = g * mag * (1.0 + 1e-9) + prop;
+                }
+                a = na;
+                err = ne;
+            }
+            (a[0], err[0])
+        })
+        .collect()
+}
+
+fn burn_vs_infer(file: &str) -> (f32, f64, f64) {
+    let path = format!("{}/checkpoints/{file}", env!("CARGO_MANIFEST_DIR"));
+    let ck = infer::Checkpoint::load(std::path::Path::new(&path)).unwrap();
+    let test = RayDataset::generate("test", SplitPlan::default().range(Split::Test), 1536, || {}).unwrap();
+    let device = burn::tensor::Device::flex();
+    let net = model::VisibilityPrior::from_dense(ck.layers(), &device);
+    assert_eq!(net.to_dense(), ck.layers(), "burn <-> checkpoint layout conversion is exact");
+    let mut x = vec![0.0f32; test.features.len()];
+    for (row, z) in test.features.chunks_exact(16).zip(x.chunks_exact_mut(16)) {
+        infer::standardize_into(row, ck.input_mean(), ck.input_std(), z);
+    }
+    let reference = reference_with_bound(&ck, &x);
+    let t = burn::tensor::Tensor::<2>::from_data(burn::tensor::TensorData::new(x, [test.rows(), 16]), &device);
+    let burn_p = burn::tensor::activation::sigmoid(net.forward(t)).into_data();
+    let burn_p = burn_p.as_slice::<f32>().unwrap();
+    let ours = ck.predict(&test.features);
+    let (mut worst, mut worst_ratio, mut widest) = (0.0f32, 0.0f64, 0.0f64);
+    for ((&b, &i), &(z, e)) in burn_p.iter().zip(&ours).zip(&reference) {
+        let p = 1.0 / (1.0 + (-z).exp());
+        // Sigmoid is 1/4-Lipschitz; each f32 sigmoid adds a few ulps of rounding.
+        let bound = 0.25 * e + 4.0 * f32::EPSILON as f64;
+        for got in [b as f64, i as f64] {
+            assert!((got - p).abs() <= bound, "{file}: |{got} - {p}| exceeds the f32 forward-error bound {bound:e}");
+        }
+        worst = worst.max((b - i).abs());
+        worst_ratio = worst_ratio.max((b - i).abs() as f64 / (2.0 * bound));
+        widest = widest.max(bound);
+    }
+    println!(
+        "{file}: max |burn - infer| = {worst:e}; largest per-row bound {widest:e}; worst ratio to 2*bound {worst_ratio:.3}"
+    );
+    (worst, worst_ratio, widest)
+}
+
+#[test]
+fn burn_and_infer_agree_on_the_whole_test_split() {
+    // The paper-protocol prior (logits within about ±12): agreement to 1e-6, as the issue asks
+    // and as the paper reports for NumPy vs PyTorch (1.19e-7).
+    let (worst, ..) = burn_vs_infer("prior-paper.safetensors");
+    assert!(worst <= 1e-6, "paper prior: max |burn - infer| = {worst:e}");
+    // The improved prior is sharper (logits up to ~50), so f32 rounding alone moves
+    // probabilities by several 1e-6 on either path; both stay inside the rigorous bound.
+    let (_, ratio, _) = burn_vs_infer("prior.safetensors");
+    assert!(ratio <= 1.0);
+}
+
+#[test]
+fn reflections_are_exact_symmetries_of_the_oracle() {
+    for id in 0..20 {
+        let s = datagen::Scene::generate(id);
+        for (i, j) in [(0, 0), (100, 5), (2047, 35), (1000, 17)] {
+            let p = datagen::scene::receiver_position(i);
+            let l = s.emitters[j].position;
+            let d = clearance(p, l, &s.spheres);
+            for (sx, sy) in [(-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
+                let f = |v: DVec3| DVec3::new(sx * v.x, sy * v.y, v.z);
+                let refl: Vec<Sphere> =
+                    s.spheres.iter().map(|q| Sphere { center: f(q.center), radius: q.radius }).collect();
+                assert_eq!(clearance(f(p), f(l), &refl).to_bits(), d.to_bits(), "scene {id} term ({i},{j})");
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_configurations_are_refused() {
+    let (cfg, data) = tiny(Augment::None);
+    for bad in [
+        TrainConfig { epochs: 0, ..cfg.clone() },
+        TrainConfig { learning_rate: f64::NAN, ..cfg.clone() },
+        TrainConfig { hidden: vec![0], ..cfg.clone() },
+    ] {
+        assert!(train::train(&bad, &data, None, None, |_, _| {}).is_err());
+    }
+    #[cfg(not(feature = "wgpu"))]
+    {
+        let w = TrainConfig { backend: train::Backend::Wgpu, ..cfg };
+        assert!(train::train(&w, &data, None, None, |_, _| {}).unwrap_err().to_string().contains("not available"));
+    }
+}

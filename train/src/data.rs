@@ -1,0 +1,130 @@
+//! From ray datasets to network inputs: standardisation (training-split statistics) and
+//! exact-symmetry augmentation.
+
+use datagen::dataset::FEATURES;
+use datagen::oracle::Sphere;
+use datagen::scene::{SPHERES, prior_features};
+use datagen::{RayDataset, SceneRange};
+use symmetry::transform;
+
+use crate::config::Augment;
+
+/// One split ready for a network: standardised f32 rows and 0/1 labels.
+#[derive(Clone, Debug)]
+pub struct PreparedSplit {
+    pub scenes: SceneRange,
+    /// Row-major `[rows, 16]`, standardised.
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    /// `content_sha256` of the dataset the rows came from.
+    pub dataset_sha256: String,
+}
+
+impl PreparedSplit {
+    pub fn rows(&self) -> usize {
+        self.y.len()
+    }
+}
+
+/// Training and validation inputs plus the standardisation that produced them.
+#[derive(Clone, Debug)]
+pub struct TrainingData {
+    pub train: PreparedSplit,
+    pub val: PreparedSplit,
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+    /// Mean visibility of the (unaugmented) training split: the constant predictor.
+    pub train_mean_visibility: f64,
+}
+
+/// Per-feature mean and standard deviation (population) of the training split, in f64, then
+/// rounded to f32. A constant feature gets scale 1 so standardisation never divides by zero.
+pub fn standardisation(train: &RayDataset) -> (Vec<f32>, Vec<f32>) {
+    let n = train.rows() as f64;
+    let mut mean = vec![0.0f64; FEATURES];
+    for row in train.features.chunks_exact(FEATURES) {
+        row.iter().zip(&mut mean).for_each(|(x, m)| *m += x);
+    }
+    mean.iter_mut().for_each(|m| *m /= n);
+    let mut var = vec![0.0f64; FEATURES];
+    for row in train.features.chunks_exact(FEATURES) {
+        for k in 0..FEATURES {
+            var[k] += (row[k] - mean[k]).powi(2);
+        }
+    }
+    let std = var.iter().map(|v| (v / n).sqrt()).map(|s| if s > 0.0 { s as f32 } else { 1.0 }).collect();
+    (mean.iter().map(|&m| m as f32).collect(), std)
+}
+
+mod symmetry {
+    //! Exact symmetries of a feature row: the floor plane's x and/or y axis negated for the
+    //! receiver, the emitter and every sphere centre; spheres then in canonical order, or in a
+    //! given slot order.
+    use super::*;
+
+    pub fn transform(row: &[f64], sx: f64, sy: f64, order: Option<[usize; SPHERES]>) -> [f64; FEATURES] {
+        let mut spheres: Vec<Sphere> = (0..SPHERES)
+            .map(|k| {
+                let s = &row[4 + 4 * k..8 + 4 * k];
+                Sphere { center: glam::DVec3::new(sx * s[0], sy * s[1], s[2]), radius: s[3] }
+            })
+            .collect();
+        spheres.sort_by(|a, b| {
+            [a.center.x, a.center.y, a.center.z, a.radius]
+                .partial_cmp(&[b.center.x, b.center.y, b.center.z, b.radius])
+                .expect("finite features")
+        });
+        if let Some(o) = order {
+            spheres = o.iter().map(|&k| spheres[k]).collect();
+        }
+        prior_features(
+            glam::DVec3::new(sx * row[0], sy * row[1], 0.0),
+            glam::DVec3::new(sx * row[2], sy * row[3], 0.0),
+            &spheres,
+        )
+    }
+}
+
+const REFLECTIONS: [(f64, f64); 4] = [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
+const ORDERS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
+
+/// Rows of `d` (optionally augmented), standardised with `mean`/`std`.
+pub fn prepare(d: &RayDataset, augment: Augment, mean: &[f32], std: &[f32], sha: String) -> PreparedSplit {
+    let variants: Vec<(f64, f64, Option<[usize; 3]>)> = match augment {
+        Augment::None => vec![(1.0, 1.0, None)],
+        Augment::Reflections => REFLECTIONS.iter().map(|&(sx, sy)| (sx, sy, None)).collect(),
+        Augment::Symmetries => {
+            REFLECTIONS.iter().flat_map(|&(sx, sy)| ORDERS.iter().map(move |&o| (sx, sy, Some(o)))).collect()
+        }
+    };
+    let mut x = Vec::with_capacity(d.rows() * variants.len() * FEATURES);
+    let mut y = Vec::with_capacity(d.rows() * variants.len());
+    let mut z = [0.0f32; FEATURES];
+    for &(sx, sy, order) in &variants {
+        for (row, &label) in d.features.chunks_exact(FEATURES).zip(&d.label) {
+            let r = if (sx, sy, order) == (1.0, 1.0, None) {
+                row.try_into().expect("16")
+            } else {
+                transform(row, sx, sy, order)
+            };
+            infer::standardize_into(&r, mean, std, &mut z);
+            x.extend_from_slice(&z);
+            y.push(label as f32);
+        }
+    }
+    PreparedSplit { scenes: d.scenes, x, y, dataset_sha256: sha }
+}
+
+impl TrainingData {
+    /// Standardise with training statistics; augment the training split only.
+    pub fn new(train: &RayDataset, val: &RayDataset, augment: Augment) -> Self {
+        let (mean, std) = standardisation(train);
+        TrainingData {
+            train: prepare(train, augment, &mean, &std, train.checksum()),
+            val: prepare(val, Augment::None, &mean, &std, val.checksum()),
+            train_mean_visibility: train.mean_visibility(),
+            mean,
+            std,
+        }
+    }
+}
