@@ -27,6 +27,9 @@ enum Command {
     Scene(cmd::scene::Args),
     Train(cmd::train::Args),
     Eval(cmd::eval::Args),
+    /// Run one of the paper's studies (E7, …): raw records, summary, table and figures.
+    #[command(subcommand)]
+    Study(cmd::study::Study),
 }
 
 fn main() -> std::process::ExitCode {
@@ -37,6 +40,7 @@ fn main() -> std::process::ExitCode {
         Command::Scene(a) => cmd::scene::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Study(s) => cmd::study::run(s),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -95,9 +95,64 @@ fn assert_png(p: &Path, w: u32, h: u32) {
 fn help_explains_every_subcommand() {
     let o = aureole(&["--help"]);
     let text = String::from_utf8_lossy(&o.stdout);
-    for sub in ["demo", "datagen", "scene"] {
+    for sub in ["demo", "datagen", "scene", "train", "eval", "study"] {
         assert!(text.contains(sub), "{text}");
     }
     let o = aureole(&["datagen", "--help"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("disjoint"));
+}
+
+#[test]
+fn train_resumes_after_interruption_and_eval_scores_it() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    let small =
+        ["--preset", "paper", "--epochs", "3", "--rays-per-scene", "64", "--train-ids", "0-5", "--hidden", "8,8"];
+    let args = |out: &Path, extra: &[&str]| {
+        let mut v = vec!["train", "--out", out.to_str().unwrap()];
+        v.extend_from_slice(&small);
+        v.extend_from_slice(extra);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |v: Vec<String>| aureole(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = run(args(&a, &[]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("selected epoch"));
+    for f in ["checkpoint.safetensors", "curve.csv", "curve.png", "run.json"] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+    assert_png(&a.join("curve.png"), 900, 560);
+    // Interrupted after epoch 1, then the same command again: the same checkpoint bytes.
+    let o = run(args(&b, &["--stop-after-epoch", "1"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!b.join("checkpoint.safetensors").exists());
+    let o = run(args(&b, &[]));
+    assert!(stderr(&o).contains("resuming"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
+        std::fs::read(b.join("checkpoint.safetensors")).unwrap()
+    );
+    // A finished run is not silently replaced.
+    assert_refused(&run(args(&a, &[])), "already holds a finished run");
+    assert_refused(&run(args(&a, &["--backend", "cuda"])), "unknown backend");
+    assert_refused(&run(args(&d.path().join("c"), &["--val-ids", "3-9"])), "overlap");
+
+    let ck = a.join("checkpoint.safetensors");
+    let o = aureole(&["eval", "--checkpoint", ck.to_str().unwrap(), "--split", "test"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("prior") && text.contains("constant") && text.contains("reliability"), "{text}");
+    // A damaged checkpoint is refused by eval with the reason.
+    let mut bytes = std::fs::read(&ck).unwrap();
+    bytes.truncate(bytes.len() - 10);
+    let bad = d.path().join("bad.safetensors");
+    std::fs::write(&bad, bytes).unwrap();
+    assert_refused(&aureole(&["eval", "--checkpoint", bad.to_str().unwrap()]), "not a valid safetensors");
+}
+
+#[test]
+fn eval_defaults_to_the_embedded_prior() {
+    let o = aureole(&["eval", "--split", "val"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("16-48-48-1 prior on val (scenes 48-55"));
 }

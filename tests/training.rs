@@ -189,3 +189,44 @@ fn bad_configurations_are_refused() {
         assert!(train::train(&w, &data, None, None, |_, _| {}).unwrap_err().to_string().contains("not available"));
     }
 }
+
+/// The shipped checkpoints are what `aureole train --preset …` makes, byte for byte (flex).
+/// The improved run takes about a minute on 2 cores.
+#[test]
+fn shipped_checkpoints_reproduce_byte_for_byte() {
+    for (file, cfg) in
+        [("prior-paper.safetensors", TrainConfig::paper()), ("prior.safetensors", TrainConfig::improved())]
+    {
+        let shipped = std::fs::read(format!("{}/checkpoints/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let plan = SplitPlan::new(cfg.train_ids, cfg.val_ids, SplitPlan::default().range(Split::Test)).unwrap();
+        let tr = RayDataset::generate("train", plan.range(Split::Train), cfg.rays_per_scene, || {}).unwrap();
+        let va = RayDataset::generate("val", plan.range(Split::Val), cfg.rays_per_scene, || {}).unwrap();
+        let data = TrainingData::new(&tr, &va, cfg.augment);
+        let ck = run(&cfg, &data, None, None).unwrap().checkpoint;
+        assert!(ck.to_bytes() == shipped, "{file} is not reproduced by `{}`", cfg.command());
+    }
+}
+
+/// wgpu (lavapipe without a GPU) trains the same model as the CPU: a handful of steps from the
+/// same initial weights and batches, compared weight by weight with flex. Built and run by CI
+/// with `--features wgpu`, so the backend cannot rot.
+#[cfg(feature = "wgpu")]
+#[test]
+fn wgpu_training_matches_the_cpu() {
+    let (cfg, data) = tiny(Augment::None);
+    let cfg = TrainConfig { epochs: 2, batch_size: 64, ..cfg };
+    let cpu = run(&cfg, &data, None, None).unwrap();
+    let gpu = run(&TrainConfig { backend: train::Backend::Wgpu, ..cfg.clone() }, &data, None, None).unwrap();
+    let steps = 2 * data.train.rows().div_ceil(64);
+    let mut worst = 0.0f32;
+    for (a, b) in cpu.checkpoint.layers().iter().zip(gpu.checkpoint.layers()) {
+        for (x, y) in a.weight.iter().zip(&b.weight).chain(a.bias.iter().zip(&b.bias)) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    println!("wgpu vs flex after {steps} Adam steps: max |Δw| = {worst:e}");
+    assert!(worst < 1e-3, "wgpu drifted from the CPU: max |Δw| = {worst:e} after {steps} steps");
+    for (a, b) in cpu.curve.iter().zip(&gpu.curve) {
+        assert!((a.val_bce - b.val_bce).abs() < 1e-4, "epoch {}: val BCE {} vs {}", a.epoch, a.val_bce, b.val_bce);
+    }
+}

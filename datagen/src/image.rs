@@ -54,6 +54,20 @@ pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
     Image { width: w, height: h, rgb }
 }
 
+/// An image of per-receiver linear radiance (the 32 x 64 grid), each cell `scale` pixels wide,
+/// tone-mapped exactly as [`render`] does.
+pub fn from_receiver_radiance(radiance: &[crate::scene::Rgb], scale: usize) -> Image {
+    let (h, w) = (ROWS * scale, COLS * scale);
+    let mut rgb = vec![0u8; h * w * 3];
+    for row in 0..h {
+        for col in 0..w {
+            let px = radiance[(row / scale) * COLS + col / scale].map(srgb);
+            rgb[(row * w + col) * 3..(row * w + col) * 3 + 3].copy_from_slice(&px);
+        }
+    }
+    Image { width: w, height: h, rgb }
+}
+
 /// Tile images (all the same size) into a sheet `columns` wide with a `gap`-pixel dark border.
 pub fn contact_sheet(tiles: &[Image], columns: usize, gap: usize) -> Image {
     let (tw, th) = (tiles[0].width, tiles[0].height);

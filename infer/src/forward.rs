@@ -1,13 +1,16 @@
 //! The forward kernel: standardise, then dense layers with ReLU, one logit, sigmoid.
 //!
-//! Rows are processed in blocks of [`BLOCK`]. For each block the activations live in a small
-//! buffer allocated once per call, and each layer's inner loop runs over a contiguous row of the transposed weight
-//! `[in, out]`, which the compiler vectorises (no gathers, no allocation per row).
+//! A register-blocked micro-kernel computes [`ROWS`] rows x 16 outputs at a time from the
+//! transposed weight `[in, out]`, so each weight vector loaded serves four rows and the
+//! accumulators stay in registers. Every output is summed in the same order (bias, then inputs
+//! 0, 1, 2, ...) whatever the blocking and whatever the instruction set, and no FMA is used:
+//! results are bit-identical on every x86-64 CPU, with or without AVX2 (detected at run time),
+//! so study records do not depend on the machine.
 
 use crate::checkpoint::Checkpoint;
 
-const BLOCK: usize = 8;
-
+/// Rows per micro-kernel call.
+const ROWS: usize = 4;
 /// `z = (x - mean) / std` in f32: the exact standardisation training uses, so both see
 /// bit-identical inputs.
 #[inline]
@@ -20,6 +23,132 @@ pub fn standardize_into(x: &[f64], mean: &[f32], std: &[f32], out: &mut [f32]) {
 #[inline]
 fn sigmoid(z: f32) -> f32 {
     1.0 / (1.0 + (-z).exp())
+}
+
+/// Outputs `[from, from + L * k)` of one dense layer for `ROWS` rows, `L` outputs at a time;
+/// returns where it stopped. `srcs[r]` are the rows' inputs, `w` is `[in, out]`.
+#[inline(always)]
+fn dense_lanes<const L: usize>(
+    srcs: [&[f32]; ROWS],
+    dst: &mut [f32],
+    width: usize,
+    w: &[f32],
+    bias: &[f32],
+    no: usize,
+    from: usize,
+    relu: bool,
+) -> usize {
+    let ni = srcs[0].len();
+    let mut ob = from;
+    while ob + L <= no {
+        let mut acc = [[0.0f32; L]; ROWS];
+        for a in acc.iter_mut() {
+            a.copy_from_slice(&bias[ob..ob + L]);
+        }
+        for i in 0..ni {
+            let wv: &[f32; L] = w[i * no + ob..i * no + ob + L].try_into().expect("L lanes");
+            let xs = [srcs[0][i], srcs[1][i], srcs[2][i], srcs[3][i]];
+            for (a, &x) in acc.iter_mut().zip(&xs) {
+                for k in 0..L {
+                    a[k] += x * wv[k];
+                }
+            }
+        }
+        for (r, a) in acc.iter().enumerate() {
+            let d = &mut dst[r * width + ob..r * width + ob + L];
+            for k in 0..L {
+                d[k] = if relu { a[k].max(0.0) } else { a[k] };
+            }
+        }
+        ob += L;
+    }
+    ob
+}
+
+/// One dense layer for `ROWS` rows: `dst[r] = relu?(bias + src[r] · W)`, rows `width` apart.
+/// Portable path: blocks of 8 outputs, then single outputs.
+#[inline(always)]
+fn dense_block(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize, relu: bool) {
+    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, 0, relu);
+    dense_tail(srcs, dst, width, w, bias, no, o, relu);
+}
+
+/// Outputs `from..no` one at a time (same summation order as the blocked paths).
+#[inline(always)]
+fn dense_tail(
+    srcs: [&[f32]; ROWS],
+    dst: &mut [f32],
+    width: usize,
+    w: &[f32],
+    bias: &[f32],
+    no: usize,
+    from: usize,
+    relu: bool,
+) {
+    let ni = srcs[0].len();
+    for o in from..no {
+        for (r, x) in srcs.iter().enumerate() {
+            let mut s = bias[o];
+            for i in 0..ni {
+                s += x[i] * w[i * no + o];
+            }
+            dst[r * width + o] = if relu { s.max(0.0) } else { s };
+        }
+    }
+}
+
+/// AVX2 path: 4 rows x 16 outputs in eight 256-bit accumulators, `acc = acc + x * w` as a
+/// separate multiply and add (never FMA), so every output is the same f32 computation, in the
+/// same order, as on the portable path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dense_block_avx2(
+    src: &[f32],
+    dst: &mut [f32],
+    width: usize,
+    w: &[f32],
+    bias: &[f32],
+    ni: usize,
+    no: usize,
+    relu: bool,
+) {
+    use std::arch::x86_64::*;
+    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    assert!(w.len() >= ni * no && bias.len() >= no && dst.len() >= (ROWS - 1) * width + no);
+    let mut ob = 0;
+    // SAFETY: every load and store below stays inside `w`, `bias` and `dst` (asserted lengths;
+    // `ob + 16 <= no`), and unaligned loads/stores are used throughout.
+    unsafe {
+        let zero = _mm256_setzero_ps();
+        while ob + 16 <= no {
+            let (b0, b1) = (_mm256_loadu_ps(bias.as_ptr().add(ob)), _mm256_loadu_ps(bias.as_ptr().add(ob + 8)));
+            let mut acc = [[b0, b1]; ROWS];
+            for i in 0..ni {
+                let wp = w.as_ptr().add(i * no + ob);
+                let (w0, w1) = (_mm256_loadu_ps(wp), _mm256_loadu_ps(wp.add(8)));
+                for r in 0..ROWS {
+                    let x = _mm256_set1_ps(*srcs[r].get_unchecked(i));
+                    acc[r][0] = _mm256_add_ps(acc[r][0], _mm256_mul_ps(x, w0));
+                    acc[r][1] = _mm256_add_ps(acc[r][1], _mm256_mul_ps(x, w1));
+                }
+            }
+            for (r, a) in acc.iter().enumerate() {
+                let (mut a0, mut a1) = (a[0], a[1]);
+                if relu {
+                    // max(a, 0) with a non-NaN: the same value as f32::max(a, 0.0).
+                    a0 = _mm256_max_ps(a0, zero);
+                    a1 = _mm256_max_ps(a1, zero);
+                }
+                let dp = dst.as_mut_ptr().add(r * width + ob);
+                _mm256_storeu_ps(dp, a0);
+                _mm256_storeu_ps(dp.add(8), a1);
+            }
+            ob += 16;
+        }
+    }
+    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, ob, relu);
+    dense_tail(srcs, dst, width, w, bias, no, o, relu);
 }
 
 impl Checkpoint {
@@ -44,40 +173,114 @@ impl Checkpoint {
     }
 
     fn forward_into(&self, features: &[f64], out: &mut [f32], probabilities: bool) {
+        assert_eq!(
+            features.len(),
+            out.len() * self.inputs(),
+            "features must hold {} values per output row",
+            self.inputs()
+        );
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        self.forward_with(features, out, probabilities, avx2)
+    }
+
+    fn forward_with(&self, features: &[f64], out: &mut [f32], probabilities: bool, avx2: bool) {
         let n_in = self.inputs();
-        assert_eq!(features.len(), out.len() * n_in, "features must hold {n_in} values per output row");
-        // Activations of one block, `BLOCK` rows of `width` lanes; allocated once per call.
+        // Activations of one block of ROWS rows, `width` lanes each; allocated once per call.
         let width = self.layers.iter().map(|l| l.outputs.max(l.inputs)).max().unwrap_or(0);
-        let mut a = vec![0.0f32; BLOCK * width];
-        let mut b = vec![0.0f32; BLOCK * width];
+        let mut a = vec![0.0f32; ROWS * width];
+        let mut b = vec![0.0f32; ROWS * width];
         let last = self.layers.len() - 1;
-        for (chunk, outs) in features.chunks(BLOCK * n_in).zip(out.chunks_mut(BLOCK)) {
+        for (chunk, outs) in features.chunks(ROWS * n_in).zip(out.chunks_mut(ROWS)) {
             let rows = outs.len();
-            for r in 0..rows {
-                let x = &chunk[r * n_in..(r + 1) * n_in];
+            for r in 0..ROWS {
+                // A short final block repeats its last row; the extra results are discarded.
+                let x = &chunk[r.min(rows - 1) * n_in..(r.min(rows - 1) + 1) * n_in];
                 standardize_into(x, &self.input_mean, &self.input_std, &mut a[r * width..r * width + n_in]);
             }
             for (k, layer) in self.layers.iter().enumerate() {
-                let w = &self.transposed[k];
-                let (ni, no) = (layer.inputs, layer.outputs);
-                for r in 0..rows {
-                    let src = &a[r * width..r * width + ni];
-                    let dst = &mut b[r * width..r * width + no];
-                    dst.copy_from_slice(&layer.bias);
-                    for (i, &x) in src.iter().enumerate() {
-                        for (d, &wv) in dst.iter_mut().zip(&w[i * no..(i + 1) * no]) {
-                            *d += x * wv;
-                        }
-                    }
-                    if k < last {
-                        dst.iter_mut().for_each(|v| *v = v.max(0.0));
-                    }
+                let (w, bias, ni, no, relu) =
+                    (&self.transposed[k][..], &layer.bias[..], layer.inputs, layer.outputs, k < last);
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: `avx2` is only true when the CPU supports AVX2.
+                    unsafe { dense_block_avx2(&a, &mut b, width, w, bias, ni, no, relu) };
+                    std::mem::swap(&mut a, &mut b);
+                    continue;
                 }
+                dense_block(&a, &mut b, width, w, bias, ni, no, relu);
                 std::mem::swap(&mut a, &mut b);
             }
             for r in 0..rows {
                 let z = a[r * width];
                 outs[r] = if probabilities { sigmoid(z) } else { z };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Dense;
+    use datagen::rng::{SceneRng, Stream};
+    use std::collections::BTreeMap;
+
+    fn random_checkpoint(widths: &[usize], seed: &str) -> Checkpoint {
+        let mut rng = SceneRng::new(seed, Stream::Labels);
+        let layers = widths
+            .windows(2)
+            .map(|w| Dense {
+                inputs: w[0],
+                outputs: w[1],
+                weight: (0..w[0] * w[1]).map(|_| rng.range(-1.0, 1.0) as f32).collect(),
+                bias: (0..w[1]).map(|_| rng.range(-0.5, 0.5) as f32).collect(),
+            })
+            .collect();
+        let mean = (0..widths[0]).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let std = (0..widths[0]).map(|_| rng.range(0.5, 2.0) as f32).collect();
+        let mut m = BTreeMap::new();
+        m.insert("head".into(), "test".into());
+        m.insert("generator_version".into(), "test".into());
+        m.insert("feature_names".into(), serde_json::to_string(&vec!["f"; widths[0]]).unwrap());
+        Checkpoint::new(layers, mean, std, m).unwrap()
+    }
+
+    /// The plainest possible f32 forward: one row, outputs summed bias-first in input order.
+    fn naive(ck: &Checkpoint, x: &[f64]) -> f32 {
+        let mut a = vec![0.0f32; ck.inputs()];
+        standardize_into(x, ck.input_mean(), ck.input_std(), &mut a);
+        for (k, l) in ck.layers().iter().enumerate() {
+            a = (0..l.outputs)
+                .map(|o| {
+                    let mut s = l.bias[o];
+                    for i in 0..l.inputs {
+                        s += a[i] * l.weight[o * l.inputs + i];
+                    }
+                    if k + 1 < ck.layers().len() { s.max(0.0) } else { s }
+                })
+                .collect();
+        }
+        sigmoid(a[0])
+    }
+
+    #[test]
+    fn blocked_kernel_is_bit_identical_to_the_naive_forward() {
+        for widths in [vec![16, 48, 48, 1], vec![16, 12, 5, 1], vec![16, 8, 8, 1], vec![16, 96, 96, 1], vec![3, 1]] {
+            let ck = random_checkpoint(&widths, &format!("{widths:?}"));
+            let mut rng = SceneRng::new("rows", Stream::Labels);
+            for rows in [1, 3, 4, 5, 37] {
+                let x: Vec<f64> = (0..rows * ck.inputs()).map(|_| rng.range(-4.0, 4.0)).collect();
+                let fast = ck.predict(&x);
+                let mut generic = vec![0.0; rows];
+                ck.forward_with(&x, &mut generic, true, false);
+                for r in 0..rows {
+                    let want = naive(&ck, &x[r * ck.inputs()..(r + 1) * ck.inputs()]);
+                    assert_eq!(fast[r].to_bits(), want.to_bits(), "{widths:?} row {r} of {rows}");
+                    assert_eq!(generic[r].to_bits(), want.to_bits(), "generic path, {widths:?} row {r}");
+                }
             }
         }
     }

@@ -4,6 +4,7 @@ pub mod datagen;
 pub mod demo;
 pub mod eval;
 pub mod scene;
+pub mod study;
 pub mod train;
 
 use indicatif::{ProgressBar, ProgressStyle};

@@ -1,0 +1,255 @@
+//! `aureole study …`: the paper's experiments as commands that write raw records, a summary,
+//! a markdown table and figures.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use datagen::{SceneRange, Split, SplitPlan};
+use train::{Augment, TrainConfig};
+
+use super::train::run_into;
+use crate::figures::{self, Marker, Series};
+
+#[derive(clap::Subcommand)]
+pub enum Study {
+    E7(E7Args),
+}
+
+pub fn run(s: Study) -> Result<()> {
+    match s {
+        Study::E7(a) => e7(a),
+    }
+}
+
+/// E7: train and select the prior (paper §29.4), then beyond the paper.
+///
+/// Runs, each a full `aureole train` run in its own subdirectory of --out (finished runs are
+/// reused, interrupted ones resume): the paper protocol; the improved recipe (exact symmetry
+/// augmentation, the shipped default); a data-scaling curve with the paper recipe on 48, 192
+/// and 768 training scenes (ids 1000-1047, 1000-1191, 1000-1767, nested); and a width sweep of
+/// the improved recipe with 8, 16, 48 and 96 hidden units per layer, recording test Brier,
+/// parameter count and single-core inference throughput. Writes e7.csv (one row per run),
+/// e7.json, e7.md and figures e7-curves.png, e7-scaling.png, e7-width.png. About 6 minutes on
+/// 2 cores.
+#[derive(clap::Args)]
+pub struct E7Args {
+    /// Output directory.
+    #[arg(long, default_value = "studies/e7")]
+    out: PathBuf,
+    /// Retrain runs that already finished.
+    #[arg(long)]
+    force: bool,
+    /// Only the paper and improved runs (skip scaling and width sweep).
+    #[arg(long)]
+    quick: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Row {
+    run: String,
+    recipe: String,
+    train_scenes: usize,
+    train_ids: String,
+    hidden: String,
+    parameters: usize,
+    selected_epoch: usize,
+    epochs: usize,
+    val_bce: f64,
+    test_bce: f64,
+    test_brier: f64,
+    constant_test_bce: f64,
+    constant_test_brier: f64,
+    brier_reduction_vs_constant: f64,
+    train_seconds: f64,
+    /// Median single-thread evaluations per second of the test split through `infer`.
+    infer_evals_per_second: f64,
+}
+
+/// Median evaluations/s of `ck` on `features` (one thread, 15 repetitions).
+fn throughput(ck: &infer::Checkpoint, features: &[f64]) -> f64 {
+    let rows = features.len() / 16;
+    let mut out = vec![0.0f32; rows];
+    let mut t: Vec<f64> = (0..15)
+        .map(|_| {
+            let t0 = Instant::now();
+            ck.predict_into(features, &mut out);
+            std::hint::black_box(&out);
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    rows as f64 / t[t.len() / 2]
+}
+
+fn e7(a: E7Args) -> Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let test_ids = SplitPlan::default().range(Split::Test);
+    let test = datagen::RayDataset::generate("test", test_ids, datagen::dataset::RAYS_PER_SCENE, || {})?;
+    let paper = TrainConfig::paper();
+    let improved = TrainConfig::improved();
+    let scaled =
+        |n: u32| TrainConfig { train_ids: SceneRange { first: 1000, last: 1000 + n - 1 }, ..TrainConfig::paper() };
+    let wide = |h: usize| TrainConfig { hidden: vec![h, h], ..TrainConfig::improved() };
+    let mut plan: Vec<(&str, TrainConfig)> = vec![("paper", paper), ("improved", improved)];
+    if !a.quick {
+        plan.extend([("scale-48", scaled(48)), ("scale-192", scaled(192)), ("scale-768", scaled(768))]);
+        plan.extend([("width-8", wide(8)), ("width-16", wide(16)), ("width-96", wide(96))]);
+    }
+    let mut rows = Vec::new();
+    let mut curves = Vec::new();
+    for (k, (name, cfg)) in plan.iter().enumerate() {
+        let dir = a.out.join(name);
+        eprintln!("[{}/{}] {name}: {}", k + 1, plan.len(), cfg.command());
+        let finished = dir.join("checkpoint.safetensors").exists() && !a.force;
+        if !finished {
+            run_into(cfg, test_ids, None, &dir, a.force, None, false)?;
+        }
+        rows.push(summarise(name, cfg, &dir, &test)?);
+        if *name == "paper" || *name == "improved" {
+            curves.push((name.to_string(), read_curve(&dir)?));
+        }
+    }
+    write_outputs(&a.out, &rows, &curves)
+}
+
+fn read_curve(dir: &Path) -> Result<Vec<(f64, f64, bool)>> {
+    let mut r = csv::Reader::from_path(dir.join("curve.csv"))?;
+    let mut out = Vec::new();
+    for rec in r.records() {
+        let rec = rec?;
+        out.push((rec[0].parse()?, rec[2].parse()?, &rec[5] == "1"));
+    }
+    Ok(out)
+}
+
+fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDataset) -> Result<Row> {
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json"))?)?;
+    let ck = infer::Checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    let recipe = match cfg.augment {
+        Augment::None => "paper (no augmentation)",
+        Augment::Reflections => "reflections",
+        Augment::Symmetries => "symmetries (reflections x slot orders)",
+    };
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let (tb, cb) = (f(&run["test"]["brier"]), f(&run["test_constant"]["brier"]));
+    Ok(Row {
+        run: name.into(),
+        recipe: recipe.into(),
+        train_scenes: cfg.train_ids.len(),
+        train_ids: cfg.train_ids.to_string(),
+        hidden: cfg.hidden.iter().map(|h| h.to_string()).collect::<Vec<_>>().join("-"),
+        parameters: ck.parameters(),
+        selected_epoch: run["selected_epoch"].as_u64().unwrap_or(0) as usize,
+        epochs: cfg.epochs,
+        val_bce: f(&run["validation"]["bce"]),
+        test_bce: f(&run["test"]["bce"]),
+        test_brier: tb,
+        constant_test_bce: f(&run["test_constant"]["bce"]),
+        constant_test_brier: cb,
+        brier_reduction_vs_constant: 1.0 - tb / cb,
+        train_seconds: f(&run["train_seconds"]),
+        infer_evals_per_second: throughput(&ck, &test.features),
+    })
+}
+
+fn write_outputs(out: &Path, rows: &[Row], curves: &[(String, Vec<(f64, f64, bool)>)]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    datagen::tensorfile::write_atomic(&out.join("e7.csv"), &w.into_inner()?, true)?;
+    datagen::tensorfile::write_atomic(&out.join("e7.json"), serde_json::to_string_pretty(&rows)?.as_bytes(), true)?;
+
+    let mut md = String::from(
+        "| run | recipe | train scenes | hidden | params | selected epoch | test BCE | test Brier | constant Brier | Brier reduction | train s | infer evals/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        md += &format!(
+            "| {} | {} | {} ({}) | {} | {} | {} of {} | {:.4} | {:.4} | {:.4} | {:.1}% | {:.1} | {:.2e} |\n",
+            r.run,
+            r.recipe,
+            r.train_scenes,
+            r.train_ids,
+            r.hidden,
+            r.parameters,
+            r.selected_epoch,
+            r.epochs,
+            r.test_bce,
+            r.test_brier,
+            r.constant_test_brier,
+            100.0 * r.brier_reduction_vs_constant,
+            r.train_seconds,
+            r.infer_evals_per_second
+        );
+    }
+    datagen::tensorfile::write_atomic(&out.join("e7.md"), md.as_bytes(), true)?;
+    println!("{md}");
+
+    let colors = [figures::BLUE, figures::ORANGE];
+    let series: Vec<Series> = curves
+        .iter()
+        .zip(colors)
+        .map(|((n, c), color)| Series { name: n, points: c.iter().map(|p| (p.0, p.1)).collect(), color })
+        .collect();
+    let sel = curves.iter().find(|c| c.0 == "paper").and_then(|c| c.1.iter().find(|p| p.2)).map(|p| p.0);
+    figures::line_chart(
+        &out.join("e7-curves.png"),
+        "E7: validation BCE per epoch (paper protocol vs symmetry augmentation)",
+        "epoch",
+        "validation BCE (nats)",
+        &series,
+        sel.map(|x| Marker { x, label: "paper protocol: selected epoch" }),
+        true,
+    )?;
+    let scale: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.run.starts_with("scale-"))
+        .map(|r| ((r.train_scenes as f64).log2(), r.test_brier))
+        .collect();
+    if !scale.is_empty() {
+        let constant = rows[0].constant_test_brier;
+        figures::line_chart(
+            &out.join("e7-scaling.png"),
+            "E7: test Brier vs training scenes (paper recipe)",
+            "log2(training scenes)",
+            "test Brier",
+            &[
+                Series { name: "prior, paper recipe", points: scale.clone(), color: figures::BLUE },
+                Series {
+                    name: "constant predictor",
+                    points: scale.iter().map(|p| (p.0, constant)).collect(),
+                    color: figures::GREY,
+                },
+                Series {
+                    name: "improved recipe, 48 scenes",
+                    points: scale
+                        .iter()
+                        .map(|p| (p.0, rows.iter().find(|r| r.run == "improved").map_or(f64::NAN, |r| r.test_brier)))
+                        .collect(),
+                    color: figures::GREEN,
+                },
+            ],
+            None,
+            true,
+        )?;
+    }
+    let mut width: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.run.starts_with("width-") || r.run == "improved")
+        .map(|r| ((r.parameters as f64).log2(), r.test_brier))
+        .collect();
+    width.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if width.len() > 1 {
+        figures::line_chart(
+            &out.join("e7-width.png"),
+            "E7: test Brier vs parameters (improved recipe, widths 8/16/48/96)",
+            "log2(parameters)",
+            "test Brier",
+            &[Series { name: "improved recipe", points: width, color: figures::RED }],
+            None,
+            true,
+        )?;
+    }
+    Ok(())
+}
