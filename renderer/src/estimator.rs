@@ -1,0 +1,157 @@
+//! The per-receiver estimator behind the fixed correction boundary (paper §19.4, P11/R1).
+//!
+//! For one receiver, a control `h_j` (RGB, per term) and a full-support proposal `q_j` are
+//! **frozen** in a [`Frozen`] before any draw. Term indices are then drawn from `q` by inverse
+//! CDF of caller-supplied uniforms (common random numbers across methods); only those terms are
+//! traced, through a [`PhysicalQueries`] that pays for each query; and the output is
+//!
+//! `Y = H + (1/n) Σ_k (f_{J_k} - h_{J_k}) / q_{J_k}`,  `H = Σ_j h_j`   (R1)
+//!
+//! unbiased for `I = Σ_j f_j` whatever `h` is. The types enforce the contract:
+//! - `Frozen` has no mutators, so the control cannot be refitted on its own batch;
+//! - a [`Batch`] can only come from [`Frozen::sample`] (which queries) and is consumed by
+//!   [`Frozen::correct`]; its observations are handed back for memory commits only after;
+//! - construction refuses zero or non-finite proposal mass on any term with nonzero `b`
+//!   (an unresolved term without support would make R1 biased);
+//! - exact references never enter here: risk audits ([`crate::audit`]) take them separately.
+
+use crate::Rgb;
+
+/// Why a frozen problem was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EstimatorError {
+    /// A term that can contribute has no proposal mass.
+    #[error("term {term} has nonzero contribution but proposal mass {mass}: every unresolved term needs support")]
+    NoSupport { term: usize, mass: f64 },
+    /// Controls, contributions or proposal weights are not finite.
+    #[error("non-finite control or proposal at term {term}")]
+    NonFinite { term: usize },
+    /// No term can be drawn at all.
+    #[error("empty proposal")]
+    Empty,
+}
+
+/// The fresh physical answers an estimator may use: one exact visibility per query, paid for.
+pub trait PhysicalQueries {
+    /// Exact visibility of term `j` of the current receiver (a shadow ray).
+    fn query(&mut self, j: usize) -> bool;
+}
+
+/// Control and proposal of one receiver, frozen before the draws they correct.
+#[derive(Clone, Debug)]
+pub struct Frozen {
+    b: Vec<Rgb>,
+    h: Vec<Rgb>,
+    q: Vec<f64>,
+    cdf: Vec<f64>,
+    sum_h: Rgb,
+}
+
+/// One exact observation of a term: its index and visibility.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    pub term: usize,
+    pub visible: bool,
+}
+
+/// Draws made from one [`Frozen`] problem; only [`Frozen::correct`] can read their values.
+#[derive(Debug)]
+pub struct Batch {
+    draws: Vec<Observation>,
+}
+
+impl Batch {
+    /// The observations, for memory commits after the estimate was formed.
+    pub fn observations(&self) -> &[Observation] {
+        &self.draws
+    }
+}
+
+impl Frozen {
+    /// Freeze the control `h_j = b_j * vhat_j` (`vhat` in [0, 1], a fallible guess of
+    /// visibility) and the proposal `q ∝ weights` over the receiver's terms. `b` are the
+    /// engine's current unoccluded contributions.
+    pub fn new(b: Vec<Rgb>, vhat: &[f64], weights: &[f64]) -> Result<Self, EstimatorError> {
+        let h: Vec<Rgb> = b.iter().zip(vhat).map(|(b, &v)| b.map(|x| x * v)).collect();
+        Self::with_control(b, h, weights)
+    }
+
+    /// As [`Frozen::new`] with an arbitrary RGB control (adversarial controls included).
+    pub fn with_control(b: Vec<Rgb>, h: Vec<Rgb>, weights: &[f64]) -> Result<Self, EstimatorError> {
+        assert_eq!(b.len(), h.len(), "one control per term");
+        assert_eq!(b.len(), weights.len(), "one proposal weight per term");
+        let total: f64 = weights.iter().sum();
+        if !(total > 0.0) || !total.is_finite() {
+            return Err(EstimatorError::Empty);
+        }
+        let mut cdf = Vec::with_capacity(weights.len());
+        let mut acc = 0.0;
+        let mut q = Vec::with_capacity(weights.len());
+        for (j, &w) in weights.iter().enumerate() {
+            if !w.is_finite() || w < 0.0 || h[j].iter().chain(&b[j]).any(|x| !x.is_finite()) {
+                return Err(EstimatorError::NonFinite { term: j });
+            }
+            // A term with b == 0 contributes exactly zero (never sampled, never stored); any
+            // other term, resolved or not, must be reachable by the proposal.
+            let contributes = b[j].iter().any(|&x| x != 0.0) || h[j].iter().any(|&x| x != 0.0);
+            if contributes && w == 0.0 {
+                return Err(EstimatorError::NoSupport { term: j, mass: w });
+            }
+            q.push(w / total);
+            acc += w / total;
+            cdf.push(acc);
+        }
+        let sum_h = h.iter().fold([0.0; 3], |s, x| [s[0] + x[0], s[1] + x[1], s[2] + x[2]]);
+        Ok(Frozen { b, h, q, cdf, sum_h })
+    }
+
+    /// `H = Σ h_j`: the plug-in output of this control.
+    pub fn control_sum(&self) -> Rgb {
+        self.sum_h
+    }
+    pub fn proposal(&self) -> &[f64] {
+        &self.q
+    }
+    pub fn control(&self) -> &[Rgb] {
+        &self.h
+    }
+    pub fn contributions(&self) -> &[Rgb] {
+        &self.b
+    }
+
+    /// The term a uniform `u ∈ [0, 1)` selects (inverse CDF; terms with q = 0 are never hit).
+    pub fn term_for(&self, u: f64) -> usize {
+        let k = self.cdf.partition_point(|&c| c <= u);
+        // Rounding can leave the last cdf entry a hair below 1: fall back to the last term
+        // with mass.
+        let k = k.min(self.cdf.len() - 1);
+        if self.q[k] > 0.0 { k } else { (0..=k).rev().find(|&j| self.q[j] > 0.0).expect("some mass") }
+    }
+
+    /// Draw one term per uniform and query its exact visibility (iid draws from the frozen q).
+    pub fn sample(&self, uniforms: &[f64], oracle: &mut impl PhysicalQueries) -> Batch {
+        let draws = uniforms
+            .iter()
+            .map(|&u| {
+                let term = self.term_for(u);
+                Observation { term, visible: oracle.query(term) }
+            })
+            .collect();
+        Batch { draws }
+    }
+
+    /// R1: `H + mean_k (f_J - h_J) / q_J`, with `f_J = b_J v_J` from the batch's fresh queries.
+    /// With an empty batch this is the plug-in `H`.
+    pub fn correct(&self, batch: &Batch) -> Rgb {
+        let mut y = self.sum_h;
+        let n = batch.draws.len() as f64;
+        for o in &batch.draws {
+            let (b, h, q) = (self.b[o.term], self.h[o.term], self.q[o.term]);
+            let v = o.visible as u8 as f64;
+            for c in 0..3 {
+                y[c] += (b[c] * v - h[c]) / (q * n);
+            }
+        }
+        y
+    }
+}

@@ -1,0 +1,19 @@
+//! # renderer: fallible controls behind the fixed correction boundary
+//!
+//! **Invariants**
+//! - A control and a proposal are frozen ([`estimator::Frozen`]) before the draws they correct;
+//!   nothing refits on its own batch, and memory is committed only after the estimate.
+//! - The estimator reads only physical answers it paid a query for ([`estimator::PhysicalQueries`]);
+//!   exact references and risks live on the audit path ([`audit`]), never online.
+//! - Every term that can contribute has proposal mass, so the corrected linear output is
+//!   unbiased however wrong the control (the prior, the memory) is.
+//! - State grows with what is touched: world memory is sparse over observed (receiver,
+//!   emitter) pairs; unoccluded contributions are the engine's and are never stored.
+//! - float64 throughout; risks use cancellation-free centred forms.
+//! - No burn: priors arrive as `infer` checkpoints.
+
+pub mod audit;
+pub mod estimator;
+
+/// Linear RGB.
+pub type Rgb = [f64; 3];
