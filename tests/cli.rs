@@ -156,3 +156,24 @@ fn eval_defaults_to_the_embedded_prior() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("16-48-48-1 prior on val (scenes 48-55"));
 }
+
+#[test]
+fn study_e8_writes_records_summary_table_and_figures() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("e8");
+    let o = aureole(&["study", "e8", "--out", out.to_str().unwrap(), "--scenes", "100-101", "--replicates", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("world_cv vs screen_cv, revisit"), "{text}");
+    for f in ["records.csv", "summary.json", "table.md", "mse-by-phase.png", "hidden-change.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let records = std::fs::read_to_string(out.join("records.csv")).unwrap();
+    assert_eq!(records.lines().count(), 1 + 2 * 44 * 7, "one row per scene, replicate, frame and method");
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["expected_mse"]["world_cv"]["revisit"].as_f64().unwrap() > 0.0);
+    assert_refused(
+        &aureole(&["study", "e8", "--out", out.to_str().unwrap(), "--scenes", "100-101", "--replicates", "1"]),
+        "already holds",
+    );
+}

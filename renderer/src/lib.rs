@@ -17,3 +17,8 @@ pub mod estimator;
 
 /// Linear RGB.
 pub type Rgb = [f64; 3];
+pub mod memory;
+pub mod methods;
+pub mod schedule;
+pub mod stats;
+pub mod study;

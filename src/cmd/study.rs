@@ -14,12 +14,45 @@ use crate::figures::{self, Marker, Series};
 #[derive(clap::Subcommand)]
 pub enum Study {
     E7(E7Args),
+    E8(PhysicalArgs),
+    E9(PhysicalArgs),
 }
 
 pub fn run(s: Study) -> Result<()> {
     match s {
         Study::E7(a) => e7(a),
+        Study::E8(a) => super::physical::run(a, super::physical::Which::E8),
+        Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
     }
+}
+
+/// E8 (paper §29.5) / E9 (§29.6): the physical ray benchmark over the camera schedule.
+///
+/// 44 frames per scene (cold 4, warm 16, a 500-tick gap, revisit 8, relight 8, hidden change 8),
+/// a 16 x 20 receiver viewport, 2 fresh shadow rays per receiver per frame, 3 sampling
+/// replicates, common random numbers across methods. E8 runs raw importance, neural CV, constant
+/// world CV, screen CV, world CV, active world CV and world plug-in on scenes 100-107; E9 runs
+/// raw importance, world CV, active world CV, screen CV and the guarded active method on scenes
+/// 300-307 with new sampling seeds. Expected MSE is exact (R2, computed offline after each
+/// estimate); the plug-in row is its squared bias. Writes records.csv (one row per scene,
+/// replicate, frame and method), summary.json, table.md and figures (mse-by-phase.png,
+/// hidden-change.png).
+#[derive(clap::Args)]
+pub struct PhysicalArgs {
+    /// Output directory (default studies/e8 or studies/e9).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Prior checkpoint (default: the embedded prior).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Scene ids (default 100-107 for E8, 300-307 for E9).
+    #[arg(long)]
+    pub scenes: Option<String>,
+    #[arg(long, default_value_t = 3)]
+    pub replicates: u32,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// E7: train and select the prior (paper §29.4), then beyond the paper.

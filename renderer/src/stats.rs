@@ -1,0 +1,27 @@
+//! Scene-bootstrap intervals (PROTOCOL §6): resample whole scenes (with their replicates),
+//! 10,000 resamples, fixed seed; a reduction of A vs B is `1 - mean(A) / mean(B)`.
+
+use datagen::rng::{SceneRng, Stream};
+
+/// Point estimate and 95% percentile interval of `1 - mean(a)/mean(b)` over paired per-scene
+/// means `a[s]`, `b[s]`.
+pub fn reduction_interval(a: &[f64], b: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
+    assert_eq!(a.len(), b.len());
+    let n = a.len();
+    let point = 1.0 - a.iter().sum::<f64>() / b.iter().sum::<f64>();
+    let mut rng = SceneRng::new(seed, Stream::Labels);
+    let mut r: Vec<f64> = (0..resamples)
+        .map(|_| {
+            let (mut sa, mut sb) = (0.0, 0.0);
+            for _ in 0..n {
+                let s = rng.below(n as u64) as usize;
+                sa += a[s];
+                sb += b[s];
+            }
+            1.0 - sa / sb
+        })
+        .collect();
+    r.sort_by(f64::total_cmp);
+    let q = |p: f64| r[((p * (resamples - 1) as f64).round() as usize).min(resamples - 1)];
+    (point, q(0.025), q(0.975))
+}

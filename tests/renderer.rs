@@ -1,0 +1,139 @@
+//! World memory, the contradiction guard, the active proposal's detection bound (P14), and
+//! the determinism of study records.
+
+use renderer::memory::ScreenHistory;
+use renderer::memory::{WorldMemory, key};
+use renderer::methods::{Method, OnlineState, control, proposal};
+use renderer::study::{StudyConfig, run};
+
+#[test]
+fn the_guard_revokes_trust_but_keeps_values_as_controls() {
+    let mut m = WorldMemory::default();
+    m.commit(key(5, 3), true);
+    m.commit(key(5, 4), false);
+    assert_eq!(m.trusted(key(5, 3)), Some(true));
+    assert!(m.contradicts(key(5, 3), false));
+    assert!(!m.contradicts(key(5, 3), true));
+    assert!(!m.contradicts(key(6, 0), false), "no record, no contradiction");
+    m.revoke();
+    assert_eq!(m.trusted(key(5, 3)), None, "revoked: no longer trusted");
+    assert_eq!(m.get(key(5, 3)).map(|r| r.visible), Some(true), "value kept as a fallible control");
+    assert!(!m.contradicts(key(5, 3), false), "untrusted records cannot be contradicted");
+    m.commit(key(5, 4), true);
+    assert_eq!(m.trusted(key(5, 4)), Some(true), "new observations are trusted in the new epoch");
+    assert_eq!(m.len(), 2, "memory holds only what was observed");
+}
+
+fn state<'a>(memory: &'a WorldMemory, screen: &'a ScreenHistory, prior: &'a [f32]) -> OnlineState<'a> {
+    OnlineState { memory, screen, prior, p_const: 0.64 }
+}
+
+#[test]
+fn controls_follow_the_protocol_table() {
+    let mut memory = WorldMemory::default();
+    memory.commit(key(0, 1), false);
+    let mut screen = ScreenHistory::default();
+    screen.record(key(0, 2), true);
+    screen.end_frame();
+    let prior = [0.3f32; 36];
+    let s = state(&memory, &screen, &prior);
+    let v = |m| control(m, 0, &s);
+    assert!(v(Method::RawImportance).iter().all(|&x| x == 0.0));
+    assert_eq!(v(Method::NeuralCv)[1], 0.3f32 as f64);
+    assert_eq!(v(Method::ScreenCv)[2], 1.0);
+    assert_eq!(v(Method::ScreenCv)[1], 0.3f32 as f64, "screen history ignores world memory");
+    assert_eq!(v(Method::WorldCv)[1], 0.0);
+    assert_eq!(v(Method::ConstantWorldCv)[7], 0.64);
+}
+
+/// P14: a stale trusted fact at term j of a queried receiver is hit by each active draw with
+/// probability at least 0.1/36, so P(no detection after N draws) <= (1 - 0.1/36)^N: checked
+/// exactly on the real active proposal with every other term trusted (the worst case).
+#[test]
+fn p14_detection_delay_bound_holds_for_the_active_proposal() {
+    let mut memory = WorldMemory::default();
+    for j in 0..36 {
+        memory.commit(key(9, j), true);
+    }
+    let screen = ScreenHistory::default();
+    let prior = [0.5f32; 36];
+    let b: Vec<renderer::Rgb> = (0..36).map(|j| [1.0 + j as f64, 2.0, 0.5]).collect();
+    let w = proposal(Method::ActiveWorldCv, 9, &b, &state(&memory, &screen, &prior));
+    let total: f64 = w.iter().sum();
+    let alpha = 0.1 / 36.0;
+    for j in 0..36 {
+        let q = w[j] / total;
+        assert!(q >= alpha - 1e-15, "term {j}: q {q} below the exploration floor");
+        for n in [1usize, 10, 100, 1000] {
+            let miss = (1.0 - q).powi(n as i32);
+            assert!(miss <= (1.0 - alpha).powi(n as i32) + 1e-15);
+        }
+        assert!(1.0 / q <= 1.0 / alpha + 1e-9, "expected delay bound");
+    }
+}
+
+#[test]
+fn every_method_keeps_support_on_every_contributing_term() {
+    let mut memory = WorldMemory::default();
+    for j in 0..30 {
+        memory.commit(key(1, j), j % 2 == 0);
+    }
+    let screen = ScreenHistory::default();
+    let prior = [0.0f32; 36];
+    let b: Vec<renderer::Rgb> = (0..36).map(|j| [0.1 * j as f64 + 0.01, 0.2, 0.3]).collect();
+    for m in Method::E8.iter().chain(&[Method::GuardedActive]) {
+        let w = proposal(*m, 1, &b, &state(&memory, &screen, &prior));
+        assert!(w.iter().all(|&x| x > 0.0), "{m:?}");
+    }
+}
+
+fn tiny(methods: Vec<Method>) -> StudyConfig {
+    StudyConfig {
+        name: "t".into(),
+        scenes: vec![100, 101],
+        replicates: 2,
+        methods,
+        sampling_seed: "tests/renderer".into(),
+        rays_per_receiver: 2,
+    }
+}
+
+#[test]
+fn study_records_are_deterministic_and_independent_of_the_thread_count() {
+    let ck = infer::Checkpoint::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/checkpoints/prior.safetensors"
+    )))
+    .unwrap();
+    let cfg = tiny(vec![Method::WorldCv, Method::GuardedActive, Method::WorldPlugIn]);
+    let csv = |recs: &[renderer::study::FrameRecord]| {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        recs.iter().for_each(|r| w.serialize(r).unwrap());
+        w.into_inner().unwrap()
+    };
+    let many = csv(&run(&cfg, &ck, 0.64, || {}).records);
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| csv(&run(&cfg, &ck, 0.64, || {}).records));
+    assert_eq!(many, one);
+    let out = run(&cfg, &ck, 0.64, || {});
+    // Budget: two queries per receiver per frame for ray methods, none for the plug-in.
+    for r in &out.records {
+        let want = if r.method == Method::WorldPlugIn { 0 } else { 2 * 320 };
+        assert_eq!(r.queries, want);
+    }
+    // Relight does not change visibility: world memory keeps its records and trust.
+    assert!(out.records.iter().filter(|r| r.method == Method::WorldCv).all(|r| r.trust_epoch == 0));
+    // The guard fires only after the hidden change.
+    for r in out.records.iter().filter(|r| r.method == Method::GuardedActive) {
+        if r.phase != renderer::schedule::Phase::HiddenChange {
+            assert_eq!(r.trust_epoch, 0, "frame {}: revoked before any change", r.frame);
+        }
+    }
+    assert!(
+        out.records.iter().any(|r| r.method == Method::GuardedActive && r.trust_epoch > 0),
+        "the hidden change is detected"
+    );
+}
