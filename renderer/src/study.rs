@@ -112,7 +112,7 @@ fn run_one(
                 screen.clear();
             }
             let t = Instant::now();
-            let rec = render_frame(cfg, m, &scene, f, &priors, p_const, &mut memory, &mut screen, replicate);
+            let rec = render_frame(cfg, m, &scene, f, &priors, p_const, &mut memory, &mut screen, replicate, true);
             batch_seconds[mi] += t.elapsed().as_secs_f64() - rec.1;
             records.push(rec.0);
         }
@@ -142,6 +142,7 @@ fn render_frame(
     memory: &mut WorldMemory,
     screen: &mut ScreenHistory,
     replicate: u32,
+    audit_on: bool,
 ) -> (FrameRecord, f64) {
     let receivers = viewport(f.column);
     // Common random numbers: the same uniforms for every method, per receiver slot and draw.
@@ -167,6 +168,11 @@ fn render_frame(
         let batch = frozen.sample(us, &mut oracle);
         let y = frozen.correct(&batch);
         queries += oracle.queries;
+        observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
+        if !audit_on {
+            std::hint::black_box(y);
+            continue;
+        }
         // Offline audit, after the estimate exists: exact contributions of the current scene.
         let ta = Instant::now();
         let exact: Vec<Rgb> = (0..EMITTERS).map(|j| b[j].map(|x| x * scene.visible(i, j) as u8 as f64)).collect();
@@ -177,7 +183,6 @@ fn render_frame(
         };
         obs_sum += audit::squared_error(y, audit::exact_sum(&exact));
         audit_s += ta.elapsed().as_secs_f64();
-        observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
     }
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     if m.guarded() && observations.iter().any(|&(k, v)| memory.contradicts(k, v)) {
@@ -230,5 +235,43 @@ pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: imp
         records,
         prior_seconds,
         batch_seconds: cfg.methods.iter().zip(batch).map(|(&m, s)| (m, s, frames)).collect(),
+    }
+}
+
+/// One method's online state after the cold and warm phases of a scene, for timing batches
+/// (`benches/batch.rs`): each [`BatchBench::batch`] renders the first revisit frame's 320
+/// receivers (freeze, draw, correct, commit) without the audit.
+pub struct BatchBench {
+    cfg: StudyConfig,
+    method: Method,
+    scene: Scene,
+    frame: Frame,
+    priors: std::collections::HashMap<usize, [f32; EMITTERS]>,
+    p_const: f64,
+    memory: WorldMemory,
+    screen: ScreenHistory,
+}
+
+impl BatchBench {
+    pub fn warmed(method: Method, prior: &infer::Checkpoint, p_const: f64, scene_id: u32) -> Self {
+        let cfg = StudyConfig { name: "bench".into(), scenes: vec![scene_id], replicates: 1, methods: vec![method], sampling_seed: "aureole/bench".into(), rays_per_receiver: 2 };
+        let schedule = e8_schedule();
+        let mut scene = Scene::generate(scene_id);
+        let canonical = scene.canonical_spheres();
+        let touched: std::collections::BTreeSet<usize> = schedule.iter().flat_map(|f| viewport(f.column)).collect();
+        let priors = touched.iter().map(|&i| (i, prior_row(prior, &scene, &canonical, i))).collect();
+        let (mut memory, mut screen) = (WorldMemory::default(), ScreenHistory::default());
+        let revisit = *schedule.iter().find(|f| f.phase == Phase::Revisit).expect("schedule has a revisit");
+        for f in schedule.iter().take_while(|f| f.phase != Phase::Revisit) {
+            apply_changes(&mut scene, f);
+            render_frame(&cfg, method, &scene, f, &priors, p_const, &mut memory, &mut screen, 0, false);
+        }
+        BatchBench { cfg, method, scene, frame: revisit, priors, p_const, memory, screen }
+    }
+
+    /// One online batch; returns the number of queries made.
+    pub fn batch(&mut self) -> u64 {
+        let (rec, _) = render_frame(&self.cfg, self.method, &self.scene, &self.frame, &self.priors, self.p_const, &mut self.memory, &mut self.screen, 0, false);
+        rec.queries
     }
 }
