@@ -12,7 +12,15 @@ use std::time::Instant;
 fn bench(c: &mut Criterion) {
     let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();
     let p_const: f64 = ck.metadata()["train_mean_visibility"].parse().unwrap();
-    let methods = [Method::RawImportance, Method::NeuralCv, Method::ScreenCv, Method::WorldCv, Method::ActiveWorldCv, Method::GuardedActive, Method::WorldPlugIn];
+    let methods = [
+        Method::RawImportance,
+        Method::NeuralCv,
+        Method::ScreenCv,
+        Method::WorldCv,
+        Method::ActiveWorldCv,
+        Method::GuardedActive,
+        Method::WorldPlugIn,
+    ];
     let mut g = c.benchmark_group("batch_320_receivers");
     g.sample_size(50);
     for m in methods {

@@ -96,12 +96,88 @@ pub fn line_chart(
             .draw()?;
         root.present()?;
     }
+    write_png(path, w, h, &buf, overwrite)
+}
+
+/// One value with its interval, for [`interval_panels`].
+pub struct Estimate {
+    pub mean: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Side-by-side panels (one per group, e.g. phase), each with one point and 95% error bar per
+/// item (e.g. method), on a shared log10 y axis.
+pub fn interval_panels(
+    path: &Path,
+    title: &str,
+    groups: &[&str],
+    items: &[(&str, RGBColor)],
+    values: &[Vec<Estimate>],
+    overwrite: bool,
+) -> Result<()> {
+    register_font();
+    let (w, h) = (1400u32, 560u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (top, rest) = root.split_vertically(40);
+        top.titled(title, ("sans-serif", 22))?;
+        let (body, legend) = rest.split_vertically(h - 40 - 60);
+        let all = values.iter().flatten().flat_map(|e| [e.lo, e.hi]).filter(|v| *v > 0.0);
+        let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in all {
+            y0 = y0.min(v.log10());
+            y1 = y1.max(v.log10());
+        }
+        let panels = body.split_evenly((1, groups.len()));
+        for (g, panel) in panels.iter().enumerate() {
+            let mut chart = ChartBuilder::on(panel)
+                .caption(groups[g], ("sans-serif", 16))
+                .margin(8)
+                .x_label_area_size(10)
+                .y_label_area_size(if g == 0 { 56 } else { 10 })
+                .build_cartesian_2d(-0.5..(items.len() as f64 - 0.5), (y0 - 0.1)..(y1 + 0.1))?;
+            let mut mesh = chart.configure_mesh();
+            mesh.disable_x_mesh().x_labels(0).label_style(("sans-serif", 12));
+            if g == 0 {
+                mesh.y_desc("log10 expected MSE");
+            } else {
+                mesh.y_labels(0);
+            }
+            mesh.draw()?;
+            for (k, ((_, color), e)) in items.iter().zip(&values[g]).enumerate() {
+                let x = k as f64;
+                let c = *color;
+                chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+                    x,
+                    e.lo.max(1e-300).log10(),
+                    e.mean.log10(),
+                    e.hi.log10(),
+                    c.filled(),
+                    10,
+                )))?;
+                chart.draw_series(std::iter::once(Circle::new((x, e.mean.log10()), 4, c.filled())))?;
+            }
+        }
+        let cells = legend.split_evenly((1, items.len()));
+        for ((name, color), cell) in items.iter().zip(cells.iter()) {
+            cell.draw(&Circle::new((14, 24), 6, color.filled()))?;
+            cell.draw(&Text::new(name.to_string(), (26, 16), ("sans-serif", 14)))?;
+        }
+        root.present()?;
+    }
+    write_png(path, w, h, &buf, overwrite)
+}
+
+fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8], overwrite: bool) -> Result<()> {
     let mut png_bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut png_bytes, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        enc.write_header()?.write_image_data(&buf)?;
+        enc.write_header()?.write_image_data(rgb)?;
     }
     datagen::tensorfile::write_atomic(path, &png_bytes, overwrite)
         .with_context(|| format!("writing {}", path.display()))?;

@@ -95,6 +95,7 @@ fn tiny(methods: Vec<Method>) -> StudyConfig {
         methods,
         sampling_seed: "tests/renderer".into(),
         rays_per_receiver: 2,
+        preview: None,
     }
 }
 

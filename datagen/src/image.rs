@@ -57,11 +57,18 @@ pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
 /// An image of per-receiver linear radiance (the 32 x 64 grid), each cell `scale` pixels wide,
 /// tone-mapped exactly as [`render`] does.
 pub fn from_receiver_radiance(radiance: &[crate::scene::Rgb], scale: usize) -> Image {
-    let (h, w) = (ROWS * scale, COLS * scale);
+    from_grid(radiance, ROWS, COLS, scale)
+}
+
+/// An image of a `rows x cols` grid of linear radiance (row-major), `scale` pixels per cell.
+/// Negative values (possible for unbiased estimates) clip to black: display only.
+pub fn from_grid(radiance: &[crate::scene::Rgb], rows: usize, cols: usize, scale: usize) -> Image {
+    assert_eq!(radiance.len(), rows * cols);
+    let (h, w) = (rows * scale, cols * scale);
     let mut rgb = vec![0u8; h * w * 3];
     for row in 0..h {
         for col in 0..w {
-            let px = radiance[(row / scale) * COLS + col / scale].map(srgb);
+            let px = radiance[(row / scale) * cols + col / scale].map(srgb);
             rgb[(row * w + col) * 3..(row * w + col) * 3 + 3].copy_from_slice(&px);
         }
     }

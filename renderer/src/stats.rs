@@ -3,12 +3,29 @@
 
 use datagen::rng::{SceneRng, Stream};
 
+/// Mean of per-scene values and its 95% percentile scene-bootstrap interval.
+pub fn mean_interval(a: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
+    bootstrap(a, a, resamples, seed, |sa, _, n| sa / n as f64)
+}
+
 /// Point estimate and 95% percentile interval of `1 - mean(a)/mean(b)` over paired per-scene
 /// means `a[s]`, `b[s]`.
 pub fn reduction_interval(a: &[f64], b: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
+    bootstrap(a, b, resamples, seed, |sa, sb, _| 1.0 - sa / sb)
+}
+
+/// Resample scene indices; `stat(sum_a, sum_b, n)` of each resample; point estimate on the
+/// original sample and the 2.5% / 97.5% percentiles.
+fn bootstrap(
+    a: &[f64],
+    b: &[f64],
+    resamples: usize,
+    seed: &str,
+    stat: impl Fn(f64, f64, usize) -> f64,
+) -> (f64, f64, f64) {
     assert_eq!(a.len(), b.len());
     let n = a.len();
-    let point = 1.0 - a.iter().sum::<f64>() / b.iter().sum::<f64>();
+    let point = stat(a.iter().sum(), b.iter().sum(), n);
     let mut rng = SceneRng::new(seed, Stream::Labels);
     let mut r: Vec<f64> = (0..resamples)
         .map(|_| {
@@ -18,7 +35,7 @@ pub fn reduction_interval(a: &[f64], b: &[f64], resamples: usize, seed: &str) ->
                 sa += a[s];
                 sb += b[s];
             }
-            1.0 - sa / sb
+            stat(sa, sb, n)
         })
         .collect();
     r.sort_by(f64::total_cmp);

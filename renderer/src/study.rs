@@ -58,6 +58,21 @@ pub struct StudyConfig {
     /// Keys the common random numbers (E9 uses new sampling seeds).
     pub sampling_seed: String,
     pub rays_per_receiver: usize,
+    /// (scene, replicate) whose per-receiver estimates are kept at [`PREVIEW_FRAMES`].
+    pub preview: Option<(u32, u32)>,
+}
+
+/// Frames kept for previews: the last revisit frame, the first and the last hidden-change frame.
+pub const PREVIEW_FRAMES: [usize; 3] = [27, 36, 43];
+
+/// One method's actual estimates over the viewport at one frame, with the exact reference
+/// (Figure 8). Row-major 16 x 20.
+#[derive(Clone, Debug)]
+pub struct Preview {
+    pub method: Method,
+    pub frame: usize,
+    pub estimates: Vec<Rgb>,
+    pub reference: Vec<Rgb>,
 }
 
 /// Results of a study: records in (scene, replicate, method, frame) order, and timings.
@@ -67,6 +82,7 @@ pub struct StudyOutput {
     pub prior_seconds: f64,
     /// Seconds in online batches (freeze, draw, correct, commit), per method, summed.
     pub batch_seconds: Vec<(Method, f64, usize)>,
+    pub previews: Vec<Preview>,
 }
 
 /// Prior visibility of a receiver's 36 terms at the scene's initial geometry.
@@ -88,7 +104,7 @@ fn run_one(
     p_const: f64,
     scene_id: u32,
     replicate: u32,
-) -> (Vec<FrameRecord>, f64, Vec<f64>) {
+) -> (Vec<FrameRecord>, f64, Vec<f64>, Vec<Preview>) {
     let schedule = e8_schedule();
     let initial = Scene::generate(scene_id);
     // Scene preparation: the prior is evaluated once, on the initial geometry, for the receivers
@@ -101,6 +117,8 @@ fn run_one(
     let prior_seconds = t0.elapsed().as_secs_f64();
 
     let mut records = Vec::new();
+    let mut previews = Vec::new();
+    let keep = cfg.preview == Some((scene_id, replicate));
     let mut batch_seconds = vec![0.0; cfg.methods.len()];
     for (mi, &m) in cfg.methods.iter().enumerate() {
         let mut scene = initial.clone();
@@ -112,12 +130,17 @@ fn run_one(
                 screen.clear();
             }
             let t = Instant::now();
-            let rec = render_frame(cfg, m, &scene, f, &priors, p_const, &mut memory, &mut screen, replicate, true);
-            batch_seconds[mi] += t.elapsed().as_secs_f64() - rec.1;
-            records.push(rec.0);
+            let (rec, audit_s, shown) =
+                render_frame(cfg, m, &scene, f, &priors, p_const, &mut memory, &mut screen, replicate, true);
+            batch_seconds[mi] += t.elapsed().as_secs_f64() - audit_s;
+            records.push(rec);
+            if keep && PREVIEW_FRAMES.contains(&f.index) {
+                let (estimates, reference) = shown.into_iter().unzip();
+                previews.push(Preview { method: m, frame: f.index, estimates, reference });
+            }
         }
     }
-    (records, prior_seconds, batch_seconds)
+    (records, prior_seconds, batch_seconds, previews)
 }
 
 fn apply_changes(scene: &mut Scene, f: &Frame) {
@@ -129,8 +152,8 @@ fn apply_changes(scene: &mut Scene, f: &Frame) {
     }
 }
 
-/// One frame of one method; returns the record and the seconds spent on the offline audit
-/// (excluded from batch time).
+/// One frame of one method; returns the record, the seconds spent on the offline audit
+/// (excluded from batch time), and with the audit each receiver's (estimate, exact reference).
 #[allow(clippy::too_many_arguments)]
 fn render_frame(
     cfg: &StudyConfig,
@@ -143,7 +166,7 @@ fn render_frame(
     screen: &mut ScreenHistory,
     replicate: u32,
     audit_on: bool,
-) -> (FrameRecord, f64) {
+) -> (FrameRecord, f64, Vec<(Rgb, Rgb)>) {
     let receivers = viewport(f.column);
     // Common random numbers: the same uniforms for every method, per receiver slot and draw.
     let mut crn = SceneRng::new(
@@ -152,6 +175,7 @@ fn render_frame(
     );
     let uniforms: Vec<f64> = (0..receivers.len() * cfg.rays_per_receiver).map(|_| crn.uniform()).collect();
     let mut observations = Vec::new();
+    let mut shown = Vec::new();
     let (mut exp_sum, mut obs_sum, mut queries, mut audit_s) = (0.0, 0.0, 0u64, 0.0);
     for (slot, &i) in receivers.iter().enumerate() {
         let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
@@ -181,7 +205,9 @@ fn render_frame(
         } else {
             audit::plug_in_risk(&frozen, &exact)
         };
-        obs_sum += audit::squared_error(y, audit::exact_sum(&exact));
+        let reference = audit::exact_sum(&exact);
+        obs_sum += audit::squared_error(y, reference);
+        shown.push((y, reference));
         audit_s += ta.elapsed().as_secs_f64();
     }
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
@@ -208,7 +234,7 @@ fn render_frame(
         memory_records: memory.len(),
         trust_epoch: memory.epoch(),
     };
-    (rec, audit_s)
+    (rec, audit_s, shown)
 }
 
 /// Run a study, parallel over (scene, replicate); results do not depend on the thread count.
@@ -223,10 +249,12 @@ pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: imp
         })
         .collect();
     let mut records = Vec::new();
+    let mut previews = Vec::new();
     let mut prior_seconds = 0.0;
     let mut batch = vec![0.0; cfg.methods.len()];
-    for (r, p, b) in parts {
+    for (r, p, b, v) in parts {
         records.extend(r);
+        previews.extend(v);
         prior_seconds += p;
         batch.iter_mut().zip(b).for_each(|(a, x)| *a += x);
     }
@@ -235,6 +263,7 @@ pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: imp
         records,
         prior_seconds,
         batch_seconds: cfg.methods.iter().zip(batch).map(|(&m, s)| (m, s, frames)).collect(),
+        previews,
     }
 }
 
@@ -254,7 +283,15 @@ pub struct BatchBench {
 
 impl BatchBench {
     pub fn warmed(method: Method, prior: &infer::Checkpoint, p_const: f64, scene_id: u32) -> Self {
-        let cfg = StudyConfig { name: "bench".into(), scenes: vec![scene_id], replicates: 1, methods: vec![method], sampling_seed: "aureole/bench".into(), rays_per_receiver: 2 };
+        let cfg = StudyConfig {
+            name: "bench".into(),
+            scenes: vec![scene_id],
+            replicates: 1,
+            methods: vec![method],
+            sampling_seed: "aureole/bench".into(),
+            rays_per_receiver: 2,
+            preview: None,
+        };
         let schedule = e8_schedule();
         let mut scene = Scene::generate(scene_id);
         let canonical = scene.canonical_spheres();
@@ -271,7 +308,18 @@ impl BatchBench {
 
     /// One online batch; returns the number of queries made.
     pub fn batch(&mut self) -> u64 {
-        let (rec, _) = render_frame(&self.cfg, self.method, &self.scene, &self.frame, &self.priors, self.p_const, &mut self.memory, &mut self.screen, 0, false);
+        let (rec, ..) = render_frame(
+            &self.cfg,
+            self.method,
+            &self.scene,
+            &self.frame,
+            &self.priors,
+            self.p_const,
+            &mut self.memory,
+            &mut self.screen,
+            0,
+            false,
+        );
         rec.queries
     }
 }

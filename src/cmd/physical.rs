@@ -65,6 +65,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         methods: methods.clone(),
         sampling_seed: seed.into(),
         rays_per_receiver: 2,
+        preview: Some((scenes.first, 0)),
     };
     let pb = super::progress((scenes.len() as u32 * a.replicates) as u64, name);
     let t0 = Instant::now();
@@ -170,7 +171,39 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     print!("{md}");
     figures_for(&out, &res.records, &methods, &overall)?;
-    println!("wrote {}/{{records.csv, summary.json, table.md, mse-by-phase.png, hidden-change.png}}", out.display());
+    previews(&out, &res.previews, &methods)?;
+    let groups: Vec<&str> = Phase::ALL.iter().map(|p| p.name()).collect();
+    let items: Vec<(&str, plotters::style::RGBColor)> =
+        methods.iter().zip(PALETTE).map(|(m, c)| (m.name(), c)).collect();
+    let values: Vec<Vec<figures::Estimate>> = Phase::ALL
+        .iter()
+        .map(|&p| {
+            methods
+                .iter()
+                .map(|&m| {
+                    let v = means(m, p);
+                    let (mean, lo, hi) = renderer::stats::mean_interval(
+                        &v,
+                        10_000,
+                        &format!("aureole/{name}/bootstrap/mean/{}/{}", m.name(), p.name()),
+                    );
+                    figures::Estimate { mean, lo, hi }
+                })
+                .collect()
+        })
+        .collect();
+    figures::interval_panels(
+        &out.join("mse-intervals.png"),
+        &format!("{}: expected MSE per method and phase, 95% scene-bootstrap intervals", name.to_uppercase()),
+        &groups,
+        &items,
+        &values,
+        true,
+    )?;
+    println!(
+        "wrote {}/{{records.csv, summary.json, table.md, mse-by-phase.png, mse-intervals.png, hidden-change.png, previews.png}}",
+        out.display()
+    );
     Ok(())
 }
 
@@ -238,5 +271,39 @@ fn figures_for(
         None,
         true,
     )?;
+    Ok(())
+}
+
+/// Figure 8: the first scene's replicate-0 estimates, one column per preview frame, rows the
+/// exact reference then each method in table order. Display clips negatives and applies the
+/// sRGB curve; every metric is computed on the unclipped linear values.
+fn previews(out: &Path, previews: &[renderer::study::Preview], methods: &[Method]) -> Result<()> {
+    use datagen::image::{contact_sheet, from_grid};
+    let (rows, cols) = (16, 20);
+    let mut tiles = Vec::new();
+    let frames = renderer::study::PREVIEW_FRAMES;
+    let find = |m: Method, f: usize| previews.iter().find(|p| p.method == m && p.frame == f);
+    for &f in &frames {
+        let Some(any) = find(methods[0], f) else { return Ok(()) };
+        tiles.push(from_grid(&any.reference, rows, cols, 6));
+    }
+    for &m in methods {
+        for &f in &frames {
+            let p = find(m, f).context("preview frame missing")?;
+            tiles.push(from_grid(&p.estimates, rows, cols, 6));
+        }
+    }
+    let sheet = contact_sheet(&tiles, frames.len(), 4);
+    datagen::tensorfile::write_atomic(&out.join("previews.png"), &sheet.to_png()?, true)?;
+    let mut legend = format!(
+        "previews.png (Figure 8): columns are frames {frames:?} (last revisit, first and last hidden-change frame) of scene's replicate 0; rows top to bottom: exact reference"
+    );
+    for m in methods {
+        legend += &format!(", {}", m.name());
+    }
+    legend += ". Display only: negatives clip to black, sRGB curve; metrics use unclipped linear RGB.\n";
+    let mut md = std::fs::read_to_string(out.join("table.md"))?;
+    md += &format!("\n{legend}");
+    datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     Ok(())
 }

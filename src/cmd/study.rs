@@ -35,8 +35,9 @@ pub fn run(s: Study) -> Result<()> {
 /// raw importance, world CV, active world CV, screen CV and the guarded active method on scenes
 /// 300-307 with new sampling seeds. Expected MSE is exact (R2, computed offline after each
 /// estimate); the plug-in row is its squared bias. Writes records.csv (one row per scene,
-/// replicate, frame and method), summary.json, table.md and figures (mse-by-phase.png,
-/// hidden-change.png).
+/// replicate, frame and method), summary.json, table.md and figures: mse-intervals.png
+/// (scene-bootstrap intervals per method and phase), previews.png (actual estimates beside the
+/// exact reference), hidden-change.png (response to the change) and mse-by-phase.png.
 #[derive(clap::Args)]
 pub struct PhysicalArgs {
     /// Output directory (default studies/e8 or studies/e9).
