@@ -8,32 +8,15 @@
 //! everywhere outside a band `|d| <= BAND · scale` around tangency, `scale` being the largest
 //! coordinate magnitude of the configuration.
 
+mod common;
+
+use common::blocked_by_quadratic;
 use datagen::oracle::{SEGMENT_TRIM, Sphere, clearance, segment_distance, visible, visible_from_clearance};
 use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 
 /// Relative half-width of the tangency band in which the two formulations may disagree.
 const BAND: f64 = 1e-12;
-
-/// Independent: does the trimmed segment meet the closed ball?
-fn blocked_by_quadratic(p: DVec3, l: DVec3, s: &Sphere) -> bool {
-    let d = l - p;
-    let f = p - s.center;
-    let a = d.dot(d);
-    let b = f.dot(d);
-    let cc = f.dot(f) - s.radius * s.radius;
-    let perp = f - (b / a) * d;
-    let disc = a * (s.radius * s.radius - perp.dot(perp));
-    if disc < 0.0 {
-        return false;
-    }
-    let q = -(b + b.signum() * disc.sqrt());
-    let (mut u0, mut u1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, cc / q) };
-    if u0 > u1 {
-        std::mem::swap(&mut u0, &mut u1);
-    }
-    u0 <= 1.0 - SEGMENT_TRIM && u1 >= SEGMENT_TRIM
-}
 
 fn scale_of(p: DVec3, l: DVec3, spheres: &[Sphere]) -> f64 {
     spheres

@@ -13,6 +13,8 @@
 //! - No burn: priors arrive as `infer` checkpoints.
 
 pub mod audit;
+pub mod certificate;
+pub mod elimination;
 pub mod estimator;
 
 /// Linear RGB.

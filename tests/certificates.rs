@@ -1,0 +1,287 @@
+//! Certificates and estimators over certified support (§19.9 C1-C3, C5), against an
+//! independent intersection oracle and by exhaustive enumeration.
+
+mod common;
+
+use common::blocked_by_quadratic;
+use datagen::oracle::{Sphere, clearance};
+use datagen::rng::{SceneRng, Stream};
+use glam::DVec3;
+use renderer::Rgb;
+use renderer::certificate::{Ledger, Rule, lifetime};
+use renderer::elimination::{Certified, two_draw_risk};
+use renderer::estimator::PhysicalQueries;
+
+const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
+
+fn independent_visible(p: DVec3, l: DVec3, spheres: &[Sphere]) -> bool {
+    !spheres.iter().any(|s| blocked_by_quadratic(p, l, s))
+}
+
+fn v3(rng: &mut SceneRng, lo: f64, hi: f64) -> DVec3 {
+    DVec3::new(rng.range(lo, hi), rng.range(lo, hi), rng.range(lo, hi))
+}
+
+/// Random motions (small steps, jumps, returns) at scales 1e-6..1e6: every fact any rule
+/// accepts is the true answer of its (possibly moved) segment at the current geometry.
+#[test]
+fn no_rule_ever_accepts_a_false_fact() {
+    let mut rng = SceneRng::new("tests/certificates/soundness", Stream::Motion);
+    let (mut accepted, mut checked) = ([0usize; 3], 0usize);
+    for trial in 0..300 {
+        let scale = 10f64.powi((trial % 13) as i32 - 6);
+        let mut spheres: Vec<Sphere> = (0..3)
+            .map(|_| Sphere { center: v3(&mut rng, -2.0, 2.0) * scale, radius: rng.range(0.3, 1.2) * scale })
+            .collect();
+        let start = spheres.clone();
+        let mut ledger = Ledger::new(&spheres, scale);
+        let mut facts = Vec::new();
+        for frame in 0..24 {
+            // Motion: mostly small steps, sometimes a jump, and at frame 16 a return to the start.
+            if frame > 0 {
+                if frame == 16 {
+                    spheres = start.clone();
+                } else {
+                    let big = rng.uniform() < 0.1;
+                    for s in &mut spheres {
+                        s.center +=
+                            rng.unit_vector() * scale * if big { rng.range(0.3, 1.0) } else { rng.range(0.0, 0.02) };
+                        s.radius = (s.radius + scale * rng.range(-0.005, 0.005)).max(0.05 * scale);
+                    }
+                }
+                ledger.advance(&spheres);
+            }
+            for _ in 0..10 {
+                let p = v3(&mut rng, -4.0, 4.0) * scale;
+                let l = v3(&mut rng, -4.0, 4.0) * scale;
+                facts.push((p, l, ledger.record(p, l)));
+            }
+            for (p, l, f) in &facts {
+                // Endpoint displacement: sometimes the same segment, sometimes moved by <= eta.
+                let eta = if rng.uniform() < 0.5 { 0.0 } else { rng.range(0.0, 0.05) * scale };
+                let dp = rng.unit_vector() * eta * rng.uniform();
+                let dl = rng.unit_vector() * eta * rng.uniform();
+                let (p2, l2) = (*p + dp, *l + dl);
+                let truth = datagen::oracle::visible(p2, l2, &spheres);
+                let band = 1e-12 * scale * 8.0;
+                let d_now = clearance(p2, l2, &spheres);
+                checked += 1;
+                for (k, rule) in RULES.iter().enumerate() {
+                    if ledger.valid(f, eta, *rule) {
+                        accepted[k] += 1;
+                        assert_eq!(
+                            f.visible, truth,
+                            "false certificate: rule {rule:?}, scale {scale:e}, frame {frame}"
+                        );
+                        if d_now.abs() > band {
+                            assert_eq!(
+                                f.visible,
+                                independent_visible(p2, l2, &spheres),
+                                "independent oracle disagrees"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(accepted.iter().all(|&a| a > checked / 20), "rules accept real work: {accepted:?} of {checked}");
+}
+
+#[test]
+fn grazing_facts_are_never_certified_after_motion_but_identical_geometry_reuses_them() {
+    for scale in [1e-6, 1.0, 1e6] {
+        let s = Sphere { center: DVec3::new(1.0, 0.0, 2.0) * scale, radius: scale };
+        let (p, l) = (DVec3::ZERO, DVec3::new(0.0, 0.0, 4.0) * scale);
+        let near = Sphere { center: s.center + DVec3::new(1e-13, 0.0, 0.0) * scale, ..s };
+        let mut ledger = Ledger::new(&[near], scale);
+        let f = ledger.record(p, l);
+        assert!(ledger.valid(&f, 0.0, Rule::GlobalLedger), "same geometry and endpoints: direct reuse");
+        assert!(!ledger.valid(&f, 1e-15 * scale, Rule::GlobalLedger), "moved endpoints, margin below the guard");
+        let moved = Sphere { center: near.center + DVec3::new(0.0, 1e-14, 0.0) * scale, ..near };
+        ledger.advance(&[moved]);
+        for rule in RULES {
+            assert!(!ledger.valid(&f, 0.0, rule), "{rule:?} certified a grazing fact after motion at scale {scale:e}");
+        }
+    }
+}
+
+#[test]
+fn the_snapshot_rule_restores_certificates_after_a_return() {
+    let a = vec![
+        Sphere { center: DVec3::new(0.0, 1.5, 2.0), radius: 0.8 },
+        Sphere { center: DVec3::new(0.5, -2.0, 1.5), radius: 0.7 },
+    ];
+    let mut ledger = Ledger::new(&a, 1.0);
+    let fact = ledger.record(DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
+    assert!(fact.visible && fact.clearance > 0.1);
+    let jumped: Vec<Sphere> = a.iter().map(|s| Sphere { center: s.center + DVec3::new(0.9, 0.0, 0.0), ..*s }).collect();
+    ledger.advance(&jumped);
+    ledger.advance(&a); // return
+    assert!(ledger.valid(&fact, 0.0, Rule::Snapshot), "back at the recorded geometry");
+    assert!(!ledger.valid(&fact, 0.0, Rule::GlobalLedger), "the path ledger remembers the 1.8 travelled");
+    assert!(!ledger.valid(&fact, 0.0, Rule::PerSphere));
+    assert!(lifetime(0.5, 0.1) < 5.0 && lifetime(0.5, 0.1) > 4.999);
+}
+
+struct Truth<'a>(&'a [bool], u64);
+impl PhysicalQueries for Truth<'_> {
+    fn query(&mut self, j: usize) -> bool {
+        self.1 += 1;
+        self.0[j]
+    }
+}
+
+fn random_certified(rng: &mut SceneRng, k: usize, certified: usize) -> (Certified, Vec<bool>) {
+    let truth: Vec<bool> = (0..k).map(|_| rng.uniform() < 0.6).collect();
+    let c = Certified {
+        b: (0..k).map(|_| [rng.range(0.01, 1.0), rng.range(0.01, 1.0), rng.range(0.01, 1.0)]).collect(),
+        known: (0..k).map(|j| if j < certified { Some(truth[j]) } else { None }).collect(),
+        vhat: (0..k).map(|_| rng.range(-0.5, 1.5)).collect(),
+        weights: (0..k).map(|_| rng.range(0.05, 1.0)).collect(),
+    };
+    (c, truth)
+}
+
+fn exact(c: &Certified, truth: &[bool]) -> Rgb {
+    (0..c.b.len()).fold([0.0; 3], |mut a, j| {
+        (0..3).for_each(|ch| a[ch] += c.b[j][ch] * truth[j] as u8 as f64);
+        a
+    })
+}
+
+/// Midpoint uniforms selecting term `j` among `open` under the restricted proposal.
+fn u_for(c: &Certified, open: &[usize], j: usize) -> f64 {
+    let total: f64 = open.iter().map(|&k| c.weights[k]).sum();
+    let before: f64 = open.iter().take_while(|&&k| k != j).map(|&k| c.weights[k] / total).sum();
+    before + 0.5 * c.weights[j] / total
+}
+
+#[test]
+fn c2_two_draw_risk_matches_enumeration_of_all_ordered_pairs_and_is_unbiased() {
+    let mut rng = SceneRng::new("tests/certificates/c2", Stream::Labels);
+    for trial in 0..80 {
+        let k = 3 + trial % 6;
+        let (c, truth) = random_certified(&mut rng, k, trial % 3);
+        let i = exact(&c, &truth);
+        let open: Vec<usize> = (0..k).filter(|&j| c.known[j].is_none()).collect();
+        let total: f64 = open.iter().map(|&j| c.weights[j]).sum();
+        let (mut mean, mut mse) = ([0.0; 3], 0.0);
+        for &j1 in &open {
+            let p1 = c.weights[j1] / total;
+            let rest: Vec<usize> = open.iter().copied().filter(|&x| x != j1).collect();
+            let rest_total: f64 = rest.iter().map(|&j| c.weights[j]).sum();
+            for &j2 in &rest {
+                let p2 = c.weights[j2] / rest_total;
+                let us = [u_for(&c, &open, j1), u_for(&c, &rest, j2)];
+                let out = c.sequential(&us, &mut Truth(&truth, 0));
+                assert_eq!(out.traced.iter().map(|t| t.0).collect::<Vec<_>>(), vec![j1, j2]);
+                (0..3).for_each(|ch| mean[ch] += p1 * p2 * out.estimate[ch]);
+                mse += p1 * p2 * (0..3).map(|ch| (out.estimate[ch] - i[ch]).powi(2)).sum::<f64>() / 3.0;
+            }
+        }
+        if open.len() > 2 {
+            for ch in 0..3 {
+                assert!((mean[ch] - i[ch]).abs() < 1e-9, "trial {trial}: biased ({} vs {})", mean[ch], i[ch]);
+            }
+            let r = two_draw_risk(&c, &truth);
+            assert!((r - mse).abs() <= 1e-9 * mse.max(1e-12), "trial {trial}: formula {r:e} vs enumeration {mse:e}");
+            // The paper's closed form E V2 = S(1 - Σq²) - A - R² + 2RT, V1 = S - R², per channel.
+            let q: Vec<f64> = open.iter().map(|&j| c.weights[j] / total).collect();
+            let closed: f64 = (0..3)
+                .map(|ch| {
+                    let rr: Vec<f64> = open.iter().map(|&j| c.b[j][ch] * (truth[j] as u8 as f64 - c.vhat[j])).collect();
+                    let (s, rsum, a, t) = (
+                        rr.iter().zip(&q).map(|(r, q)| r * r / q).sum::<f64>(),
+                        rr.iter().sum::<f64>(),
+                        rr.iter().map(|r| r * r).sum::<f64>(),
+                        rr.iter().zip(&q).map(|(r, q)| r * q).sum::<f64>(),
+                    );
+                    let q2: f64 = q.iter().map(|x| x * x).sum();
+                    ((s - rsum * rsum) + (s * (1.0 - q2) - a - rsum * rsum + 2.0 * rsum * t)) / 4.0
+                })
+                .sum::<f64>()
+                / 3.0;
+            assert!((closed - r).abs() <= 1e-8 * r.max(1e-12), "closed form {closed:e} vs {r:e}");
+        }
+    }
+}
+
+#[test]
+fn c2_exact_branch_is_chosen_by_support_size_alone() {
+    let mut rng = SceneRng::new("tests/certificates/exact", Stream::Labels);
+    for _ in 0..50 {
+        let (c, truth) = random_certified(&mut rng, 6, 4); // 2 unresolved, budget 2
+        let mut o = Truth(&truth, 0);
+        let out = c.sequential(&[0.3, 0.7], &mut o);
+        assert!(out.exact && o.1 == 2);
+        assert_eq!(out.estimate, exact(&c, &truth));
+        let (c, truth) = random_certified(&mut rng, 6, 6); // nothing unresolved: no queries
+        let mut o = Truth(&truth, 0);
+        let out = c.sequential(&[0.3, 0.7], &mut o);
+        assert!(out.exact && o.1 == 0 && out.estimate == exact(&c, &truth));
+    }
+}
+
+#[test]
+fn c5_enclosures_always_contain_the_exact_radiance() {
+    let mut rng = SceneRng::new("tests/certificates/c5", Stream::Labels);
+    for trial in 0..500 {
+        let (c, truth) = random_certified(&mut rng, 36, trial % 37);
+        let (lo, hi) = c.enclosure();
+        let i = exact(&c, &truth);
+        for ch in 0..3 {
+            assert!(lo[ch] <= i[ch] + 1e-12 && i[ch] <= hi[ch] + 1e-12, "trial {trial}");
+        }
+    }
+}
+
+/// C1: restricting the same control and proposal to the unresolved complement contracts the
+/// one-sample covariance: (1 - a) Σ - Σ' is positive semidefinite (all principal minors >= 0).
+#[test]
+fn c1_covariance_contraction_on_random_instances() {
+    let mut rng = SceneRng::new("tests/certificates/c1", Stream::Labels);
+    let cov = |r: &[Rgb], q: &[f64]| -> [[f64; 3]; 3] {
+        let rs: Rgb = (0..3).map(|c| r.iter().map(|x| x[c]).sum::<f64>()).collect::<Vec<_>>().try_into().unwrap();
+        let mut m = [[0.0; 3]; 3];
+        for (x, &qj) in r.iter().zip(q) {
+            for a in 0..3 {
+                for b in 0..3 {
+                    m[a][b] += (x[a] / qj - rs[a]) * (x[b] / qj - rs[b]) * qj;
+                }
+            }
+        }
+        m
+    };
+    for trial in 0..2000 {
+        let k = 3 + trial % 10;
+        let r: Vec<Rgb> = (0..k).map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)]).collect();
+        let w: Vec<f64> = (0..k).map(|_| rng.range(0.01, 1.0)).collect();
+        let tw: f64 = w.iter().sum();
+        let q: Vec<f64> = w.iter().map(|x| x / tw).collect();
+        let exact_set: Vec<bool> = (0..k).map(|j| j == 0 || rng.uniform() < 0.3).collect();
+        if exact_set.iter().all(|&e| e) {
+            continue;
+        }
+        let a: f64 = (0..k).filter(|&j| exact_set[j]).map(|j| q[j]).sum();
+        let sigma = cov(&r, &q);
+        let (ru, qu): (Vec<Rgb>, Vec<f64>) =
+            (0..k).filter(|&j| !exact_set[j]).map(|j| (r[j], q[j] / (1.0 - a))).unzip();
+        let sigma_u = cov(&ru, &qu);
+        let d: Vec<Vec<f64>> =
+            (0..3).map(|x| (0..3).map(|y| (1.0 - a) * sigma[x][y] - sigma_u[x][y]).collect()).collect();
+        let tol = 1e-9 * (1.0 + sigma.iter().flatten().map(|v| v.abs()).sum::<f64>()).powi(3);
+        let minor2 = |i: usize, j: usize| d[i][i] * d[j][j] - d[i][j] * d[j][i];
+        let det3 = d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1])
+            - d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0])
+            + d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0]);
+        assert!(
+            (0..3).all(|i| d[i][i] >= -tol)
+                && minor2(0, 1) >= -tol
+                && minor2(0, 2) >= -tol
+                && minor2(1, 2) >= -tol
+                && det3 >= -tol,
+            "trial {trial}: not PSD: {d:?}"
+        );
+    }
+}
