@@ -98,6 +98,18 @@ fn prior_row(
     out
 }
 
+/// Scene preparation: the prior evaluated once, on `scene`'s geometry, for every receiver the
+/// camera schedule touches (a hidden change is hidden from it too).
+fn prepare_priors(
+    prior: &infer::Checkpoint,
+    scene: &Scene,
+    schedule: &[Frame],
+) -> std::collections::HashMap<usize, [f32; EMITTERS]> {
+    let canonical = scene.canonical_spheres();
+    let touched: std::collections::BTreeSet<usize> = schedule.iter().flat_map(|f| viewport(f.column)).collect();
+    touched.iter().map(|&i| (i, prior_row(prior, scene, &canonical, i))).collect()
+}
+
 fn run_one(
     cfg: &StudyConfig,
     prior: &infer::Checkpoint,
@@ -107,13 +119,8 @@ fn run_one(
 ) -> (Vec<FrameRecord>, f64, Vec<f64>, Vec<Preview>) {
     let schedule = e8_schedule();
     let initial = Scene::generate(scene_id);
-    // Scene preparation: the prior is evaluated once, on the initial geometry, for the receivers
-    // the camera touches (a hidden change is hidden from it too).
     let t0 = Instant::now();
-    let canonical = initial.canonical_spheres();
-    let touched: std::collections::BTreeSet<usize> = schedule.iter().flat_map(|f| viewport(f.column)).collect();
-    let priors: std::collections::HashMap<usize, [f32; EMITTERS]> =
-        touched.iter().map(|&i| (i, prior_row(prior, &initial, &canonical, i))).collect();
+    let priors = prepare_priors(prior, &initial, &schedule);
     let prior_seconds = t0.elapsed().as_secs_f64();
 
     let mut records = Vec::new();
@@ -182,7 +189,7 @@ fn render_frame(
         let state = OnlineState { memory, screen, prior: &priors[&i], p_const };
         let vhat = control(m, i, &state);
         let w = proposal(m, i, &b, &state);
-        let frozen = Frozen::new(b.clone(), &vhat, &w).expect("every method keeps full support");
+        let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
         let us = if m.draws_rays() {
             &uniforms[slot * cfg.rays_per_receiver..(slot + 1) * cfg.rays_per_receiver]
         } else {
@@ -199,7 +206,8 @@ fn render_frame(
         }
         // Offline audit, after the estimate exists: exact contributions of the current scene.
         let ta = Instant::now();
-        let exact: Vec<Rgb> = (0..EMITTERS).map(|j| b[j].map(|x| x * scene.visible(i, j) as u8 as f64)).collect();
+        let exact: Vec<Rgb> =
+            (0..EMITTERS).map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64)).collect();
         exp_sum += if m.draws_rays() {
             audit::iid_risk(&frozen, &exact, cfg.rays_per_receiver)
         } else {
@@ -294,9 +302,7 @@ impl BatchBench {
         };
         let schedule = e8_schedule();
         let mut scene = Scene::generate(scene_id);
-        let canonical = scene.canonical_spheres();
-        let touched: std::collections::BTreeSet<usize> = schedule.iter().flat_map(|f| viewport(f.column)).collect();
-        let priors = touched.iter().map(|&i| (i, prior_row(prior, &scene, &canonical, i))).collect();
+        let priors = prepare_priors(prior, &scene, &schedule);
         let (mut memory, mut screen) = (WorldMemory::default(), ScreenHistory::default());
         let revisit = *schedule.iter().find(|f| f.phase == Phase::Revisit).expect("schedule has a revisit");
         for f in schedule.iter().take_while(|f| f.phase != Phase::Revisit) {
