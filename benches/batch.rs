@@ -1,18 +1,22 @@
-//! Online batch time per E8/E9 method: one 320-receiver frame (freeze control and proposal,
-//! draw 2 rays per receiver, trace, correct, commit), after the cold and warm phases, one core,
-//! audit excluded, prior evaluation excluded (done at scene preparation). Criterion reports
-//! the median; a second pass of 3,000 timed batches per method prints median and p99.
+//! Online batch time per method: one 320-receiver frame (freeze control and proposal, draw,
+//! trace, correct, commit), one core, audit excluded, prior evaluation excluded (done before
+//! the batch). E8/E9 methods render the first revisit frame after the cold and warm phases;
+//! E10 methods render smooth-motion frame 44 (the ninth smooth frame) from the state the
+//! schedule left. Each timed batch starts from a fresh copy of that state (copied outside the
+//! timed region), so every iteration does the same work. Criterion reports the median; a
+//! second pass of 2,000 timed batches per method prints median and p99, and the E10 pass
+//! repeats at budgets 1, 2, 4, 8 for the matched-time comparison.
 //! Run with `taskset -c 1 cargo bench --bench batch`.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use renderer::methods::Method;
-use renderer::study::BatchBench;
+use renderer::study::{BatchBench, Schedule};
 use std::time::Instant;
 
-fn bench(c: &mut Criterion) {
-    let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();
-    let p_const: f64 = ck.metadata()["train_mean_visibility"].parse().unwrap();
-    let methods = [
+const E10_FRAME: usize = 44;
+
+fn benches() -> Vec<(Method, Schedule, usize)> {
+    let e8 = [
         Method::RawImportance,
         Method::NeuralCv,
         Method::ScreenCv,
@@ -21,27 +25,66 @@ fn bench(c: &mut Criterion) {
         Method::GuardedActive,
         Method::WorldPlugIn,
     ];
-    let mut g = c.benchmark_group("batch_320_receivers");
-    g.sample_size(50);
-    for m in methods {
-        let mut b = BatchBench::warmed(m, &ck, p_const, 100);
-        g.bench_function(m.name(), |bench| bench.iter(|| b.batch()));
-    }
-    g.finish();
-    println!("\nper-batch percentiles over 3,000 batches (one core):");
-    for m in methods {
-        let mut b = BatchBench::warmed(m, &ck, p_const, 100);
-        let mut t: Vec<f64> = (0..3000)
-            .map(|_| {
-                let t0 = Instant::now();
-                std::hint::black_box(b.batch());
-                t0.elapsed().as_secs_f64() * 1e6
-            })
-            .collect();
-        t.sort_by(f64::total_cmp);
-        println!("  {:<18} median {:>7.1} us   p99 {:>7.1} us", m.name(), t[t.len() / 2], t[t.len() * 99 / 100]);
+    let mut out: Vec<_> = e8.iter().map(|&m| (m, Schedule::E8, 28)).collect();
+    out.extend(Method::E10.iter().map(|&m| (m, Schedule::E10, E10_FRAME)));
+    out
+}
+
+fn label(m: Method, s: Schedule, budget: usize) -> String {
+    match s {
+        Schedule::E8 => format!("e8/{}", m.name()),
+        Schedule::E10 => format!("e10/{}/n{budget}", m.name()),
     }
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+/// The substring filter criterion was given (`cargo bench --bench batch -- e10/`), applied to
+/// the percentile pass and to the warm-up too.
+fn wanted(label: &str) -> bool {
+    let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    filter.is_none_or(|f| label.contains(&f))
+}
+
+fn bench(c: &mut Criterion) {
+    let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();
+    let p_const: f64 = ck.metadata()["train_mean_visibility"].parse().unwrap();
+    let mut g = c.benchmark_group("batch_320_receivers");
+    g.sample_size(50);
+    for (m, s, frame) in benches() {
+        if !wanted(&label(m, s, 2)) {
+            continue;
+        }
+        let b = BatchBench::warmed(m, s, frame, 2, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 });
+        g.bench_function(label(m, s, 2), |bench| {
+            bench.iter_batched_ref(|| b.state(), |st| b.batch(st), BatchSize::SmallInput)
+        });
+    }
+    g.finish();
+    println!("\nper-batch percentiles over 2,000 batches (one core):");
+    for (m, s, frame) in benches() {
+        let budgets: &[usize] = if s == Schedule::E8 { &[2] } else { &[1, 2, 4, 8] };
+        for &n in budgets {
+            if !wanted(&label(m, s, n)) {
+                continue;
+            }
+            let b = BatchBench::warmed(m, s, frame, n, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 });
+            let mut t: Vec<f64> = (0..2000)
+                .map(|_| {
+                    let mut st = b.state();
+                    let t0 = Instant::now();
+                    std::hint::black_box(b.batch(&mut st));
+                    t0.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            println!(
+                "  {:<48} median {:>7.1} us   p99 {:>7.1} us",
+                label(m, s, n),
+                t[t.len() / 2],
+                t[t.len() * 99 / 100]
+            );
+        }
+    }
+}
+
+criterion_group!(benches_group, bench);
+criterion_main!(benches_group);

@@ -9,7 +9,7 @@ use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 use renderer::Rgb;
 use renderer::certificate::{Ledger, Rule, lifetime};
-use renderer::elimination::{Certified, two_draw_risk};
+use renderer::elimination::{Certified, risk, two_draw_risk};
 use renderer::estimator::PhysicalQueries;
 
 const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
@@ -284,4 +284,161 @@ fn c1_covariance_contraction_on_random_instances() {
             "trial {trial}: not PSD: {d:?}"
         );
     }
+}
+
+/// Probability-weighted enumeration of every ordered draw sequence of `n` sequential draws
+/// (or `n` iid draws) from the restricted proposal: returns (mean estimate, exact MSE,
+/// probability-weighted mean of the recorded path risk).
+fn enumerate(c: &Certified, truth: &[bool], n: usize, sequential: bool) -> (Rgb, f64, f64) {
+    let i = exact(c, truth);
+    let open: Vec<usize> = (0..c.b.len()).filter(|&j| c.known[j].is_none()).collect();
+    let mut acc = ([0.0; 3], 0.0, 0.0);
+    fn walk(
+        c: &Certified,
+        truth: &[bool],
+        open: &[usize],
+        left: &[usize],
+        us: &mut Vec<f64>,
+        p: f64,
+        n: usize,
+        sequential: bool,
+        i: Rgb,
+        acc: &mut (Rgb, f64, f64),
+    ) {
+        if us.len() == n {
+            let out = if sequential { c.sequential(us, &mut Truth(truth, 0)) } else { c.iid(us, &mut Truth(truth, 0)) };
+            (0..3).for_each(|ch| acc.0[ch] += p * out.estimate[ch]);
+            acc.1 += p * (0..3).map(|ch| (out.estimate[ch] - i[ch]).powi(2)).sum::<f64>() / 3.0;
+            acc.2 += p * risk(c, truth, n, sequential, &out.traced).0;
+            return;
+        }
+        let support = if sequential { left } else { open };
+        let total: f64 = support.iter().map(|&j| c.weights[j]).sum();
+        for &j in support {
+            us.push(u_for(c, support, j));
+            let rest: Vec<usize> = left.iter().copied().filter(|&x| x != j).collect();
+            walk(c, truth, open, &rest, us, p * c.weights[j] / total, n, sequential, i, acc);
+            us.pop();
+        }
+    }
+    walk(c, truth, &open, &open, &mut Vec::new(), 1.0, n, sequential, i, &mut acc);
+    acc
+}
+
+/// C2 with n = 3 and C1 iid with duplicates: unbiased by enumeration; the recorded risk is
+/// exact for iid, and for sequential n > 2 the path risk averages to the exact MSE.
+#[test]
+fn c2_path_risk_and_c1_iid_risk_match_enumeration() {
+    let mut rng = SceneRng::new("tests/certificates/path", Stream::Labels);
+    for trial in 0..40 {
+        let k = 5 + trial % 3;
+        let (c, truth) = random_certified(&mut rng, k, trial % 2);
+        let i = exact(&c, &truth);
+        for (n, sequential) in [(3, true), (2, false), (3, false)] {
+            let (mean, mse, path) = enumerate(&c, &truth, n, sequential);
+            for ch in 0..3 {
+                assert!((mean[ch] - i[ch]).abs() < 1e-9, "trial {trial} n {n} seq {sequential}: biased");
+            }
+            assert!((path - mse).abs() <= 1e-9 * mse.max(1e-12), "trial {trial} n {n}: risk {path:e} vs {mse:e}");
+            if !sequential {
+                let fixed = risk(&c, &truth, n, false, &[]).0;
+                assert!((fixed - mse).abs() <= 1e-9 * mse.max(1e-12), "iid risk {fixed:e} vs {mse:e}");
+            }
+        }
+    }
+}
+
+/// Wrong "certificates" (the unsafe control) make the estimator biased, and the recorded risk
+/// includes that squared bias exactly.
+#[test]
+fn false_certificates_add_their_squared_bias_to_the_risk() {
+    let mut rng = SceneRng::new("tests/certificates/bias", Stream::Labels);
+    for trial in 0..40 {
+        let (mut c, truth) = random_certified(&mut rng, 6, 2);
+        c.known[0] = Some(!truth[0]);
+        let (mean, mse, _) = enumerate(&c, &truth, 2, true);
+        let i = exact(&c, &truth);
+        let bias: f64 = (0..3).map(|ch| (mean[ch] - i[ch]).powi(2)).sum::<f64>() / 3.0;
+        assert!(bias > 1e-6, "trial {trial}: a wrong fact must bias the output");
+        let r = risk(&c, &truth, 2, true, &[]).0;
+        assert!((r - mse).abs() <= 1e-9 * mse, "trial {trial}: risk {r:e} vs enumerated {mse:e}");
+    }
+}
+
+/// C4: with a fixed domain of M terms (no births), a sequential certificate renderer makes at
+/// most M + D_T queries, D_T counting certified -> uncertified transitions, over the real E10
+/// motion of a scene; it never queries a term that is currently certified.
+#[test]
+fn c4_queries_are_bounded_by_domain_plus_invalidations() {
+    use datagen::Scene;
+    use renderer::certificate::FactSlot;
+    use renderer::schedule::{KnownMotion, e10_schedule};
+    let scene = Scene::generate(401);
+    let motion = KnownMotion::of(&scene);
+    let receivers: Vec<usize> = (0..48).map(|k| 8 * 64 + 3 * k % 64 + (k / 22) * 64).collect();
+    let mut ledger = Ledger::new(&scene.spheres, 8.0);
+    let mut slots: Vec<Vec<Option<FactSlot>>> = vec![vec![None; 36]; receivers.len()];
+    let mut was_certified = vec![vec![false; 36]; receivers.len()];
+    let (mut queries, mut invalidations) = (0usize, 0usize);
+    let mut rng = SceneRng::new("tests/certificates/c4", Stream::Labels);
+    let mut frames = 0;
+    for f in e10_schedule() {
+        let spheres = motion.spheres(&scene.spheres, &f);
+        ledger.advance(&spheres);
+        frames += 1;
+        for (r, &i) in receivers.iter().enumerate() {
+            let p = datagen::scene::receiver_position(i);
+            let known: Vec<Option<bool>> =
+                (0..36).map(|j| slots[r][j].and_then(|s| s.certified(&ledger, 0.0, Rule::GlobalLedger))).collect();
+            for j in 0..36 {
+                invalidations += (was_certified[r][j] && known[j].is_none()) as usize;
+                was_certified[r][j] = known[j].is_some();
+            }
+            let c = Certified {
+                b: (0..36).map(|_| [1.0, 1.0, 1.0]).collect(),
+                known: known.clone(),
+                vhat: vec![0.5; 36],
+                weights: vec![1.0; 36],
+            };
+            struct Trace<'a>(&'a Ledger, glam::DVec3, &'a Scene, Vec<(usize, renderer::certificate::Fact)>);
+            impl PhysicalQueries for Trace<'_> {
+                fn query(&mut self, j: usize) -> bool {
+                    let f = self.0.record(self.1, self.2.emitters[j].position);
+                    self.3.push((j, f));
+                    f.visible
+                }
+            }
+            let mut t = Trace(&ledger, p, &scene, Vec::new());
+            c.sequential(&[rng.uniform(), rng.uniform()], &mut t);
+            for (j, fact) in t.3 {
+                assert!(known[j].is_none(), "queried a certified term");
+                queries += 1;
+                match &mut slots[r][j] {
+                    Some(s) => s.push(fact),
+                    None => slots[r][j] = Some(FactSlot::new(fact)),
+                }
+                was_certified[r][j] = true;
+            }
+        }
+    }
+    let m = receivers.len() * 36;
+    assert!(queries <= m + invalidations, "C4: {queries} > {m} + {invalidations}");
+    assert!(queries < frames * 2 * receivers.len(), "certificates saved queries");
+}
+
+#[test]
+fn identical_geometry_adds_no_ledger_entry_and_a_revived_fact_needs_a_return() {
+    use renderer::certificate::FactSlot;
+    let a = vec![Sphere { center: DVec3::new(0.0, 1.5, 2.0), radius: 0.8 }];
+    let mut ledger = Ledger::new(&a, 1.0);
+    assert!(!ledger.advance(&a), "no motion, no entry");
+    let (p, l) = (DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
+    let mut slot = FactSlot::new(ledger.record(p, l));
+    let moved = vec![Sphere { center: DVec3::new(0.9, 1.5, 2.0), radius: 0.8 }];
+    assert!(ledger.advance(&moved));
+    slot.push(ledger.record(p, l)); // re-traced after the jump
+    assert!(slot.previous.is_some(), "the pre-jump fact is kept");
+    ledger.advance(&a);
+    assert_eq!(slot.certified(&ledger, 0.0, Rule::Snapshot), Some(slot.previous.unwrap().visible));
+    assert!(!ledger.valid(&slot.previous.unwrap(), 0.0, Rule::GlobalLedger), "the path ledger cannot revive it");
 }

@@ -90,12 +90,14 @@ fn every_method_keeps_support_on_every_contributing_term() {
 fn tiny(methods: Vec<Method>) -> StudyConfig {
     StudyConfig {
         name: "t".into(),
+        schedule: renderer::study::Schedule::E8,
         scenes: vec![100, 101],
         replicates: 2,
         methods,
         sampling_seed: "tests/renderer".into(),
         rays_per_receiver: 2,
         preview: None,
+        preview_frames: Vec::new(),
     }
 }
 
@@ -137,4 +139,89 @@ fn study_records_are_deterministic_and_independent_of_the_thread_count() {
         out.records.iter().any(|r| r.method == Method::GuardedActive && r.trust_epoch > 0),
         "the hidden change is detected"
     );
+}
+
+fn shipped_prior() -> infer::Checkpoint {
+    infer::Checkpoint::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/checkpoints/prior.safetensors")))
+        .unwrap()
+}
+
+/// E10 on one scene: supported certificate methods never serve a false fact (audited against
+/// the independent quadratic oracle), the unsafe control does after the jump, global reset
+/// keeps nothing across motion, budgets are respected, and records do not depend on threads.
+#[test]
+fn e10_certificates_are_sound_and_the_unsafe_control_is_not() {
+    use renderer::schedule::Phase;
+    let ck = shipped_prior();
+    let cfg = StudyConfig {
+        schedule: renderer::study::Schedule::E10,
+        scenes: vec![405],
+        replicates: 1,
+        methods: vec![
+            Method::GlobalReset,
+            Method::CertificateElimination,
+            Method::CertificateEliminationSnapshot,
+            Method::CertificateIid,
+            Method::UnsafeElimination,
+        ],
+        ..tiny(vec![])
+    };
+    let out = run(&cfg, &ck, 0.64, || {});
+    assert_eq!(out.records.len(), 5 * 72);
+    for r in &out.records {
+        assert!(r.queries <= 2 * 320, "budget exceeded");
+        if r.method != Method::UnsafeElimination {
+            assert_eq!(
+                r.false_accepts + r.false_accepts_engine,
+                0,
+                "{:?} frame {}: false certificate",
+                r.method,
+                r.frame
+            );
+        }
+        if r.method == Method::GlobalReset && r.phase == Phase::Smooth {
+            assert_eq!((r.certified_terms, r.queries), (0, 2 * 320), "reset keeps nothing across motion");
+        }
+    }
+    let unsafe_jump: u64 = out
+        .records
+        .iter()
+        .filter(|r| r.method == Method::UnsafeElimination && r.phase == Phase::Jump)
+        .map(|r| r.false_accepts)
+        .sum();
+    assert!(unsafe_jump > 0, "the negative control must serve stale facts after the jump");
+    let served = |m: Method, p: Phase| -> u64 {
+        out.records.iter().filter(|r| r.method == m && r.phase == p).map(|r| r.certified_terms).sum()
+    };
+    assert!(
+        served(Method::CertificateEliminationSnapshot, Phase::Return)
+            > served(Method::CertificateElimination, Phase::Return),
+        "the snapshot rule revives pre-jump facts after the return"
+    );
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(&cfg, &ck, 0.64, || {}));
+    let key = |o: &renderer::study::StudyOutput| {
+        o.records.iter().map(|r| (r.expected_mse.to_bits(), r.queries, r.certified_terms)).collect::<Vec<_>>()
+    };
+    assert_eq!(key(&out), key(&one));
+}
+
+/// E11: every output is an exact sum of exact terms, so it equals the independent reference
+/// to the last bit; no transferred fact is false; the accounting adds up.
+#[test]
+fn e11_outputs_equal_the_independent_reference_exactly() {
+    use renderer::certificate::Rule;
+    use renderer::transfer::{TIMES, run};
+    let rules = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
+    let out = run(&[603], &rules, &[0.5], || {});
+    assert_eq!(out.records.len(), rules.len() * TIMES.len());
+    for r in &out.records {
+        assert_eq!(r.max_abs_diff, 0.0, "{:?} t {}", r.rule, r.time);
+        assert_eq!(r.false_accepts + r.false_accepts_engine, 0);
+        assert_eq!(r.residual_queries + r.transferred_terms, 2048 * 36);
+        assert_eq!(r.init_queries, if r.time == 0.0 { 512 * 36 } else { 0 });
+    }
+    let residual = |rule: Rule| out.records.iter().filter(|r| r.rule == rule).map(|r| r.residual_queries).sum::<u64>();
+    assert!(residual(Rule::PerSphere) <= residual(Rule::GlobalLedger), "per-sphere bounds are never looser");
+    assert!(residual(Rule::GlobalLedger) + 512 * 36 < 2048 * 36 * 5, "the frozen state saves work");
+    assert_eq!(out.previews.len(), 3, "three readouts at t = 0.5");
 }

@@ -27,6 +27,7 @@ pub mod dataset;
 pub mod error;
 pub mod image;
 pub mod oracle;
+pub mod quadratic;
 pub mod rng;
 pub mod scene;
 pub mod splits;

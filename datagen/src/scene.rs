@@ -170,13 +170,7 @@ impl Scene {
     /// Sorting makes the feature vector a function of the sphere *set*, so the prior never has
     /// to learn that slot order is arbitrary.
     pub fn canonical_spheres(&self) -> Vec<Sphere> {
-        let mut s = self.spheres.clone();
-        s.sort_by(|a, b| {
-            let ka = [a.center.x, a.center.y, a.center.z, a.radius];
-            let kb = [b.center.x, b.center.y, b.center.z, b.radius];
-            ka.partial_cmp(&kb).expect("validated scenes are finite")
-        });
-        s
+        canonical_order(&self.spheres)
     }
 
     /// The 16 prior features of term (i, j) (PROTOCOL §2): receiver (x, y), emitter (x, y), then
@@ -218,6 +212,18 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// Spheres sorted into the prior's canonical order (see [`Scene::canonical_spheres`]), for
+/// geometry that is not a generated scene's own (announced motion, tests).
+pub fn canonical_order(spheres: &[Sphere]) -> Vec<Sphere> {
+    let mut s = spheres.to_vec();
+    s.sort_by(|a, b| {
+        let ka = [a.center.x, a.center.y, a.center.z, a.radius];
+        let kb = [b.center.x, b.center.y, b.center.z, b.radius];
+        ka.partial_cmp(&kb).expect("validated scenes are finite")
+    });
+    s
 }
 
 /// The prior's feature vector from raw geometry; `canonical` must already be sorted.

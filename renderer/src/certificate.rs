@@ -28,28 +28,71 @@ pub enum Rule {
     Snapshot,
 }
 
-/// The motion record of a scene: path ledgers (global and per sphere, rounded up as they are
-/// accumulated) and the geometry snapshot of every frame that made facts.
+/// The motion record of a scene: one entry per distinct geometry it has seen (a frame whose
+/// geometry is identical to the previous one adds nothing), with the path ledgers (global and
+/// per sphere, rounded up as they are accumulated) and the geometry snapshot at that entry.
+/// Bounds from every entry to the current geometry are refreshed once per [`Ledger::advance`],
+/// so checking a fact costs a few comparisons, not a geometry walk.
 #[derive(Clone, Debug)]
 pub struct Ledger {
-    global: f64,
+    spheres: usize,
+    /// `B` at each entry.
+    global: Vec<f64>,
+    /// Per-sphere path length at each entry (entries x spheres).
     per_sphere: Vec<f64>,
-    current: Vec<Sphere>,
-    snapshots: Vec<Vec<Sphere>>,
+    /// Geometry at each entry (entries x spheres).
+    snapshots: Vec<Sphere>,
+    /// `sphere_motion(snapshot_k[s], current[s])` (entries x spheres), for the snapshot rule.
+    since_snapshot: Vec<f64>,
+    /// Entry k's geometry is identical to the current one.
+    identical: Vec<bool>,
     /// Guard relative to the scene scale (PROTOCOL §4: a small positive margin).
     guard: f64,
 }
 
-/// A stored exact fact about one segment.
-#[derive(Clone, Debug, PartialEq)]
+/// Most spheres a ledger tracks: facts keep per-sphere clearances inline (no allocation per
+/// fact; floor36 has 3).
+pub const MAX_SPHERES: usize = 4;
+
+/// A stored exact fact about one segment (48 bytes, `Copy`).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fact {
     pub visible: bool,
     pub clearance: f64,
-    /// Each sphere's own clearance `dist(c_s, S) - r_s` at record time.
-    pub per_sphere: Vec<f64>,
-    pub global_at: f64,
-    pub per_sphere_at: Vec<f64>,
-    pub snapshot: usize,
+    /// Each sphere's own clearance `dist(c_s, S) - r_s` at record time (first `spheres` used).
+    pub per_sphere: [f64; MAX_SPHERES],
+    /// The ledger entry (geometry) the fact was made at.
+    pub geometry: u32,
+}
+
+/// What memory keeps for one term: the newest fact and the one before it if that was made
+/// at a different geometry. Two, not one, because a jump re-queries terms whose pre-jump facts
+/// the snapshot rule can revive after a return; a fact at the same geometry is superseded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FactSlot {
+    pub newest: Fact,
+    pub previous: Option<Fact>,
+}
+
+impl FactSlot {
+    pub fn new(f: Fact) -> Self {
+        FactSlot { newest: f, previous: None }
+    }
+    /// Record a newer fact for the same term.
+    pub fn push(&mut self, f: Fact) {
+        if f.geometry != self.newest.geometry {
+            self.previous = Some(self.newest);
+        }
+        self.newest = f;
+    }
+    /// The stored visibility some fact certifies under `rule`, newest first. Two valid facts
+    /// about the same term at the current geometry cannot disagree (both equal the truth).
+    pub fn certified(&self, ledger: &Ledger, eta: f64, rule: Rule) -> Option<bool> {
+        std::iter::once(&self.newest)
+            .chain(self.previous.as_ref())
+            .find(|f| ledger.valid(f, eta, rule))
+            .map(|f| f.visible)
+    }
 }
 
 /// `|Δc| + |Δr|` of one sphere, rounded up.
@@ -60,48 +103,77 @@ fn sphere_motion(a: &Sphere, b: &Sphere) -> f64 {
 impl Ledger {
     /// A ledger at the initial geometry; `scale` sets the guard (`1e-9 * scale`, C3 numerics).
     pub fn new(spheres: &[Sphere], scale: f64) -> Self {
+        let n = spheres.len();
+        assert!(n <= MAX_SPHERES, "a ledger tracks at most {MAX_SPHERES} spheres, got {n}");
         Ledger {
-            global: 0.0,
-            per_sphere: vec![0.0; spheres.len()],
-            current: spheres.to_vec(),
-            snapshots: vec![spheres.to_vec()],
+            spheres: n,
+            global: vec![0.0],
+            per_sphere: vec![0.0; n],
+            snapshots: spheres.to_vec(),
+            since_snapshot: vec![0.0; n],
+            identical: vec![true],
             guard: 1e-9 * scale,
         }
     }
 
-    /// Advance to the next frame's announced geometry (same sphere identities).
-    pub fn advance(&mut self, spheres: &[Sphere]) {
-        assert_eq!(spheres.len(), self.current.len(), "births and removals need invalidation, not a ledger");
+    /// Advance to the next frame's announced geometry (same sphere identities). Returns
+    /// whether anything moved; identical geometry leaves the ledger as it was.
+    pub fn advance(&mut self, spheres: &[Sphere]) -> bool {
+        assert_eq!(spheres.len(), self.spheres, "births and removals need invalidation, not a ledger");
+        if spheres == self.current() {
+            return false;
+        }
+        let last = self.entries() - 1;
         let mut step = 0.0f64;
-        for (k, (a, b)) in self.current.iter().zip(spheres).enumerate() {
+        for (k, (a, b)) in self.current().to_vec().iter().zip(spheres).enumerate() {
             let d = sphere_motion(a, b);
-            self.per_sphere[k] = (self.per_sphere[k] + d).next_up();
+            self.per_sphere.push((self.per_sphere[last * self.spheres + k] + d).next_up());
             step = step.max(d);
         }
-        self.global = (self.global + step).next_up();
-        self.current = spheres.to_vec();
-        self.snapshots.push(spheres.to_vec());
+        self.global.push((self.global[last] + step).next_up());
+        self.snapshots.extend_from_slice(spheres);
+        let entries = self.entries();
+        self.identical = (0..entries).map(|e| self.snapshot(e) == spheres).collect();
+        self.since_snapshot = (0..entries)
+            .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| sphere_motion(a, b)).collect::<Vec<_>>())
+            .collect();
+        true
+    }
+
+    fn entries(&self) -> usize {
+        self.global.len()
+    }
+    fn snapshot(&self, e: usize) -> &[Sphere] {
+        &self.snapshots[e * self.spheres..(e + 1) * self.spheres]
+    }
+    fn path(&self, e: usize) -> &[f64] {
+        &self.per_sphere[e * self.spheres..(e + 1) * self.spheres]
     }
 
     pub fn global(&self) -> f64 {
-        self.global
+        self.global[self.entries() - 1]
     }
     pub fn current(&self) -> &[Sphere] {
-        &self.current
+        self.snapshot(self.entries() - 1)
+    }
+    /// The current ledger entry: facts made at it are facts about the current geometry.
+    pub fn geometry(&self) -> u32 {
+        (self.entries() - 1) as u32
     }
 
     /// Trace the segment at the current geometry and record the fact.
     pub fn record(&self, p: DVec3, l: DVec3) -> Fact {
         let seg = Segment::new(p, l);
-        let per_sphere: Vec<f64> = self.current.iter().map(|s| seg.distance(s.center) - s.radius).collect();
-        let clearance = seg.clearance(&self.current);
+        let mut per_sphere = [f64::INFINITY; MAX_SPHERES];
+        for (d, s) in per_sphere.iter_mut().zip(self.current()) {
+            *d = seg.distance(s.center) - s.radius;
+        }
+        let clearance = seg.clearance(self.current());
         Fact {
             visible: datagen::oracle::visible_from_clearance(clearance),
             clearance,
             per_sphere,
-            global_at: self.global,
-            per_sphere_at: self.per_sphere.clone(),
-            snapshot: self.snapshots.len() - 1,
+            geometry: self.geometry(),
         }
     }
 
@@ -111,32 +183,33 @@ impl Ledger {
         if fact.clearance.is_nan() {
             return false; // broken geometry is never certified
         }
+        let k = fact.geometry as usize;
+        let now = self.entries() - 1;
         let covers = |margin: f64, rho: f64| margin.abs().next_down() > (rho + eta).next_up() + self.guard;
         // Identical geometry and endpoints allow direct reuse even with zero margin, but each
         // rule can only see identity through its own bookkeeping: the path ledgers know that
         // nothing moved since the record, the snapshot rule compares the geometries themselves.
         let unmoved = match rule {
-            Rule::GlobalLedger => self.global == fact.global_at,
-            Rule::PerSphere => self.per_sphere == fact.per_sphere_at,
-            Rule::Snapshot => self.snapshots[fact.snapshot] == self.current,
+            Rule::GlobalLedger => self.global[now] == self.global[k],
+            Rule::PerSphere => self.path(now) == self.path(k),
+            Rule::Snapshot => self.identical[k],
         };
         if eta == 0.0 && unmoved {
             return true;
         }
-        // Motion bound of sphere k since the fact was made, per rule.
-        let then = &self.snapshots[fact.snapshot];
-        let rho = |k: usize| match rule {
-            Rule::PerSphere => (self.per_sphere[k] - fact.per_sphere_at[k]).next_up(),
-            Rule::Snapshot => sphere_motion(&then[k], &self.current[k]),
+        // Motion bound of sphere s since the fact was made, per rule.
+        let rho = |s: usize| match rule {
+            Rule::PerSphere => (self.path(now)[s] - self.path(k)[s]).next_up(),
+            Rule::Snapshot => self.since_snapshot[k * self.spheres + s],
             Rule::GlobalLedger => unreachable!("handled below"),
         };
         match rule {
-            Rule::GlobalLedger => covers(fact.clearance, (self.global - fact.global_at).next_up()),
+            Rule::GlobalLedger => covers(fact.clearance, (self.global[now] - self.global[k]).next_up()),
             // A clear segment constrains every sphere; a blocked one needs one continuing witness.
             _ if fact.visible => {
-                (0..self.current.len()).all(|k| fact.per_sphere[k] > 0.0 && covers(fact.per_sphere[k], rho(k)))
+                (0..self.spheres).all(|s| fact.per_sphere[s] > 0.0 && covers(fact.per_sphere[s], rho(s)))
             }
-            _ => (0..self.current.len()).any(|k| fact.per_sphere[k] < 0.0 && covers(fact.per_sphere[k], rho(k))),
+            _ => (0..self.spheres).any(|s| fact.per_sphere[s] < 0.0 && covers(fact.per_sphere[s], rho(s))),
         }
     }
 }

@@ -39,7 +39,8 @@ fn add(a: &mut Rgb, b: Rgb, w: f64) {
 }
 
 impl Certified {
-    fn unresolved(&self) -> Vec<usize> {
+    /// Unresolved terms that can contribute: the support of every draw.
+    pub fn unresolved(&self) -> Vec<usize> {
         (0..self.b.len()).filter(|&j| self.known[j].is_none() && self.b[j].iter().any(|&x| x != 0.0)).collect()
     }
 
@@ -58,81 +59,173 @@ impl Certified {
         (lo, hi)
     }
 
+    /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
+    fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
+        let mut y = [0.0; 3];
+        for j in 0..self.b.len() {
+            add(&mut y, self.b[j], known[j].map_or(self.vhat[j], |v| v as u8 as f64));
+        }
+        y
+    }
+
+    /// The term `u` selects under the proposal restricted to `open` (inverse CDF), and its mass.
+    fn pick(&self, open: &[usize], u: f64) -> (usize, f64) {
+        let total: f64 = open.iter().map(|&j| self.weights[j]).sum();
+        let mut acc = 0.0;
+        for &j in open {
+            acc += self.weights[j] / total;
+            if u < acc {
+                return (j, self.weights[j] / total);
+            }
+        }
+        let j = *open.last().expect("open is non-empty");
+        (j, self.weights[j] / total)
+    }
+
+    /// C1 with `n` iid draws from the proposal restricted to the unresolved terms and
+    /// renormalised. A term drawn twice is queried once (C4: duplicate queries are excluded;
+    /// the second draw reuses the exact answer, which does not change the estimator).
+    pub fn iid(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
+        let open = self.unresolved();
+        let mut estimate = self.control_sum(&self.known);
+        let mut traced: Vec<(usize, bool)> = Vec::new();
+        if open.is_empty() {
+            return Eliminated { estimate, traced, exact: true };
+        }
+        let n = us.len() as f64;
+        for &u in us {
+            let (j, q) = self.pick(&open, u);
+            let v = match traced.iter().find(|t| t.0 == j) {
+                Some(&(_, v)) => v,
+                None => {
+                    let v = oracle.query(j);
+                    traced.push((j, v));
+                    v
+                }
+            };
+            add(&mut estimate, self.b[j], (v as u8 as f64 - self.vhat[j]) / (q * n));
+        }
+        Eliminated { estimate, traced, exact: false }
+    }
+
     /// C2 with `n` draws from uniforms `us` (one per draw, common random numbers).
     pub fn sequential(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
         let n = us.len();
         let mut open = self.unresolved();
-        let mut known = self.known.clone();
-        let mut traced = Vec::new();
+        let mut traced = Vec::with_capacity(n.min(open.len()));
         if open.len() <= n {
             // Support size alone decides: trace everything left, output the exact sum.
-            for &j in &open {
-                let v = oracle.query(j);
-                known[j] = Some(v);
-                traced.push((j, v));
+            let mut estimate = [0.0; 3];
+            for j in 0..self.b.len() {
+                let v = match self.known[j] {
+                    Some(v) => v,
+                    None if open.contains(&j) => {
+                        let v = oracle.query(j);
+                        traced.push((j, v));
+                        v
+                    }
+                    None => false, // b == 0: contributes exactly nothing
+                };
+                add(&mut estimate, self.b[j], v as u8 as f64);
             }
-            let estimate = (0..self.b.len()).fold([0.0; 3], |mut acc, j| {
-                add(&mut acc, self.b[j], known[j].map_or(0.0, |v| v as u8 as f64));
-                acc
-            });
             return Eliminated { estimate, traced, exact: true };
         }
+        // Control sum: exact where known, b * vhat elsewhere; each traced term then swaps its
+        // vhat for its exact value (the same sum as recomputing it, in O(1)).
+        let mut control = self.control_sum(&self.known);
         let mut estimate = [0.0; 3];
         for &u in us {
-            // Control: exact where known, b * vhat elsewhere; proposal restricted to `open`.
-            let mut y = [0.0; 3];
-            for j in 0..self.b.len() {
-                add(&mut y, self.b[j], known[j].map_or(self.vhat[j], |v| v as u8 as f64));
-            }
-            let total: f64 = open.iter().map(|&j| self.weights[j]).sum();
-            let mut acc = 0.0;
-            let mut pick = *open.last().expect("open is non-empty");
-            for &j in &open {
-                acc += self.weights[j] / total;
-                if u < acc {
-                    pick = j;
-                    break;
-                }
-            }
-            let q = self.weights[pick] / total;
+            let (pick, q) = self.pick(&open, u);
             let v = oracle.query(pick);
+            let mut y = control;
             add(&mut y, self.b[pick], (v as u8 as f64 - self.vhat[pick]) / q);
             add(&mut estimate, y, 1.0 / n as f64);
-            known[pick] = Some(v);
+            add(&mut control, self.b[pick], v as u8 as f64 - self.vhat[pick]);
             traced.push((pick, v));
             open.retain(|&j| j != pick);
         }
         Eliminated { estimate, traced, exact: false }
     }
+
+    /// Residual `r_j = b_j (v_j - vhat_j)` of one channel under the true visibility.
+    fn residual(&self, truth: &[bool], j: usize, ch: usize) -> f64 {
+        self.b[j][ch] * (truth[j] as u8 as f64 - self.vhat[j])
+    }
+
+    /// One-draw variance over `set` (proposal restricted and renormalised), centred form
+    /// `Σ q_j (r_j / q_j - R)²`.
+    fn one_draw(&self, truth: &[bool], set: &[usize], ch: usize) -> f64 {
+        let total: f64 = set.iter().map(|&j| self.weights[j]).sum();
+        let rs: f64 = set.iter().map(|&j| self.residual(truth, j, ch)).sum();
+        set.iter()
+            .map(|&j| {
+                let q = self.weights[j] / total;
+                q * (self.residual(truth, j, ch) / q - rs).powi(2)
+            })
+            .sum()
+    }
+}
+
+/// How a recorded risk was obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RiskKind {
+    /// Exact conditional expected MSE given the frozen problem (R2, or C2 with n <= 2).
+    Exact,
+    /// C2 with n > 2: `(1/n²) Σ_i V(S_i)` on the realised elimination path, an unbiased
+    /// (Rao-Blackwellised) estimate of the exact risk; enumerating every ordered n-tuple of
+    /// up to 36 terms is out of reach.
+    Path,
+}
+
+/// Expected MSE (mean over channels) of an estimator over certified support, given the exact
+/// visibilities `truth` (offline). Wrong certificates (the unsafe control) add their squared
+/// bias: the sampled part is unbiased for the unresolved sum, so MSE = bias² + variance.
+/// `traced` is the realised elimination order (used only for [`RiskKind::Path`]).
+pub fn risk(c: &Certified, truth: &[bool], n: usize, sequential: bool, traced: &[(usize, bool)]) -> (f64, RiskKind) {
+    let open = c.unresolved();
+    let mut kind = RiskKind::Exact;
+    let mut out = 0.0;
+    for ch in 0..3 {
+        let bias: f64 = (0..c.b.len())
+            .filter_map(|j| c.known[j].map(|v| c.b[j][ch] * (v as u8 as f64 - truth[j] as u8 as f64)))
+            .sum();
+        let var = if open.is_empty() || (sequential && open.len() <= n) || n == 0 {
+            0.0
+        } else if !sequential || n == 1 {
+            c.one_draw(truth, &open, ch) / n as f64
+        } else if n == 2 {
+            let ev2: f64 = open
+                .iter()
+                .map(|&j| {
+                    let rest: Vec<usize> = open.iter().copied().filter(|&k| k != j).collect();
+                    let q = c.weights[j] / open.iter().map(|&k| c.weights[k]).sum::<f64>();
+                    q * c.one_draw(truth, &rest, ch)
+                })
+                .sum();
+            (c.one_draw(truth, &open, ch) + ev2) / 4.0
+        } else {
+            kind = RiskKind::Path;
+            let mut set = open.clone();
+            let mut v = 0.0;
+            for &(j, _) in traced.iter().take(n) {
+                v += c.one_draw(truth, &set, ch);
+                set.retain(|&k| k != j);
+            }
+            v / (n * n) as f64
+        };
+        out += bias * bias + var;
+    }
+    (out / 3.0, kind)
 }
 
 /// Exact expected MSE (mean over channels) of [`Certified::sequential`] with two draws, given
 /// the exact visibilities `truth`: `(V1 + E V2) / 4`, with `V1` the one-draw risk over the
 /// unresolved terms and `E V2` the expected risk of the second draw after the first term became
 /// exact, both in centred form (the C2 two-sample audit, enumerated over the first draw).
+/// Certificates are taken as correct (no bias term).
 pub fn two_draw_risk(c: &Certified, truth: &[bool]) -> f64 {
-    let open = c.unresolved();
-    if open.len() <= 2 {
-        return 0.0;
-    }
-    let r = |j: usize, ch: usize| c.b[j][ch] * (truth[j] as u8 as f64 - c.vhat[j]);
-    let total: f64 = open.iter().map(|&j| c.weights[j]).sum();
-    let q = |j: usize| c.weights[j] / total;
-    let one_draw = |set: &[usize], mass: f64, ch: usize| -> f64 {
-        let rs: f64 = set.iter().map(|&j| r(j, ch)).sum();
-        set.iter().map(|&j| (q(j) / mass) * (r(j, ch) / (q(j) / mass) - rs).powi(2)).sum()
-    };
-    let mut out = 0.0;
-    for ch in 0..3 {
-        let v1 = one_draw(&open, 1.0, ch);
-        let ev2: f64 = open
-            .iter()
-            .map(|&j| {
-                let rest: Vec<usize> = open.iter().copied().filter(|&k| k != j).collect();
-                q(j) * one_draw(&rest, 1.0 - q(j), ch)
-            })
-            .sum();
-        out += (v1 + ev2) / 4.0;
-    }
-    out / 3.0
+    let fixed =
+        Certified { known: c.known.iter().enumerate().map(|(j, k)| k.map(|_| truth[j])).collect(), ..c.clone() };
+    risk(&fixed, truth, 2, true, &[]).0
 }

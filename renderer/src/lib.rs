@@ -24,3 +24,4 @@ pub mod methods;
 pub mod schedule;
 pub mod stats;
 pub mod study;
+pub mod transfer;

@@ -1,9 +1,14 @@
-//! The E8/E9 methods (PROTOCOL §4): which control and which proposal each one freezes, from
-//! the state it is allowed to see. None of them sees the exact reference.
+//! The E8/E9/E10 methods (PROTOCOL §4): which control and which proposal each one freezes,
+//! from the state it is allowed to see. None of them sees the exact reference.
+//!
+//! Two families: *memory* methods (E8/E9 and E10's v2 guard) keep every term in the sampling
+//! problem and use stored values only as fallible controls; *certified* methods (E10) delete
+//! terms whose stored fact is exact by a validity rule and sample only the unresolved rest.
 
 use datagen::scene::{EMITTERS, luminance};
 
 use crate::Rgb;
+use crate::certificate::Rule;
 use crate::memory::{ScreenHistory, WorldMemory, key};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
@@ -25,8 +30,46 @@ pub enum Method {
     /// Output H of the world-CV control, no rays.
     WorldPlugIn,
     /// As active, plus the guard: a fresh sample contradicting a trusted record revokes the
-    /// trust epoch before the next batch.
+    /// trust epoch before the next batch (E10's "v2 guard").
     GuardedActive,
+    /// Facts exact while no sphere has changed since they were made (the whole cache is
+    /// invalidated on any change), else b p; sequential elimination.
+    GlobalReset,
+    /// Certified terms exact (C3, global path ledger), else b p; C1: 2 iid draws from the
+    /// proposal restricted to the unresolved terms.
+    CertificateIid,
+    /// As certificate iid with C2 sequential elimination.
+    CertificateElimination,
+    /// As certificate elimination with the per-sphere dependency ledger.
+    CertificateEliminationPerSphere,
+    /// As certificate elimination with the snapshot-distance rule.
+    CertificateEliminationSnapshot,
+    /// As certificate elimination with the constant prior p_const (control and proposal).
+    ConstantPriorCertificates,
+    /// Negative control: every old observation treated as exact, no validity check.
+    UnsafeElimination,
+}
+
+/// Which stored facts a certified method treats as exact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Support {
+    /// Valid by a C3 rule.
+    Certificates(Rule),
+    /// Made at the current geometry (the cache is dropped whenever any sphere changes).
+    Reset,
+    /// Every fact ever made (unsound: the negative control).
+    Unsafe,
+}
+
+/// Proposal shaping floor over unresolved terms: `w_j = lum(b_j) max(sqrt(p_j (1 - p_j)), 0.1)`.
+/// `sqrt(p (1 - p))` is the residual scale `E|v - p|²^½` the prior expects; the floor keeps
+/// every unresolved term at least a fifth of the maximal relative mass, so a confidently wrong
+/// prior costs variance, never bias.
+pub const SHAPING_FLOOR: f64 = 0.1;
+
+/// Shaped proposal weight of an unresolved term.
+pub fn shaped_weight(b: Rgb, p: f64) -> f64 {
+    luminance(b) * (p * (1.0 - p)).max(0.0).sqrt().max(SHAPING_FLOOR)
 }
 
 impl Method {
@@ -42,6 +85,35 @@ impl Method {
     pub const E9: [Method; 5] =
         [Method::RawImportance, Method::WorldCv, Method::ActiveWorldCv, Method::ScreenCv, Method::GuardedActive];
 
+    pub const E10: [Method; 9] = [
+        Method::RawImportance,
+        Method::GuardedActive,
+        Method::GlobalReset,
+        Method::CertificateIid,
+        Method::CertificateElimination,
+        Method::ConstantPriorCertificates,
+        Method::UnsafeElimination,
+        Method::CertificateEliminationPerSphere,
+        Method::CertificateEliminationSnapshot,
+    ];
+    const ALL: [Method; 15] = [
+        Method::RawImportance,
+        Method::NeuralCv,
+        Method::ScreenCv,
+        Method::ConstantWorldCv,
+        Method::WorldCv,
+        Method::ActiveWorldCv,
+        Method::WorldPlugIn,
+        Method::GuardedActive,
+        Method::GlobalReset,
+        Method::CertificateIid,
+        Method::CertificateElimination,
+        Method::CertificateEliminationPerSphere,
+        Method::CertificateEliminationSnapshot,
+        Method::ConstantPriorCertificates,
+        Method::UnsafeElimination,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Method::RawImportance => "raw_importance",
@@ -52,10 +124,38 @@ impl Method {
             Method::ActiveWorldCv => "active_world_cv",
             Method::WorldPlugIn => "world_plug_in",
             Method::GuardedActive => "guarded_active",
+            Method::GlobalReset => "global_reset",
+            Method::CertificateIid => "certificate_iid",
+            Method::CertificateElimination => "certificate_elimination",
+            Method::CertificateEliminationPerSphere => "certificate_elimination_per_sphere",
+            Method::CertificateEliminationSnapshot => "certificate_elimination_snapshot",
+            Method::ConstantPriorCertificates => "constant_prior_certificates",
+            Method::UnsafeElimination => "unsafe_elimination",
         }
     }
     pub fn parse(s: &str) -> Option<Method> {
-        Self::E8.iter().chain(&[Method::GuardedActive]).copied().find(|m| m.name() == s)
+        Self::ALL.iter().copied().find(|m| m.name() == s)
+    }
+    /// The certified family: which facts count as exact (None for memory methods).
+    pub fn support(self) -> Option<Support> {
+        Some(match self {
+            Method::GlobalReset => Support::Reset,
+            Method::CertificateIid | Method::CertificateElimination | Method::ConstantPriorCertificates => {
+                Support::Certificates(Rule::GlobalLedger)
+            }
+            Method::CertificateEliminationPerSphere => Support::Certificates(Rule::PerSphere),
+            Method::CertificateEliminationSnapshot => Support::Certificates(Rule::Snapshot),
+            Method::UnsafeElimination => Support::Unsafe,
+            _ => return None,
+        })
+    }
+    /// C2 sequential elimination (certified methods other than certificate iid).
+    pub fn sequential(self) -> bool {
+        self.support().is_some() && self != Method::CertificateIid
+    }
+    /// Control and proposal from p_const instead of the neural prior.
+    pub fn constant_prior(self) -> bool {
+        self == Method::ConstantPriorCertificates
     }
     pub fn uses_world_memory(self) -> bool {
         matches!(
@@ -79,7 +179,8 @@ impl Method {
 pub struct OnlineState<'a> {
     pub memory: &'a WorldMemory,
     pub screen: &'a ScreenHistory,
-    /// Prior visibility of the receiver's 36 terms (from the initial geometry).
+    /// Prior visibility of the receiver's 36 terms (E8/E9: at the initial geometry; E10: at the
+    /// frame's announced geometry).
     pub prior: &'a [f32],
     pub p_const: f64,
 }
@@ -98,6 +199,14 @@ pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> [f64; EMITTER
             Method::WorldCv | Method::ActiveWorldCv | Method::WorldPlugIn | Method::GuardedActive => {
                 stored.unwrap_or(prior)
             }
+            // Certified methods: the control of an *unresolved* term (certified terms are exact).
+            Method::ConstantPriorCertificates => s.p_const,
+            Method::GlobalReset
+            | Method::CertificateIid
+            | Method::CertificateElimination
+            | Method::CertificateEliminationPerSphere
+            | Method::CertificateEliminationSnapshot
+            | Method::UnsafeElimination => prior,
         }
     })
 }

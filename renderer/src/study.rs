@@ -1,19 +1,47 @@
-//! The E8/E9 physical studies: scenes, replicates and methods over the camera schedule, with
-//! common random numbers, online estimates, and offline audits.
+//! The physical studies E8, E9 (unannounced change) and E10 (announced known motion): scenes,
+//! replicates and methods over a camera schedule, with common random numbers, online
+//! estimates, and offline audits.
+//!
+//! Online and offline are separated in time, not only in code: a frame's online pass (freeze,
+//! draw, correct, commit) runs for all its receivers and is timed; only then does the audit
+//! read the exact reference and the independent quadratic oracle.
 
 use std::time::Instant;
 
 use datagen::Scene;
+use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::EMITTERS;
+use datagen::scene::{EMITTERS, receiver_position};
 use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::audit;
+use crate::certificate::{Fact, FactSlot, Ledger};
+use crate::elimination::{Certified, Eliminated, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
-use crate::memory::{ScreenHistory, WorldMemory, key};
-use crate::methods::{Method, OnlineState, control, proposal};
-use crate::schedule::{Frame, Phase, e8_schedule, hidden_change, relight, viewport};
+use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
+use crate::methods::{Method, OnlineState, Support, control, proposal, shaped_weight};
+use crate::schedule::{Frame, KnownMotion, Phase, e8_schedule, e10_schedule, hidden_change, relight, viewport};
+
+/// Which camera schedule and scene changes a study runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// 44 frames; relight, then an unannounced change; the prior sees the initial geometry.
+    E8,
+    /// 72 frames; relight, then announced smooth motion, a jump and a return; the prior is
+    /// re-evaluated for each frame's announced geometry.
+    E10,
+}
+
+impl Schedule {
+    pub fn frames(self) -> Vec<Frame> {
+        match self {
+            Schedule::E8 => e8_schedule(),
+            Schedule::E10 => e10_schedule(),
+        }
+    }
+}
 
 /// Physical queries against the scene's *current* geometry, counted.
 struct Oracle<'a> {
@@ -29,8 +57,26 @@ impl PhysicalQueries for Oracle<'_> {
     }
 }
 
-/// One (scene, replicate, frame, method) record: means over the viewport's receivers and the
-/// three channels.
+/// A certified method's physical query: traces the segment *and* records the fact (its
+/// clearances and ledger entry), the extra clearance arithmetic a certificate query pays.
+struct FactOracle<'a> {
+    ledger: &'a Ledger,
+    scene: &'a Scene,
+    receiver: usize,
+    /// New facts of the frame, committed after every estimate exists.
+    pending: &'a mut Vec<(TermKey, Fact)>,
+}
+
+impl PhysicalQueries for FactOracle<'_> {
+    fn query(&mut self, j: usize) -> bool {
+        let f = self.ledger.record(receiver_position(self.receiver), self.scene.emitters[j].position);
+        self.pending.push((key(self.receiver, j), f));
+        f.visible
+    }
+}
+
+/// One (scene, replicate, frame, method) record: sums or means over the viewport's receivers
+/// and the three channels.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct FrameRecord {
     pub scene: u32,
@@ -38,32 +84,60 @@ pub struct FrameRecord {
     pub frame: usize,
     pub phase: Phase,
     pub method: Method,
-    /// Conditional expected linear-RGB MSE given the frozen control and proposal (R2; plug-in:
-    /// squared bias).
+    /// Physical queries allowed per receiver.
+    pub budget: usize,
+    /// Conditional expected linear-RGB MSE given the frozen control and proposal (R2 / C2;
+    /// plug-in: squared bias; wrong certificates add their squared bias).
     pub expected_mse: f64,
+    /// How `expected_mse` was obtained (exact, or the C2 path estimate for budgets > 2).
+    pub risk: RiskKind,
     /// Squared error of the actual estimate against the exact reference.
     pub observed_se: f64,
+    /// Physical queries made (unused budget is savings, never reassigned).
     pub queries: u64,
+    /// Terms served exact from stored facts (certified methods), summed over receivers.
+    pub certified_terms: u64,
+    /// Served-exact terms that disagree with the independent quadratic oracle.
+    pub false_accepts: u64,
+    /// Served-exact terms that disagree with the engine's own oracle.
+    pub false_accepts_engine: u64,
     pub memory_records: usize,
     pub trust_epoch: u32,
+}
+
+/// Online time of one frame-method batch (kept apart from the deterministic records).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Timing {
+    pub scene: u32,
+    pub replicate: u32,
+    pub frame: usize,
+    pub phase: Phase,
+    pub method: Method,
+    pub budget: usize,
+    pub batch_us: f64,
 }
 
 /// Settings of one study run.
 #[derive(Clone, Debug)]
 pub struct StudyConfig {
     pub name: String,
+    pub schedule: Schedule,
     pub scenes: Vec<u32>,
     pub replicates: u32,
     pub methods: Vec<Method>,
     /// Keys the common random numbers (E9 uses new sampling seeds).
     pub sampling_seed: String,
     pub rays_per_receiver: usize,
-    /// (scene, replicate) whose per-receiver estimates are kept at [`PREVIEW_FRAMES`].
+    /// (scene, replicate) whose per-receiver estimates are kept at `preview_frames`.
     pub preview: Option<(u32, u32)>,
+    pub preview_frames: Vec<usize>,
 }
 
-/// Frames kept for previews: the last revisit frame, the first and the last hidden-change frame.
+/// E8/E9 frames kept for previews: the last revisit frame, the first and the last
+/// hidden-change frame.
 pub const PREVIEW_FRAMES: [usize; 3] = [27, 36, 43];
+/// E10 frames kept for previews: the last smooth frame, the first jump and the first return frame.
+pub const E10_PREVIEW_FRAMES: [usize; 3] = [51, 52, 60];
 
 /// One method's actual estimates over the viewport at one frame, with the exact reference
 /// (Figure 8). Row-major 16 x 20.
@@ -78,36 +152,121 @@ pub struct Preview {
 /// Results of a study: records in (scene, replicate, method, frame) order, and timings.
 pub struct StudyOutput {
     pub records: Vec<FrameRecord>,
-    /// Seconds spent evaluating the prior at scene preparation (reported separately).
+    pub timings: Vec<Timing>,
+    /// Seconds spent evaluating the prior (reported separately from batch time).
     pub prior_seconds: f64,
-    /// Seconds in online batches (freeze, draw, correct, commit), per method, summed.
-    pub batch_seconds: Vec<(Method, f64, usize)>,
     pub previews: Vec<Preview>,
 }
 
-/// Prior visibility of a receiver's 36 terms at the scene's initial geometry.
-fn prior_row(
-    prior: &infer::Checkpoint,
-    scene: &Scene,
-    canonical: &[datagen::oracle::Sphere],
-    receiver: usize,
-) -> [f32; EMITTERS] {
-    let feats: Vec<f64> = (0..EMITTERS).flat_map(|j| scene.features(receiver, j, canonical)).collect();
-    let mut out = [0.0f32; EMITTERS];
+/// The prior's visibility for each term of each viewport receiver (slot order).
+type ViewPrior = Vec<[f32; EMITTERS]>;
+
+/// Prior rows of `receivers` at geometry `spheres`, in one batched evaluation.
+fn prior_rows(prior: &infer::Checkpoint, scene: &Scene, spheres: &[Sphere], receivers: &[usize]) -> ViewPrior {
+    let canonical = datagen::scene::canonical_order(spheres);
+    let feats: Vec<f64> = receivers
+        .iter()
+        .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
+        .flat_map(|(i, j)| datagen::scene::prior_features(receiver_position(i), scene.emitters[j].position, &canonical))
+        .collect();
+    let mut out = vec![0.0f32; receivers.len() * EMITTERS];
     prior.predict_into(&feats, &mut out);
-    out
+    out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect()
 }
 
-/// Scene preparation: the prior evaluated once, on `scene`'s geometry, for every receiver the
-/// camera schedule touches (a hidden change is hidden from it too).
-fn prepare_priors(
-    prior: &infer::Checkpoint,
-    scene: &Scene,
-    schedule: &[Frame],
-) -> std::collections::HashMap<usize, [f32; EMITTERS]> {
-    let canonical = scene.canonical_spheres();
-    let touched: std::collections::BTreeSet<usize> = schedule.iter().flat_map(|f| viewport(f.column)).collect();
-    touched.iter().map(|&i| (i, prior_row(prior, scene, &canonical, i))).collect()
+/// The scene state a frame is rendered at: E8 applies relight and the hidden change in place;
+/// E10 relights and sets the announced geometry of the frame.
+struct World {
+    initial: Scene,
+    motion: KnownMotion,
+    schedule: Schedule,
+}
+
+impl World {
+    fn new(scene_id: u32, schedule: Schedule) -> Self {
+        let initial = Scene::generate(scene_id);
+        let motion = KnownMotion::of(&initial);
+        World { initial, motion, schedule }
+    }
+    fn apply(&self, scene: &mut Scene, f: &Frame) {
+        if f.first_of_phase && f.phase == Phase::Relight {
+            relight(scene);
+        }
+        match self.schedule {
+            Schedule::E8 if f.first_of_phase && f.phase == Phase::HiddenChange => hidden_change(scene),
+            Schedule::E8 => {}
+            Schedule::E10 => scene.spheres = self.motion.spheres(&self.initial.spheres, f),
+        }
+    }
+    /// The geometry the prior is evaluated at for frame `f`: the initial one in E8 (a hidden
+    /// change is hidden from it too), the announced one in E10.
+    fn prior_geometry(&self, f: &Frame) -> Vec<Sphere> {
+        match self.schedule {
+            Schedule::E8 => self.initial.spheres.clone(),
+            Schedule::E10 => self.motion.spheres(&self.initial.spheres, f),
+        }
+    }
+}
+
+/// Prior rows per frame, evaluated once per distinct (geometry, viewport) and shared by every
+/// method (prior evaluation time is reported apart from batch time).
+fn frame_priors(prior: &infer::Checkpoint, world: &World, schedule: &[Frame]) -> Vec<std::sync::Arc<ViewPrior>> {
+    let mut cache: Vec<(Vec<Sphere>, usize, std::sync::Arc<ViewPrior>)> = Vec::new();
+    schedule
+        .iter()
+        .map(|f| {
+            let g = world.prior_geometry(f);
+            if let Some((_, _, p)) = cache.iter().find(|(cg, col, _)| *col == f.column && *cg == g) {
+                return p.clone();
+            }
+            let p = std::sync::Arc::new(prior_rows(prior, &world.initial, &g, &viewport(f.column)));
+            cache.push((g, f.column, p.clone()));
+            p
+        })
+        .collect()
+}
+
+/// The declared scene scale of floor36 (its floor is 4 x 8): the certificate guard is
+/// `1e-9 * SCENE_SCALE` (§19.9 C3 numerics).
+const SCENE_SCALE: f64 = 8.0;
+
+/// Everything one method carries from frame to frame.
+#[derive(Clone)]
+struct MethodState {
+    memory: WorldMemory,
+    screen: ScreenHistory,
+    /// Certified methods: the facts of each (receiver, emitter) term ever traced.
+    facts: FactStore,
+    ledger: Ledger,
+}
+
+impl MethodState {
+    fn new(scene: &Scene) -> Self {
+        MethodState {
+            memory: WorldMemory::default(),
+            screen: ScreenHistory::default(),
+            facts: FactStore::default(),
+            ledger: Ledger::new(&scene.spheres, SCENE_SCALE),
+        }
+    }
+}
+
+/// What one frame renders with, shared by every receiver.
+struct FrameInput<'a> {
+    cfg: &'a StudyConfig,
+    scene: &'a Scene,
+    frame: &'a Frame,
+    prior: &'a ViewPrior,
+    p_const: f64,
+    replicate: u32,
+}
+
+/// A frame's result: the record, the online seconds, and with the audit each receiver's
+/// (estimate, exact reference).
+struct Rendered {
+    record: FrameRecord,
+    online_seconds: f64,
+    shown: Vec<(Rgb, Rgb)>,
 }
 
 fn run_one(
@@ -116,136 +275,249 @@ fn run_one(
     p_const: f64,
     scene_id: u32,
     replicate: u32,
-) -> (Vec<FrameRecord>, f64, Vec<f64>, Vec<Preview>) {
-    let schedule = e8_schedule();
-    let initial = Scene::generate(scene_id);
+) -> (Vec<FrameRecord>, Vec<Timing>, f64, Vec<Preview>) {
+    let schedule = cfg.schedule.frames();
+    let world = World::new(scene_id, cfg.schedule);
     let t0 = Instant::now();
-    let priors = prepare_priors(prior, &initial, &schedule);
+    let priors = frame_priors(prior, &world, &schedule);
     let prior_seconds = t0.elapsed().as_secs_f64();
 
     let mut records = Vec::new();
+    let mut timings = Vec::new();
     let mut previews = Vec::new();
     let keep = cfg.preview == Some((scene_id, replicate));
-    let mut batch_seconds = vec![0.0; cfg.methods.len()];
-    for (mi, &m) in cfg.methods.iter().enumerate() {
-        let mut scene = initial.clone();
-        let mut memory = WorldMemory::default();
-        let mut screen = ScreenHistory::default();
+    for &m in &cfg.methods {
+        let mut scene = world.initial.clone();
+        let mut state = MethodState::new(&scene);
         for f in &schedule {
-            apply_changes(&mut scene, f);
+            world.apply(&mut scene, f);
             if f.after_gap {
-                screen.clear();
+                state.screen.clear();
             }
-            let t = Instant::now();
-            let (rec, audit_s, shown) =
-                render_frame(cfg, m, &scene, f, &priors, p_const, &mut memory, &mut screen, replicate, true);
-            batch_seconds[mi] += t.elapsed().as_secs_f64() - audit_s;
-            records.push(rec);
-            if keep && PREVIEW_FRAMES.contains(&f.index) {
-                let (estimates, reference) = shown.into_iter().unzip();
+            let input = FrameInput { cfg, scene: &scene, frame: f, prior: &priors[f.index], p_const, replicate };
+            let out = render_frame(&input, m, &mut state, true);
+            timings.push(Timing {
+                scene: scene_id,
+                replicate,
+                frame: f.index,
+                phase: f.phase,
+                method: m,
+                budget: cfg.rays_per_receiver,
+                batch_us: out.online_seconds * 1e6,
+            });
+            records.push(out.record);
+            if keep && cfg.preview_frames.contains(&f.index) {
+                let (estimates, reference) = out.shown.into_iter().unzip();
                 previews.push(Preview { method: m, frame: f.index, estimates, reference });
             }
         }
     }
-    (records, prior_seconds, batch_seconds, previews)
+    (records, timings, prior_seconds, previews)
 }
 
-fn apply_changes(scene: &mut Scene, f: &Frame) {
-    if f.first_of_phase && f.phase == Phase::Relight {
-        relight(scene);
-    }
-    if f.first_of_phase && f.phase == Phase::HiddenChange {
-        hidden_change(scene);
-    }
-}
-
-/// One frame of one method; returns the record, the seconds spent on the offline audit
-/// (excluded from batch time), and with the audit each receiver's (estimate, exact reference).
-#[allow(clippy::too_many_arguments)]
-fn render_frame(
-    cfg: &StudyConfig,
-    m: Method,
-    scene: &Scene,
-    f: &Frame,
-    priors: &std::collections::HashMap<usize, [f32; EMITTERS]>,
-    p_const: f64,
-    memory: &mut WorldMemory,
-    screen: &mut ScreenHistory,
-    replicate: u32,
-    audit_on: bool,
-) -> (FrameRecord, f64, Vec<(Rgb, Rgb)>) {
-    let receivers = viewport(f.column);
-    // Common random numbers: the same uniforms for every method, per receiver slot and draw.
+/// Common random numbers: the same uniforms for every method, per receiver slot and draw.
+fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
     let mut crn = SceneRng::new(
-        &format!("{}/scene/{}/replicate/{replicate}/frame/{}", cfg.sampling_seed, scene.id, f.index),
+        &format!(
+            "{}/scene/{}/replicate/{}/frame/{}",
+            input.cfg.sampling_seed, input.scene.id, input.replicate, input.frame.index
+        ),
         Stream::Labels,
     );
-    let uniforms: Vec<f64> = (0..receivers.len() * cfg.rays_per_receiver).map(|_| crn.uniform()).collect();
-    let mut observations = Vec::new();
-    let mut shown = Vec::new();
-    let (mut exp_sum, mut obs_sum, mut queries, mut audit_s) = (0.0, 0.0, 0u64, 0.0);
+    (0..receivers * input.cfg.rays_per_receiver).map(|_| crn.uniform()).collect()
+}
+
+fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
+    match m.support() {
+        Some(support) => certified_frame(input, m, support, state, audit_on),
+        None => memory_frame(input, m, state, audit_on),
+    }
+}
+
+/// Sums over a frame's receivers, turned into a record.
+#[derive(Default)]
+struct Tally {
+    expected: f64,
+    observed: f64,
+    queries: u64,
+    certified: u64,
+    false_accepts: u64,
+    false_engine: u64,
+    path_risk: bool,
+    shown: Vec<(Rgb, Rgb)>,
+}
+
+impl Tally {
+    fn record(
+        self,
+        input: &FrameInput<'_>,
+        m: Method,
+        state: &MethodState,
+        receivers: usize,
+    ) -> (FrameRecord, Vec<(Rgb, Rgb)>) {
+        let n = receivers as f64;
+        let memory_records = if m.support().is_some() { state.facts.len() } else { state.memory.len() };
+        let record = FrameRecord {
+            scene: input.scene.id,
+            replicate: input.replicate,
+            frame: input.frame.index,
+            phase: input.frame.phase,
+            method: m,
+            budget: input.cfg.rays_per_receiver,
+            expected_mse: self.expected / n,
+            risk: if self.path_risk { RiskKind::Path } else { RiskKind::Exact },
+            observed_se: self.observed / n,
+            queries: self.queries,
+            certified_terms: self.certified,
+            false_accepts: self.false_accepts,
+            false_accepts_engine: self.false_engine,
+            memory_records,
+            trust_epoch: state.memory.epoch(),
+        };
+        (record, self.shown)
+    }
+}
+
+/// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
+fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
+    let (scene, n) = (input.scene, input.cfg.rays_per_receiver);
+    let receivers = viewport(input.frame.column);
+    let t0 = Instant::now();
+    let us_all = uniforms(input, receivers.len());
+    let mut observations = Vec::with_capacity(receivers.len() * n);
+    let mut online = Vec::with_capacity(receivers.len());
+    let mut queries = 0;
     for (slot, &i) in receivers.iter().enumerate() {
         let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
-        let state = OnlineState { memory, screen, prior: &priors[&i], p_const };
-        let vhat = control(m, i, &state);
-        let w = proposal(m, i, &b, &state);
-        let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
-        let us = if m.draws_rays() {
-            &uniforms[slot * cfg.rays_per_receiver..(slot + 1) * cfg.rays_per_receiver]
-        } else {
-            &[][..]
+        let s = OnlineState {
+            memory: &state.memory,
+            screen: &state.screen,
+            prior: &input.prior[slot],
+            p_const: input.p_const,
         };
+        let vhat = control(m, i, &s);
+        let w = proposal(m, i, &b, &s);
+        let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
+        let us = if m.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
         let mut oracle = Oracle { scene, receiver: i, queries: 0 };
         let batch = frozen.sample(us, &mut oracle);
         let y = frozen.correct(&batch);
         queries += oracle.queries;
         observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
-        if !audit_on {
-            std::hint::black_box(y);
-            continue;
-        }
-        // Offline audit, after the estimate exists: exact contributions of the current scene.
-        let ta = Instant::now();
-        let exact: Vec<Rgb> =
-            (0..EMITTERS).map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64)).collect();
-        exp_sum += if m.draws_rays() {
-            audit::iid_risk(&frozen, &exact, cfg.rays_per_receiver)
-        } else {
-            audit::plug_in_risk(&frozen, &exact)
-        };
-        let reference = audit::exact_sum(&exact);
-        obs_sum += audit::squared_error(y, reference);
-        shown.push((y, reference));
-        audit_s += ta.elapsed().as_secs_f64();
+        online.push((frozen, y));
     }
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
-    if m.guarded() && observations.iter().any(|&(k, v)| memory.contradicts(k, v)) {
-        memory.revoke();
+    if m.guarded() && observations.iter().any(|&(k, v)| state.memory.contradicts(k, v)) {
+        state.memory.revoke();
     }
     for &(k, v) in &observations {
         if m.uses_world_memory() {
-            memory.commit(k, v);
+            state.memory.commit(k, v);
         }
-        screen.record(k, v);
+        state.screen.record(k, v);
     }
-    screen.end_frame();
-    let n = receivers.len() as f64;
-    let rec = FrameRecord {
-        scene: scene.id,
-        replicate,
-        frame: f.index,
-        phase: f.phase,
-        method: m,
-        expected_mse: exp_sum / n,
-        observed_se: obs_sum / n,
-        queries,
-        memory_records: memory.len(),
-        trust_epoch: memory.epoch(),
-    };
-    (rec, audit_s, shown)
+    state.screen.end_frame();
+    let online_seconds = t0.elapsed().as_secs_f64();
+
+    let mut t = Tally { queries, ..Tally::default() };
+    if audit_on {
+        // Offline audit, after the frame: exact contributions of the current scene.
+        for (&i, (frozen, y)) in receivers.iter().zip(&online) {
+            let exact: Vec<Rgb> = (0..EMITTERS)
+                .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
+                .collect();
+            t.expected +=
+                if m.draws_rays() { audit::iid_risk(frozen, &exact, n) } else { audit::plug_in_risk(frozen, &exact) };
+            let reference = audit::exact_sum(&exact);
+            t.observed += audit::squared_error(*y, reference);
+            t.shown.push((*y, reference));
+        }
+    } else {
+        std::hint::black_box(&online);
+    }
+    let (record, shown) = t.record(input, m, state, receivers.len());
+    Rendered { record, online_seconds, shown }
 }
 
-/// Run a study, parallel over (scene, replicate); results do not depend on the thread count.
+/// E10's certified methods: facts valid under the method's support rule are exact and leave
+/// the sampling problem; the rest is sampled (C1 iid or C2 sequential) with the prior control.
+fn certified_frame(
+    input: &FrameInput<'_>,
+    m: Method,
+    support: Support,
+    state: &mut MethodState,
+    audit_on: bool,
+) -> Rendered {
+    let (scene, n) = (input.scene, input.cfg.rays_per_receiver);
+    let receivers = viewport(input.frame.column);
+    let t0 = Instant::now();
+    // The announced geometry reaches the ledger before any fact is read.
+    if state.ledger.advance(&scene.spheres) && support == Support::Reset {
+        state.facts.clear();
+    }
+    let us_all = uniforms(input, receivers.len());
+    let mut online: Vec<(Certified, Eliminated)> = Vec::with_capacity(receivers.len());
+    let mut pending: Vec<(TermKey, Fact)> = Vec::with_capacity(receivers.len() * n);
+    for (slot, &i) in receivers.iter().enumerate() {
+        let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
+        let block = state.facts.receiver(i);
+        let known: Vec<Option<bool>> = (0..EMITTERS)
+            .map(|j| {
+                let slot = block?[j].as_ref()?;
+                match support {
+                    Support::Certificates(rule) => slot.certified(&state.ledger, 0.0, rule),
+                    Support::Reset | Support::Unsafe => Some(slot.newest.visible),
+                }
+            })
+            .collect();
+        let vhat: Vec<f64> = (0..EMITTERS)
+            .map(|j| if m.constant_prior() { input.p_const } else { input.prior[slot][j] as f64 })
+            .collect();
+        // Certified terms leave the sampling problem: their weight is never read.
+        let weights: Vec<f64> =
+            (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { shaped_weight(b[j], vhat[j]) }).collect();
+        let c = Certified { b, known, vhat, weights };
+        let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut pending };
+        let us = &us_all[slot * n..(slot + 1) * n];
+        let out = if m.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
+        online.push((c, out));
+    }
+    let queries = pending.len() as u64;
+    for (k, f) in pending {
+        state.facts.upsert(k, FactSlot::new(f), |s| s.push(f));
+    }
+    let online_seconds = t0.elapsed().as_secs_f64();
+
+    let mut t = Tally { queries, ..Tally::default() };
+    if audit_on {
+        let spheres = &scene.spheres;
+        for (&i, (c, out)) in receivers.iter().zip(&online) {
+            let p = receiver_position(i);
+            let truth: Vec<bool> = (0..EMITTERS).map(|j| scene.visible(i, j)).collect();
+            let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
+            t.expected += r;
+            t.path_risk |= kind == RiskKind::Path;
+            for (j, k) in c.known.iter().enumerate() {
+                if let Some(v) = *k {
+                    t.certified += 1;
+                    t.false_engine += (v != truth[j]) as u64;
+                    t.false_accepts +=
+                        (v != datagen::quadratic::visible(p, scene.emitters[j].position, spheres)) as u64;
+                }
+            }
+            let exact: Vec<Rgb> = (0..EMITTERS).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
+            let reference = audit::exact_sum(&exact);
+            t.observed += audit::squared_error(out.estimate, reference);
+            t.shown.push((out.estimate, reference));
+        }
+    } else {
+        std::hint::black_box(&online);
+    }
+    let (record, shown) = t.record(input, m, state, receivers.len());
+    Rendered { record, online_seconds, shown }
+}
+
+/// Run a study, parallel over (scene, replicate); records do not depend on the thread count.
 pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: impl Fn() + Sync) -> StudyOutput {
     let jobs: Vec<(u32, u32)> = cfg.scenes.iter().flat_map(|&s| (0..cfg.replicates).map(move |r| (s, r))).collect();
     let parts: Vec<_> = jobs
@@ -256,76 +528,89 @@ pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: imp
             out
         })
         .collect();
-    let mut records = Vec::new();
-    let mut previews = Vec::new();
-    let mut prior_seconds = 0.0;
-    let mut batch = vec![0.0; cfg.methods.len()];
-    for (r, p, b, v) in parts {
-        records.extend(r);
-        previews.extend(v);
-        prior_seconds += p;
-        batch.iter_mut().zip(b).for_each(|(a, x)| *a += x);
+    let mut out = StudyOutput { records: Vec::new(), timings: Vec::new(), prior_seconds: 0.0, previews: Vec::new() };
+    for (r, t, p, v) in parts {
+        out.records.extend(r);
+        out.timings.extend(t);
+        out.previews.extend(v);
+        out.prior_seconds += p;
     }
-    let frames = jobs.len() * e8_schedule().len();
-    StudyOutput {
-        records,
-        prior_seconds,
-        batch_seconds: cfg.methods.iter().zip(batch).map(|(&m, s)| (m, s, frames)).collect(),
-        previews,
-    }
+    out
 }
 
-/// One method's online state after the cold and warm phases of a scene, for timing batches
-/// (`benches/batch.rs`): each [`BatchBench::batch`] renders the first revisit frame's 320
-/// receivers (freeze, draw, correct, commit) without the audit.
+/// One method's online state just before a chosen frame of a scene, for timing batches
+/// (`benches/batch.rs`): each [`BatchBench::batch`] renders that frame's 320 receivers (freeze,
+/// draw, correct, commit) from a fresh copy of the state, without the audit.
 pub struct BatchBench {
     cfg: StudyConfig,
     method: Method,
     scene: Scene,
     frame: Frame,
-    priors: std::collections::HashMap<usize, [f32; EMITTERS]>,
+    prior: std::sync::Arc<ViewPrior>,
     p_const: f64,
-    memory: WorldMemory,
-    screen: ScreenHistory,
+    state: MethodState,
 }
 
+/// A method's state, ready for one timed batch.
+#[derive(Clone)]
+pub struct BenchState(MethodState);
+
 impl BatchBench {
-    pub fn warmed(method: Method, prior: &infer::Checkpoint, p_const: f64, scene_id: u32) -> Self {
+    /// The state of `method` on `scene_id` after every frame before `frame` of `schedule`.
+    pub fn warmed(
+        method: Method,
+        schedule: Schedule,
+        frame: usize,
+        budget: usize,
+        prior: &infer::Checkpoint,
+        p_const: f64,
+        scene_id: u32,
+    ) -> Self {
         let cfg = StudyConfig {
             name: "bench".into(),
+            schedule,
             scenes: vec![scene_id],
             replicates: 1,
             methods: vec![method],
             sampling_seed: "aureole/bench".into(),
-            rays_per_receiver: 2,
+            rays_per_receiver: budget,
             preview: None,
+            preview_frames: Vec::new(),
         };
-        let schedule = e8_schedule();
-        let mut scene = Scene::generate(scene_id);
-        let priors = prepare_priors(prior, &scene, &schedule);
-        let (mut memory, mut screen) = (WorldMemory::default(), ScreenHistory::default());
-        let revisit = *schedule.iter().find(|f| f.phase == Phase::Revisit).expect("schedule has a revisit");
-        for f in schedule.iter().take_while(|f| f.phase != Phase::Revisit) {
-            apply_changes(&mut scene, f);
-            render_frame(&cfg, method, &scene, f, &priors, p_const, &mut memory, &mut screen, 0, false);
+        let frames = schedule.frames();
+        let world = World::new(scene_id, schedule);
+        let priors = frame_priors(prior, &world, &frames);
+        let mut scene = world.initial.clone();
+        let mut state = MethodState::new(&scene);
+        for f in &frames[..frame] {
+            world.apply(&mut scene, f);
+            if f.after_gap {
+                state.screen.clear();
+            }
+            let input =
+                FrameInput { cfg: &cfg, scene: &scene, frame: f, prior: &priors[f.index], p_const, replicate: 0 };
+            render_frame(&input, method, &mut state, false);
         }
-        BatchBench { cfg, method, scene, frame: revisit, priors, p_const, memory, screen }
+        let target = frames[frame];
+        world.apply(&mut scene, &target);
+        BatchBench { cfg, method, scene, frame: target, prior: priors[frame].clone(), p_const, state }
     }
 
-    /// One online batch; returns the number of queries made.
-    pub fn batch(&mut self) -> u64 {
-        let (rec, ..) = render_frame(
-            &self.cfg,
-            self.method,
-            &self.scene,
-            &self.frame,
-            &self.priors,
-            self.p_const,
-            &mut self.memory,
-            &mut self.screen,
-            0,
-            false,
-        );
-        rec.queries
+    /// A fresh copy of the warmed state (clone outside the timed region).
+    pub fn state(&self) -> BenchState {
+        BenchState(self.state.clone())
+    }
+
+    /// One online batch from `state`; returns the number of queries made.
+    pub fn batch(&self, state: &mut BenchState) -> u64 {
+        let input = FrameInput {
+            cfg: &self.cfg,
+            scene: &self.scene,
+            frame: &self.frame,
+            prior: &self.prior,
+            p_const: self.p_const,
+            replicate: 0,
+        };
+        render_frame(&input, self.method, &mut state.0, false).record.queries
     }
 }

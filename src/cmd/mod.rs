@@ -7,6 +7,7 @@ pub mod physical;
 pub mod scene;
 pub mod study;
 pub mod train;
+pub mod transfer;
 
 use indicatif::{ProgressBar, ProgressStyle};
 

@@ -1,4 +1,4 @@
-//! `aureole study e8|e9`: the physical studies' outputs (records, summary, table, figures).
+//! `aureole study e8|e9|e10`: the physical studies' outputs (records, summary, table, figures).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -9,7 +9,7 @@ use datagen::SceneRange;
 use renderer::methods::Method;
 use renderer::schedule::Phase;
 use renderer::stats::reduction_interval;
-use renderer::study::{FrameRecord, StudyConfig};
+use renderer::study::{FrameRecord, Schedule, StudyConfig, Timing};
 
 use super::study::PhysicalArgs;
 use crate::figures::{self, Series};
@@ -18,70 +18,157 @@ use crate::figures::{self, Series};
 pub enum Which {
     E8,
     E9,
+    E10,
 }
 
-/// (A, B, phase): "A vs B" reductions the paper reports.
-fn comparisons(w: Which) -> Vec<(Method, Method, Phase)> {
+/// What each study runs and reports.
+struct Plan {
+    name: &'static str,
+    default_scenes: &'static str,
+    default_budgets: &'static str,
+    methods: Vec<Method>,
+    seed: &'static str,
+    schedule: Schedule,
+    phases: Vec<Phase>,
+    preview_frames: Vec<usize>,
+    /// (A, B, phase): "A vs B" reductions.
+    comparisons: Vec<(Method, Method, Phase)>,
+}
+
+/// The protocol's per-receiver budget; tables and comparisons use it.
+const MAIN_BUDGET: usize = 2;
+
+fn plan(w: Which) -> Plan {
     use Method::*;
     match w {
-        Which::E8 => vec![
-            (WorldCv, ScreenCv, Phase::Revisit),
-            (WorldCv, RawImportance, Phase::Revisit),
-            (ActiveWorldCv, WorldCv, Phase::HiddenChange),
-            (WorldCv, ScreenCv, Phase::HiddenChange),
-            (WorldCv, ConstantWorldCv, Phase::Revisit),
-            (NeuralCv, RawImportance, Phase::Cold),
-        ],
-        Which::E9 => vec![
-            (GuardedActive, ActiveWorldCv, Phase::HiddenChange),
-            (GuardedActive, WorldCv, Phase::HiddenChange),
-            (GuardedActive, RawImportance, Phase::HiddenChange),
-            (GuardedActive, ScreenCv, Phase::HiddenChange),
-        ],
+        Which::E8 | Which::E9 => Plan {
+            name: if w == Which::E8 { "e8" } else { "e9" },
+            default_scenes: if w == Which::E8 { "100-107" } else { "300-307" },
+            default_budgets: "2",
+            methods: if w == Which::E8 { Method::E8.to_vec() } else { Method::E9.to_vec() },
+            seed: if w == Which::E8 { "aureole/e8/sampling" } else { "aureole/e9/sampling" },
+            schedule: Schedule::E8,
+            phases: Phase::E8.to_vec(),
+            preview_frames: renderer::study::PREVIEW_FRAMES.to_vec(),
+            comparisons: if w == Which::E8 {
+                vec![
+                    (WorldCv, ScreenCv, Phase::Revisit),
+                    (WorldCv, RawImportance, Phase::Revisit),
+                    (ActiveWorldCv, WorldCv, Phase::HiddenChange),
+                    (WorldCv, ScreenCv, Phase::HiddenChange),
+                    (WorldCv, ConstantWorldCv, Phase::Revisit),
+                    (NeuralCv, RawImportance, Phase::Cold),
+                ]
+            } else {
+                vec![
+                    (GuardedActive, ActiveWorldCv, Phase::HiddenChange),
+                    (GuardedActive, WorldCv, Phase::HiddenChange),
+                    (GuardedActive, RawImportance, Phase::HiddenChange),
+                    (GuardedActive, ScreenCv, Phase::HiddenChange),
+                ]
+            },
+        },
+        Which::E10 => Plan {
+            name: "e10",
+            default_scenes: "400-411",
+            default_budgets: "2,1,4,8",
+            methods: Method::E10.to_vec(),
+            seed: "aureole/e10/sampling",
+            schedule: Schedule::E10,
+            phases: Phase::E10.to_vec(),
+            preview_frames: renderer::study::E10_PREVIEW_FRAMES.to_vec(),
+            comparisons: vec![
+                (CertificateElimination, GlobalReset, Phase::Smooth),
+                (CertificateElimination, GuardedActive, Phase::Smooth),
+                (CertificateElimination, CertificateIid, Phase::Smooth),
+                (CertificateElimination, ConstantPriorCertificates, Phase::Smooth),
+                (CertificateElimination, GlobalReset, Phase::Jump),
+                (CertificateElimination, GlobalReset, Phase::Return),
+                (CertificateEliminationPerSphere, CertificateElimination, Phase::Smooth),
+                (CertificateEliminationSnapshot, CertificateElimination, Phase::Smooth),
+                (CertificateEliminationPerSphere, CertificateElimination, Phase::Return),
+                (CertificateEliminationSnapshot, CertificateElimination, Phase::Return),
+                (CertificateElimination, UnsafeElimination, Phase::Jump),
+            ],
+        },
     }
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn write_csv<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<()> {
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        csv.serialize(r)?;
+    }
+    datagen::tensorfile::write_atomic(path, &csv.into_inner()?, true)?;
+    Ok(())
+}
+
 pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
-    let (name, default_scenes, methods, seed) = match w {
-        Which::E8 => ("e8", "100-107", Method::E8.to_vec(), "aureole/e8/sampling"),
-        Which::E9 => ("e9", "300-307", Method::E9.to_vec(), "aureole/e9/sampling"),
-    };
+    let plan = plan(w);
+    let name = plan.name;
     let out = a.out.clone().unwrap_or_else(|| Path::new("studies").join(name));
     if out.join("records.csv").exists() && !a.force {
         bail!("{} already holds {name} results (pass --force to replace them)", out.display());
     }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let scenes: SceneRange = a.scenes.as_deref().unwrap_or(default_scenes).parse()?;
+    let scenes: SceneRange = a.scenes.as_deref().unwrap_or(plan.default_scenes).parse()?;
+    let budgets: Vec<usize> = a
+        .budgets
+        .as_deref()
+        .unwrap_or(plan.default_budgets)
+        .split(',')
+        .map(|s| s.trim().parse::<usize>().with_context(|| format!("budget {s:?} is not a count")))
+        .collect::<Result<_>>()?;
+    if !budgets.contains(&MAIN_BUDGET) || budgets.contains(&0) {
+        bail!("--budgets must include {MAIN_BUDGET} (the protocol's budget) and no 0, got {budgets:?}");
+    }
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
     let p_const: f64 = ck
         .metadata()
         .get("train_mean_visibility")
         .and_then(|v| v.parse().ok())
         .context("checkpoint lacks train_mean_visibility")?;
-    let cfg = StudyConfig {
-        name: name.into(),
-        scenes: scenes.ids().collect(),
-        replicates: a.replicates,
-        methods: methods.clone(),
-        sampling_seed: seed.into(),
-        rays_per_receiver: 2,
-        preview: Some((scenes.first, 0)),
-    };
-    let pb = super::progress((scenes.len() as u32 * a.replicates) as u64, name);
+    let pb = super::progress((scenes.len() as u32 * a.replicates) as u64 * budgets.len() as u64, name);
     let t0 = Instant::now();
-    let res = renderer::study::run(&cfg, &ck, p_const, || pb.inc(1));
+    let mut records: Vec<FrameRecord> = Vec::new();
+    let mut timings: Vec<Timing> = Vec::new();
+    let mut shown = Vec::new();
+    let mut prior_seconds = 0.0;
+    for &budget in &budgets {
+        let cfg = StudyConfig {
+            name: name.into(),
+            schedule: plan.schedule,
+            scenes: scenes.ids().collect(),
+            replicates: a.replicates,
+            methods: plan.methods.clone(),
+            sampling_seed: plan.seed.into(),
+            rays_per_receiver: budget,
+            preview: (budget == MAIN_BUDGET).then_some((scenes.first, 0)),
+            preview_frames: plan.preview_frames.clone(),
+        };
+        let res = renderer::study::run(&cfg, &ck, p_const, || pb.inc(1));
+        records.extend(res.records);
+        timings.extend(res.timings);
+        shown.extend(res.previews);
+        prior_seconds += res.prior_seconds;
+    }
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
+    write_csv(&out.join("records.csv"), &records)?;
+    write_csv(&out.join("timings.csv"), &timings)?;
 
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for r in &res.records {
-        csv.serialize(r)?;
-    }
-    datagen::tensorfile::write_atomic(&out.join("records.csv"), &csv.into_inner()?, true)?;
-
-    // method -> phase -> per-scene mean expected MSE
+    let main: Vec<&FrameRecord> = records.iter().filter(|r| r.budget == MAIN_BUDGET).collect();
+    // (method, phase) -> scene -> (sum of expected MSE, count)
     let mut per_scene: BTreeMap<(Method, Phase), BTreeMap<u32, (f64, usize)>> = BTreeMap::new();
-    for r in &res.records {
+    for r in &main {
         let e = per_scene.entry((r.method, r.phase)).or_default().entry(r.scene).or_insert((0.0, 0));
         e.0 += r.expected_mse;
         e.1 += 1;
@@ -93,25 +180,25 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     };
 
     let mut md = format!(
-        "Expected linear-RGB MSE per method and phase (mean over receivers, channels, frames, {} replicates, scenes {}), prior {} (selected epoch {}).\n\n| method |",
+        "Expected linear-RGB MSE per method and phase (mean over receivers, channels, frames, {} replicates, scenes {}; budget {MAIN_BUDGET} queries per receiver), prior {} (selected epoch {}).\n\n| method |",
         a.replicates,
         scenes,
         ck.metadata()["architecture"],
         ck.metadata().get("selected_epoch").map_or("?", |s| s)
     );
-    for p in Phase::ALL {
+    for p in &plan.phases {
         md += &format!(" {} |", p.name());
     }
     md += "\n|---|";
-    md += &"---|".repeat(Phase::ALL.len());
+    md += &"---|".repeat(plan.phases.len());
     md += "\n";
     let mut table = serde_json::Map::new();
-    for &m in &methods {
+    for &m in &plan.methods {
         md += &format!("| {} |", m.name());
         let mut row = serde_json::Map::new();
-        for p in Phase::ALL {
+        for &p in &plan.phases {
             let v = overall(m, p);
-            md += &format!(" {v:.6} |");
+            md += &format!(" {v:.7} |");
             row.insert(p.name().into(), v.into());
         }
         md += "\n";
@@ -119,7 +206,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     }
     md += "\n| comparison | expected MSE reduction | 95% scene-bootstrap interval |\n|---|---|---|\n";
     let mut reductions = Vec::new();
-    for (x, y, p) in comparisons(w) {
+    for &(x, y, p) in &plan.comparisons {
         let (point, lo, hi) = reduction_interval(
             &means(x, p),
             &means(y, p),
@@ -139,30 +226,43 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
             serde_json::json!({"a": x.name(), "b": y.name(), "phase": p.name(), "reduction": point, "ci95": [lo, hi]}),
         );
     }
-    let frames_per_method = res.batch_seconds.first().map_or(0, |b| b.2);
-    let timing: Vec<_> = res
-        .batch_seconds
+    let batch_median = |m: Method, p: Option<Phase>, budget: usize| -> f64 {
+        median(
+            timings
+                .iter()
+                .filter(|t| t.method == m && t.budget == budget && p.is_none_or(|p| t.phase == p))
+                .map(|t| t.batch_us)
+                .collect(),
+        )
+    };
+    let timing: Vec<_> = plan
+        .methods
         .iter()
-        .map(|(m, s, n)| serde_json::json!({"method": m.name(), "mean_batch_us": 1e6 * s / *n as f64}))
+        .map(|&m| serde_json::json!({"method": m.name(), "median_batch_us": batch_median(m, None, MAIN_BUDGET)}))
         .collect();
     md += &format!(
-        "\nPrior evaluation at scene preparation: {:.1} ms in all ({} scene-replicates). Mean online batch (320 receivers: freeze, draw, correct, commit; audit excluded) per method: {}. Wall time {wall:.1} s on 2 cores.\n",
-        res.prior_seconds * 1e3,
+        "\nPrior evaluation: {:.1} ms in all ({} scene-replicates x {} budgets). Median online batch (320 receivers: freeze, draw, correct, commit; audit excluded) per method: {}. Wall time {wall:.1} s on {} threads.\n",
+        prior_seconds * 1e3,
         scenes.len() as u32 * a.replicates,
-        res.batch_seconds
+        budgets.len(),
+        plan.methods
             .iter()
-            .map(|(m, s, n)| format!("{} {:.0} us", m.name(), 1e6 * s / *n as f64))
+            .map(|&m| format!("{} {:.0} us", m.name(), batch_median(m, None, MAIN_BUDGET)))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
+        rayon::current_num_threads()
     );
-    let summary = serde_json::json!({
-        "study": name, "scenes": scenes.to_string(), "replicates": a.replicates,
+    let mut summary = serde_json::json!({
+        "study": name, "scenes": scenes.to_string(), "replicates": a.replicates, "budgets": budgets,
         "checkpoint_sha256": ck.metadata().get("content_sha256"), "p_const": p_const,
         "expected_mse": table, "reductions": reductions,
-        "online_queries": res.records.iter().map(|r| r.queries).sum::<u64>(),
-        "frame_method_records": res.records.len(),
-        "timing": {"prior_seconds": res.prior_seconds, "batches_per_method": frames_per_method, "per_method": timing, "wall_seconds": wall},
+        "online_queries": main.iter().map(|r| r.queries).sum::<u64>(),
+        "frame_method_records": main.len(),
+        "timing": {"prior_seconds": prior_seconds, "per_method": timing, "wall_seconds": wall},
     });
+    if w == Which::E10 {
+        md += &known_motion_tables(&out, &records, &timings, &plan, &budgets, &mut summary)?;
+    }
     datagen::tensorfile::write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
@@ -170,15 +270,16 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     )?;
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     print!("{md}");
-    figures_for(&out, &res.records, &methods, &overall)?;
-    previews(&out, &res.previews, &methods)?;
-    let groups: Vec<&str> = Phase::ALL.iter().map(|p| p.name()).collect();
+    figures_for(&out, &main, &plan, &overall)?;
+    previews(&out, &shown, &plan)?;
+    let groups: Vec<&str> = plan.phases.iter().map(|p| p.name()).collect();
     let items: Vec<(&str, plotters::style::RGBColor)> =
-        methods.iter().zip(PALETTE).map(|(m, c)| (m.name(), c)).collect();
-    let values: Vec<Vec<figures::Estimate>> = Phase::ALL
+        plan.methods.iter().zip(PALETTE).map(|(m, c)| (m.name(), c)).collect();
+    let values: Vec<Vec<figures::Estimate>> = plan
+        .phases
         .iter()
         .map(|&p| {
-            methods
+            plan.methods
                 .iter()
                 .map(|&m| {
                     let v = means(m, p);
@@ -200,14 +301,154 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         &values,
         true,
     )?;
-    println!(
-        "wrote {}/{{records.csv, summary.json, table.md, mse-by-phase.png, mse-intervals.png, hidden-change.png, previews.png}}",
-        out.display()
-    );
+    println!("wrote {}/ (records.csv, timings.csv, summary.json, table.md, figures)", out.display());
     Ok(())
 }
 
-const PALETTE: [plotters::style::RGBColor; 8] = [
+/// One (method, budget) point of the matched-time comparison, over the smooth phase.
+#[derive(serde::Serialize)]
+struct ParetoRow {
+    method: Method,
+    budget: usize,
+    smooth_expected_mse: f64,
+    smooth_queries_per_receiver: f64,
+    smooth_median_batch_us: f64,
+}
+
+/// E10's §29.7 table (smooth MSE, queries, jump and return MSE, median smooth batch, false
+/// accepts) and the matched-time Pareto fronts over budgets.
+fn known_motion_tables(
+    out: &Path,
+    records: &[FrameRecord],
+    timings: &[Timing],
+    plan: &Plan,
+    budgets: &[usize],
+    summary: &mut serde_json::Value,
+) -> Result<String> {
+    let phase_mean = |m: Method, p: Phase, b: usize, f: &dyn Fn(&FrameRecord) -> f64| -> f64 {
+        let v: Vec<f64> = records.iter().filter(|r| r.method == m && r.phase == p && r.budget == b).map(f).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let batch = |m: Method, p: Phase, b: usize| -> f64 {
+        median(timings.iter().filter(|t| t.method == m && t.phase == p && t.budget == b).map(|t| t.batch_us).collect())
+    };
+    let qpr = |r: &FrameRecord| r.queries as f64 / 320.0;
+    let served = |r: &FrameRecord| r.certified_terms as f64 / 320.0;
+    let last_smooth = records.iter().filter(|r| r.phase == Phase::Smooth).map(|r| r.frame).max().unwrap_or(0);
+    let served_at = |m: Method, frame: usize| -> f64 {
+        let v: Vec<f64> = records
+            .iter()
+            .filter(|r| r.method == m && r.frame == frame && r.budget == MAIN_BUDGET)
+            .map(served)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let mut md = format!(
+        "\n### Known motion (paper §29.7 columns), budget {MAIN_BUDGET}\n\n| method | smooth MSE | queries/receiver (smooth) | jump MSE | return MSE | queries/receiver (return) | served exact per receiver (last smooth frame / return) | median smooth batch | false accepts, all phases (quadratic oracle / engine) | served-exact terms |\n|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut rows = serde_json::Map::new();
+    for &m in &plan.methods {
+        let main: Vec<&FrameRecord> = records.iter().filter(|r| r.method == m && r.budget == MAIN_BUDGET).collect();
+        let fa: u64 = main.iter().map(|r| r.false_accepts).sum();
+        let fe: u64 = main.iter().map(|r| r.false_accepts_engine).sum();
+        let total_served: u64 = main.iter().map(|r| r.certified_terms).sum();
+        let row = serde_json::json!({
+            "smooth_mse": phase_mean(m, Phase::Smooth, MAIN_BUDGET, &|r| r.expected_mse),
+            "smooth_queries_per_receiver": phase_mean(m, Phase::Smooth, MAIN_BUDGET, &qpr),
+            "jump_mse": phase_mean(m, Phase::Jump, MAIN_BUDGET, &|r| r.expected_mse),
+            "return_mse": phase_mean(m, Phase::Return, MAIN_BUDGET, &|r| r.expected_mse),
+            "return_queries_per_receiver": phase_mean(m, Phase::Return, MAIN_BUDGET, &qpr),
+            "served_exact_per_receiver_last_smooth": served_at(m, last_smooth),
+            "served_exact_per_receiver_return": phase_mean(m, Phase::Return, MAIN_BUDGET, &served),
+            "median_smooth_batch_us": batch(m, Phase::Smooth, MAIN_BUDGET),
+            "false_accepts": fa, "false_accepts_engine": fe, "served_exact_terms": total_served,
+        });
+        md += &format!(
+            "| {} | {:.7} | {:.3} | {:.7} | {:.7} | {:.3} | {:.2} / {:.2} | {:.0} us | {fa} / {fe} | {total_served} |\n",
+            m.name(),
+            row["smooth_mse"].as_f64().unwrap_or(f64::NAN),
+            row["smooth_queries_per_receiver"].as_f64().unwrap_or(f64::NAN),
+            row["jump_mse"].as_f64().unwrap_or(f64::NAN),
+            row["return_mse"].as_f64().unwrap_or(f64::NAN),
+            row["return_queries_per_receiver"].as_f64().unwrap_or(f64::NAN),
+            row["served_exact_per_receiver_last_smooth"].as_f64().unwrap_or(f64::NAN),
+            row["served_exact_per_receiver_return"].as_f64().unwrap_or(f64::NAN),
+            row["median_smooth_batch_us"].as_f64().unwrap_or(f64::NAN),
+        );
+        rows.insert(m.name().into(), row);
+    }
+    summary["known_motion"] = rows.into();
+
+    let mut pareto = Vec::new();
+    for &m in &plan.methods {
+        for &b in budgets {
+            pareto.push(ParetoRow {
+                method: m,
+                budget: b,
+                smooth_expected_mse: phase_mean(m, Phase::Smooth, b, &|r| r.expected_mse),
+                smooth_queries_per_receiver: phase_mean(m, Phase::Smooth, b, &qpr),
+                smooth_median_batch_us: batch(m, Phase::Smooth, b),
+            });
+        }
+    }
+    pareto.sort_by_key(|r| (r.method, r.budget));
+    write_csv(&out.join("pareto.csv"), &pareto)?;
+    md += "\nMatched time (smooth phase, budgets ";
+    md += &budgets.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", ");
+    md += "): expected MSE / median batch per method and budget (pareto.csv, pareto-time.png, pareto-queries.png). Budgets above 2 use the C2 path estimate of the sequential risk (records' `risk` column).\n\n| method |";
+    let mut sorted = budgets.to_vec();
+    sorted.sort();
+    for b in &sorted {
+        md += &format!(" n = {b} |");
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(sorted.len());
+    md += "\n";
+    for &m in &plan.methods {
+        md += &format!("| {} |", m.name());
+        for &b in &sorted {
+            let r = pareto.iter().find(|r| r.method == m && r.budget == b).expect("every pair");
+            md += &format!(" {:.2e} / {:.0} us |", r.smooth_expected_mse, r.smooth_median_batch_us);
+        }
+        md += "\n";
+    }
+    let log_time = |r: &ParetoRow| r.smooth_median_batch_us.log10();
+    let queries = |r: &ParetoRow| r.smooth_queries_per_receiver;
+    let axes: [(&str, &str, &dyn Fn(&ParetoRow) -> f64); 2] = [
+        ("pareto-time.png", "median smooth batch (us, 320 receivers)", &log_time),
+        ("pareto-queries.png", "queries per receiver (smooth)", &queries),
+    ];
+    for (file, x_label, x) in axes {
+        let series: Vec<Series> = plan
+            .methods
+            .iter()
+            .zip(PALETTE)
+            .filter(|(m, _)| **m != Method::UnsafeElimination)
+            .map(|(&m, color)| Series {
+                name: m.name(),
+                points: pareto
+                    .iter()
+                    .filter(|r| r.method == m)
+                    .map(|r| (x(r), r.smooth_expected_mse.max(1e-300).log10()))
+                    .collect(),
+                color,
+            })
+            .collect();
+        let x_label = if file == "pareto-time.png" { format!("log10 {x_label}") } else { x_label.to_string() };
+        figures::line_chart(
+            &out.join(file),
+            "E10 smooth phase: error vs cost over budgets 1, 2, 4, 8 (points left to right: more budget)",
+            &x_label,
+            "log10 expected MSE",
+            &series,
+            None,
+            true,
+        )?;
+    }
+    Ok(md)
+}
+
+const PALETTE: [plotters::style::RGBColor; 9] = [
     figures::GREY,
     figures::PURPLE,
     figures::GREEN,
@@ -216,79 +457,131 @@ const PALETTE: [plotters::style::RGBColor; 8] = [
     figures::RED,
     plotters::style::RGBColor(23, 190, 207),
     plotters::style::RGBColor(188, 189, 34),
+    plotters::style::RGBColor(140, 86, 75),
 ];
+
+/// Mean of `f` per frame over a method's records.
+fn per_frame(records: &[&FrameRecord], m: Method, f: impl Fn(&FrameRecord) -> f64) -> Vec<(f64, f64)> {
+    let mut by_frame: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
+    for r in records.iter().filter(|r| r.method == m) {
+        let e = by_frame.entry(r.frame).or_insert((0.0, 0));
+        e.0 += f(r);
+        e.1 += 1;
+    }
+    by_frame.iter().map(|(&k, &(s, n))| (k as f64, s / n as f64)).collect()
+}
 
 fn figures_for(
     out: &Path,
-    records: &[FrameRecord],
-    methods: &[Method],
+    records: &[&FrameRecord],
+    plan: &Plan,
     overall: &dyn Fn(Method, Phase) -> f64,
 ) -> Result<()> {
-    let series: Vec<Series> = methods
+    let phase_axis: Vec<String> = plan.phases.iter().enumerate().map(|(k, p)| format!("{k} {}", p.name())).collect();
+    let series: Vec<Series> = plan
+        .methods
         .iter()
         .zip(PALETTE)
         .map(|(&m, color)| Series {
             name: m.name(),
-            points: Phase::ALL.iter().enumerate().map(|(k, &p)| (k as f64, overall(m, p).log10())).collect(),
+            points: plan
+                .phases
+                .iter()
+                .enumerate()
+                .map(|(k, &p)| (k as f64, overall(m, p).max(1e-300).log10()))
+                .collect(),
             color,
         })
         .collect();
     figures::line_chart(
         &out.join("mse-by-phase.png"),
-        "Expected MSE by phase (0 cold, 1 warm, 2 revisit, 3 relight, 4 hidden change)",
+        &format!("Expected MSE by phase ({})", phase_axis.join(", ")),
         "phase",
         "log10 expected MSE",
         &series,
         None,
         true,
     )?;
-    // Per-frame response around the unannounced change (Figure 10).
-    let first_hidden = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);
-    let series: Vec<Series> = methods
-        .iter()
-        .zip(PALETTE)
-        .filter(|(m, _)| m.draws_rays())
-        .map(|(&m, color)| {
-            let mut by_frame: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
-            for r in records.iter().filter(|r| r.method == m && r.frame + 4 >= first_hidden) {
-                let e = by_frame.entry(r.frame).or_insert((0.0, 0));
-                e.0 += r.expected_mse;
-                e.1 += 1;
-            }
-            Series {
+    let ray_methods = || plan.methods.iter().zip(PALETTE).filter(|(m, _)| m.draws_rays());
+    if plan.schedule == Schedule::E8 {
+        // Per-frame response around the unannounced change (Figure 10).
+        let first = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);
+        let series: Vec<Series> = ray_methods()
+            .map(|(&m, color)| Series {
                 name: m.name(),
-                points: by_frame.iter().map(|(&f, &(s, n))| (f as f64 - first_hidden as f64, s / n as f64)).collect(),
+                points: per_frame(records, m, |r| r.expected_mse)
+                    .into_iter()
+                    .filter(|p| p.0 + 4.0 >= first as f64)
+                    .map(|(f, v)| (f - first as f64, v))
+                    .collect(),
                 color,
-            }
-        })
-        .collect();
-    figures::line_chart(
-        &out.join("hidden-change.png"),
-        "Response to the unannounced geometry change (frame 0 = change)",
-        "frames since the change",
-        "expected MSE",
-        &series,
-        None,
-        true,
-    )?;
+            })
+            .collect();
+        return figures::line_chart(
+            &out.join("hidden-change.png"),
+            "Response to the unannounced geometry change (frame 0 = change)",
+            "frames since the change",
+            "expected MSE",
+            &series,
+            None,
+            true,
+        );
+    }
+    // E10, Figure 11: per-frame error and queries from the relight phase on.
+    let first = records.iter().filter(|r| r.phase == Phase::Relight).map(|r| r.frame).min().unwrap_or(0) as f64;
+    let mse = |r: &FrameRecord| r.expected_mse;
+    let queries = |r: &FrameRecord| r.queries as f64 / 320.0;
+    let panels: [(&str, &str, &str, bool, &dyn Fn(&FrameRecord) -> f64); 2] = [
+        (
+            "known-motion.png",
+            "E10 (Figure 11): expected MSE per frame; smooth from 36, jump 52, return 60",
+            "log10 expected MSE",
+            true,
+            &mse,
+        ),
+        (
+            "queries.png",
+            "E10: physical queries per receiver per frame (budget 2); smooth from 36, jump 52, return 60",
+            "queries per receiver",
+            false,
+            &queries,
+        ),
+    ];
+    for (file, title, y_label, log, f) in panels {
+        let series: Vec<Series> = plan
+            .methods
+            .iter()
+            .zip(PALETTE)
+            .map(|(&m, color)| Series {
+                name: m.name(),
+                points: per_frame(records, m, f)
+                    .into_iter()
+                    .filter(|p| p.0 >= first)
+                    .map(|(x, v)| (x, if log { v.max(1e-300).log10() } else { v }))
+                    .collect(),
+                color,
+            })
+            .collect();
+        figures::line_chart(&out.join(file), title, "frame", y_label, &series, None, true)?;
+    }
     Ok(())
 }
 
 /// Figure 8: the first scene's replicate-0 estimates, one column per preview frame, rows the
 /// exact reference then each method in table order. Display clips negatives and applies the
 /// sRGB curve; every metric is computed on the unclipped linear values.
-fn previews(out: &Path, previews: &[renderer::study::Preview], methods: &[Method]) -> Result<()> {
+fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &Plan) -> Result<()> {
     use datagen::image::{contact_sheet, from_grid};
     let (rows, cols) = (16, 20);
     let mut tiles = Vec::new();
-    let frames = renderer::study::PREVIEW_FRAMES;
+    let frames = &plan.preview_frames;
     let find = |m: Method, f: usize| previews.iter().find(|p| p.method == m && p.frame == f);
-    for &f in &frames {
-        let Some(any) = find(methods[0], f) else { return Ok(()) };
+    for &f in frames {
+        let Some(any) = find(plan.methods[0], f) else { return Ok(()) };
         tiles.push(from_grid(&any.reference, rows, cols, 6));
     }
-    for &m in methods {
-        for &f in &frames {
+    for &m in &plan.methods {
+        for &f in frames {
             let p = find(m, f).context("preview frame missing")?;
             tiles.push(from_grid(&p.estimates, rows, cols, 6));
         }
@@ -296,9 +589,9 @@ fn previews(out: &Path, previews: &[renderer::study::Preview], methods: &[Method
     let sheet = contact_sheet(&tiles, frames.len(), 4);
     datagen::tensorfile::write_atomic(&out.join("previews.png"), &sheet.to_png()?, true)?;
     let mut legend = format!(
-        "previews.png (Figure 8): columns are frames {frames:?} (last revisit, first and last hidden-change frame) of scene's replicate 0; rows top to bottom: exact reference"
+        "previews.png: columns are frames {frames:?} of the first scene's replicate 0; rows top to bottom: exact reference"
     );
-    for m in methods {
+    for m in &plan.methods {
         legend += &format!(", {}", m.name());
     }
     legend += ". Display only: negatives clip to black, sRGB curve; metrics use unclipped linear RGB.\n";

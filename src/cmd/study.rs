@@ -16,6 +16,23 @@ pub enum Study {
     E7(E7Args),
     E8(PhysicalArgs),
     E9(PhysicalArgs),
+    /// E10 (paper §29.7): certificates under announced known motion.
+    ///
+    /// 72 frames per scene on scenes 400-411: the E8 schedule up to relight, then 16 frames of
+    /// smooth known motion (circular arcs, <= 0.02 per frame), a jump of every sphere by
+    /// U(0.6, 1.0) (8 frames) and a return to the pre-jump positions (12 frames), all announced.
+    /// Methods: raw importance, the v2 guard (guarded active), global reset, certificate iid,
+    /// certificate elimination (global path ledger), constant-prior certificates, the unsafe
+    /// elimination negative control, and certificate elimination with the per-sphere ledger and
+    /// with the snapshot-distance rule. The prior is re-evaluated for each frame's announced
+    /// geometry (timed apart from batches). Every served-exact term is audited offline against
+    /// the independent quadratic oracle (false accepts). The per-receiver budget is swept
+    /// (--budgets, default 2,1,4,8; 2 is the protocol's and the tables') for the matched-time
+    /// Pareto fronts. Writes records.csv, timings.csv, pareto.csv, summary.json, table.md and
+    /// figures mse-intervals.png, known-motion.png (Figure 11), queries.png, pareto-time.png,
+    /// pareto-queries.png, previews.png. About two minutes on 2 cores (one budget: 30 s).
+    E10(PhysicalArgs),
+    E11(super::transfer::E11Args),
 }
 
 pub fn run(s: Study) -> Result<()> {
@@ -23,6 +40,8 @@ pub fn run(s: Study) -> Result<()> {
         Study::E7(a) => e7(a),
         Study::E8(a) => super::physical::run(a, super::physical::Which::E8),
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
+        Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
+        Study::E11(a) => super::transfer::run(a),
     }
 }
 
@@ -40,17 +59,21 @@ pub fn run(s: Study) -> Result<()> {
 /// exact reference), hidden-change.png (response to the change) and mse-by-phase.png.
 #[derive(clap::Args)]
 pub struct PhysicalArgs {
-    /// Output directory (default studies/e8 or studies/e9).
+    /// Output directory (default studies/<study>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Prior checkpoint (default: the embedded prior).
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
-    /// Scene ids (default 100-107 for E8, 300-307 for E9).
+    /// Scene ids (default 100-107 for E8, 300-307 for E9, 400-411 for E10).
     #[arg(long)]
     pub scenes: Option<String>,
     #[arg(long, default_value_t = 3)]
     pub replicates: u32,
+    /// Per-receiver query budgets, comma-separated; must include 2 (the protocol's budget,
+    /// used by the tables). Default 2 for E8/E9 and 2,1,4,8 for E10.
+    #[arg(long)]
+    pub budgets: Option<String>,
     /// Replace existing outputs.
     #[arg(long)]
     pub force: bool,

@@ -1,0 +1,234 @@
+//! E11 (paper §29.8): one frozen state serving spatial, temporal and appearance queries.
+//!
+//! A coarse anchor grid (16 x 32 receivers: rows 0, 2, ..., 30; columns 0, 2, ..., 62) is
+//! traced completely at t = 0 and frozen. The full 32 x 64 grid is then queried at known times
+//! `t ∈ {0, 0.25, 0.5, 0.75, 1}` along announced affine sphere paths `c_s(t) = c_s + t w_s`.
+//! Each query term takes the fact of its nearest anchor (same emitter) iff C3 certifies it for
+//! the endpoint displacement `eta = |p_query - p_anchor|` plus the geometry motion since t = 0;
+//! everything else is traced exactly. No new fact enters the frozen state. Each visibility
+//! field then serves three known appearance readouts, so every output is an exact sum of
+//! exact terms: it must equal an independent reference (quadratic oracle) to the last bit.
+
+use datagen::Scene;
+use datagen::oracle::Sphere;
+use datagen::rng::{SceneRng, Stream};
+use datagen::scene::{COLS, EMITTERS, RECEIVERS, ROWS, receiver_position, unoccluded_at};
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::Rgb;
+use crate::certificate::{Fact, Ledger, Rule};
+
+/// The prescribed query times.
+pub const TIMES: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+/// Fresh shared visibility: every term of the fine grid traced at every time.
+pub const FRESH_QUERIES_PER_SCENE: u64 = (RECEIVERS * EMITTERS * TIMES.len()) as u64;
+
+/// The three known appearance readouts served by each visibility field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Readout {
+    /// The scene's own albedo and intensities.
+    Base,
+    /// The E8 relight (intensities x U(0.5, 2), albedo hue shift).
+    Relit,
+    /// Irradiance: white albedo.
+    Irradiance,
+}
+
+impl Readout {
+    pub const ALL: [Readout; 3] = [Readout::Base, Readout::Relit, Readout::Irradiance];
+    pub fn name(self) -> &'static str {
+        match self {
+            Readout::Base => "base",
+            Readout::Relit => "relit",
+            Readout::Irradiance => "irradiance",
+        }
+    }
+}
+
+/// Anchor of a fine-grid receiver: its own cell rounded down to even row and column.
+pub fn anchor_of(receiver: usize) -> usize {
+    let (r, c) = (receiver / COLS, receiver % COLS);
+    (r - r % 2) * COLS + (c - c % 2)
+}
+
+/// The anchor receivers (16 x 32).
+pub fn anchors() -> Vec<usize> {
+    (0..ROWS).step_by(2).flat_map(|r| (0..COLS).step_by(2).map(move |c| r * COLS + c)).collect()
+}
+
+/// The announced affine path of a scene: `w_s` with |w_s| ~ U(0.05, 0.2), uniform direction;
+/// a velocity that would sink a sphere into the floor by t = 1 has its vertical part flipped.
+pub fn velocities(scene: &Scene) -> Vec<DVec3> {
+    let mut rng =
+        SceneRng::new(&format!("{}/scene/{}/e11-path", datagen::scene::GENERATOR_VERSION, scene.id), Stream::Motion);
+    scene
+        .spheres
+        .iter()
+        .map(|s| {
+            let w = rng.unit_vector() * rng.range(0.05, 0.2);
+            if s.center.z + w.z < s.radius { DVec3::new(w.x, w.y, -w.z) } else { w }
+        })
+        .collect()
+}
+
+fn geometry_at(scene: &Scene, w: &[DVec3], t: f64) -> Vec<Sphere> {
+    scene.spheres.iter().zip(w).map(|(s, w)| Sphere { center: s.center + t * *w, ..*s }).collect()
+}
+
+/// One (scene, rule, time) record.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TransferRecord {
+    pub scene: u32,
+    pub rule: Rule,
+    pub time: f64,
+    /// Anchor initialisation queries (charged to the t = 0 row).
+    pub init_queries: u64,
+    /// Terms traced because no anchor fact covered them.
+    pub residual_queries: u64,
+    /// Terms served from anchor facts.
+    pub transferred_terms: u64,
+    /// Transferred terms that disagree with the independent quadratic oracle.
+    pub false_accepts: u64,
+    /// Transferred terms that disagree with the engine's oracle.
+    pub false_accepts_engine: u64,
+    /// max |output - independent reference| over receivers, channels and readouts.
+    pub max_abs_diff: f64,
+}
+
+/// One scene's visibility fields and readouts at the preview times, for Figure 13.
+pub struct TransferPreview {
+    pub time: f64,
+    pub readout: Readout,
+    pub image: Vec<Rgb>,
+}
+
+pub struct TransferOutput {
+    pub records: Vec<TransferRecord>,
+    pub previews: Vec<TransferPreview>,
+}
+
+/// Readout coefficients `b_ij` of one appearance.
+fn readout_scene(scene: &Scene, r: Readout) -> Scene {
+    let mut s = scene.clone();
+    match r {
+        Readout::Base => {}
+        Readout::Relit => crate::schedule::relight(&mut s),
+        Readout::Irradiance => s.albedo.iter_mut().for_each(|a| *a = [1.0; 3]),
+    }
+    s
+}
+
+fn radiance(appearance: &Scene, i: usize, v: &[bool]) -> Rgb {
+    let p = receiver_position(i);
+    let mut out = [0.0; 3];
+    for (j, e) in appearance.emitters.iter().enumerate() {
+        if v[j] {
+            let b = unoccluded_at(p, appearance.albedo[i], e);
+            (0..3).for_each(|c| out[c] += b[c]);
+        }
+    }
+    out
+}
+
+fn run_scene(id: u32, rules: &[Rule], preview_times: &[f64], keep_preview: bool) -> TransferOutput {
+    let scene = Scene::generate(id);
+    let w = velocities(&scene);
+    let appearances: Vec<Scene> = Readout::ALL.iter().map(|&r| readout_scene(&scene, r)).collect();
+    let mut records = Vec::new();
+    let mut previews = Vec::new();
+    for (ri, &rule) in rules.iter().enumerate() {
+        // Initialisation: every anchor term traced at t = 0, then frozen.
+        let mut ledger = Ledger::new(&scene.spheres, 8.0);
+        let mut frozen: Vec<Option<Fact>> = vec![None; RECEIVERS * EMITTERS];
+        let anchor_ids = anchors();
+        for &a in &anchor_ids {
+            for (j, e) in scene.emitters.iter().enumerate() {
+                frozen[a * EMITTERS + j] = Some(ledger.record(receiver_position(a), e.position));
+            }
+        }
+        let init = (anchor_ids.len() * EMITTERS) as u64;
+        for (k, &t) in TIMES.iter().enumerate() {
+            let g = geometry_at(&scene, &w, t);
+            ledger.advance(&g);
+            let (mut residual, mut transferred, mut fa, mut fe, mut max_diff) = (0u64, 0u64, 0u64, 0u64, 0.0f64);
+            let mut fields: Vec<Vec<bool>> = Vec::with_capacity(RECEIVERS);
+            for i in 0..RECEIVERS {
+                let (p, a) = (receiver_position(i), anchor_of(i));
+                let eta = if a == i { 0.0 } else { (p - receiver_position(a)).length().next_up() };
+                let v: Vec<bool> = (0..EMITTERS)
+                    .map(|j| {
+                        let fact = frozen[a * EMITTERS + j].as_ref().expect("anchors are complete");
+                        if ledger.valid(fact, eta, rule) {
+                            transferred += 1;
+                            fact.visible
+                        } else {
+                            residual += 1;
+                            ledger.record(p, scene.emitters[j].position).visible
+                        }
+                    })
+                    .collect();
+                fields.push(v);
+            }
+            // Offline audit: independent oracle, all three readouts.
+            for (i, v) in fields.iter().enumerate() {
+                let p = receiver_position(i);
+                let a = anchor_of(i);
+                let eta = if a == i { 0.0 } else { (p - receiver_position(a)).length().next_up() };
+                let reference: Vec<bool> =
+                    scene.emitters.iter().map(|e| datagen::quadratic::visible(p, e.position, &g)).collect();
+                for j in 0..EMITTERS {
+                    let fact = frozen[a * EMITTERS + j].as_ref().expect("anchors are complete");
+                    if ledger.valid(fact, eta, rule) {
+                        fa += (fact.visible != reference[j]) as u64;
+                        let engine = datagen::oracle::visible(p, scene.emitters[j].position, &g);
+                        fe += (fact.visible != engine) as u64;
+                    }
+                }
+                for ap in &appearances {
+                    let (y, r) = (radiance(ap, i, v), radiance(ap, i, &reference));
+                    (0..3).for_each(|c| max_diff = max_diff.max((y[c] - r[c]).abs()));
+                }
+            }
+            if keep_preview && ri == 0 && preview_times.contains(&t) {
+                for (ap, &readout) in appearances.iter().zip(&Readout::ALL) {
+                    let image = (0..RECEIVERS).map(|i| radiance(ap, i, &fields[i])).collect();
+                    previews.push(TransferPreview { time: t, readout, image });
+                }
+            }
+            records.push(TransferRecord {
+                scene: id,
+                rule,
+                time: t,
+                init_queries: if k == 0 { init } else { 0 },
+                residual_queries: residual,
+                transferred_terms: transferred,
+                false_accepts: fa,
+                false_accepts_engine: fe,
+                max_abs_diff: max_diff,
+            });
+        }
+    }
+    TransferOutput { records, previews }
+}
+
+/// Run E11 over `scenes`, parallel over scenes; previews of the first scene at `preview_times`
+/// (first rule). Records are in (scene, rule, time) order whatever the thread count.
+pub fn run(scenes: &[u32], rules: &[Rule], preview_times: &[f64], tick: impl Fn() + Sync) -> TransferOutput {
+    let parts: Vec<TransferOutput> = scenes
+        .par_iter()
+        .enumerate()
+        .map(|(k, &id)| {
+            let out = run_scene(id, rules, preview_times, k == 0);
+            tick();
+            out
+        })
+        .collect();
+    let mut out = TransferOutput { records: Vec::new(), previews: Vec::new() };
+    for p in parts {
+        out.records.extend(p.records);
+        out.previews.extend(p.previews);
+    }
+    out
+}

@@ -1,0 +1,211 @@
+//! `aureole study e11`: one frozen anchor state serving the fine grid, known times and three
+//! appearance readouts (paper §29.8).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use datagen::SceneRange;
+use renderer::certificate::Rule;
+use renderer::transfer::{FRESH_QUERIES_PER_SCENE, Readout, TIMES, TransferRecord};
+
+use crate::figures::{self, Series};
+
+/// E11 (paper §29.8): one frozen state for spatial, temporal and appearance queries.
+///
+/// Scenes 600-607. A 16 x 32 anchor grid (rows 0, 2, ..., 30; columns 0, 2, ..., 62) is traced
+/// completely at t = 0 (512 x 36 queries per scene) and frozen. The 32 x 64 grid is queried at
+/// t = 0, 0.25, 0.5, 0.75, 1 along announced affine sphere paths (|w| ~ U(0.05, 0.2)): a term
+/// takes its nearest anchor's fact iff C3 certifies it for the endpoint displacement plus the
+/// geometry motion, else it is traced. Each visibility field serves three readouts (base,
+/// relit, irradiance). Run for the paper's global path ledger and for our per-sphere and
+/// snapshot rules. Reports initialisation and residual queries, savings against fresh shared
+/// visibility (2,048 x 36 x 5 per scene) with and without initialisation, max |output -
+/// independent reference| (quadratic oracle) and false accepted certificates. Writes
+/// records.csv, summary.json, table.md, queries.png and total.png (Figure 12) and
+/// readouts.png (Figure 13). A few seconds.
+#[derive(clap::Args)]
+pub struct E11Args {
+    /// Output directory.
+    #[arg(long, default_value = "studies/e11")]
+    out: PathBuf,
+    /// Scene ids.
+    #[arg(long, default_value = "600-607")]
+    scenes: String,
+    /// Replace existing outputs.
+    #[arg(long)]
+    force: bool,
+}
+
+const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
+const PREVIEW_TIMES: [f64; 3] = [0.0, 0.5, 1.0];
+
+fn rule_name(r: Rule) -> &'static str {
+    match r {
+        Rule::GlobalLedger => "global_ledger",
+        Rule::PerSphere => "per_sphere",
+        Rule::Snapshot => "snapshot",
+    }
+}
+
+pub fn run(a: E11Args) -> Result<()> {
+    if a.out.join("records.csv").exists() && !a.force {
+        bail!("{} already holds e11 results (pass --force to replace them)", a.out.display());
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let scenes: SceneRange = a.scenes.parse()?;
+    let ids: Vec<u32> = scenes.ids().collect();
+    let pb = super::progress(ids.len() as u64, "e11");
+    let t0 = Instant::now();
+    let res = renderer::transfer::run(&ids, &RULES, &PREVIEW_TIMES, || pb.inc(1));
+    pb.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for r in &res.records {
+        csv.serialize(r)?;
+    }
+    datagen::tensorfile::write_atomic(&a.out.join("records.csv"), &csv.into_inner()?, true)?;
+
+    let fresh = FRESH_QUERIES_PER_SCENE * ids.len() as u64;
+    let of = |rule: Rule| res.records.iter().filter(move |r| r.rule == rule);
+    let mut md = format!(
+        "E11: scenes {scenes}; anchors 16 x 32 traced at t = 0 and frozen; fine grid 32 x 64 at t = {TIMES:?}; 3 readouts per field. Fresh shared visibility would trace {fresh} terms.\n\n| rule | init queries | residual queries | total | savings incl. init | savings after init | transferred terms | false accepts (quadratic / engine) | max abs output diff |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut rows = serde_json::Map::new();
+    for rule in RULES {
+        let init: u64 = of(rule).map(|r| r.init_queries).sum();
+        let residual: u64 = of(rule).map(|r| r.residual_queries).sum();
+        let transferred: u64 = of(rule).map(|r| r.transferred_terms).sum();
+        let fa: u64 = of(rule).map(|r| r.false_accepts).sum();
+        let fe: u64 = of(rule).map(|r| r.false_accepts_engine).sum();
+        let diff = of(rule).map(|r| r.max_abs_diff).fold(0.0f64, f64::max);
+        let total = init + residual;
+        let incl = 1.0 - total as f64 / fresh as f64;
+        let after = 1.0 - residual as f64 / fresh as f64;
+        md += &format!(
+            "| {} | {init} | {residual} | {total} | {:.2}% | {:.2}% | {transferred} | {fa} / {fe} | {diff:e} |\n",
+            rule_name(rule),
+            100.0 * incl,
+            100.0 * after
+        );
+        rows.insert(
+            rule_name(rule).into(),
+            serde_json::json!({"init_queries": init, "residual_queries": residual, "total_queries": total,
+                "savings_including_init": incl, "savings_after_init": after, "transferred_terms": transferred,
+                "false_accepts": fa, "false_accepts_engine": fe, "max_abs_output_diff": diff}),
+        );
+    }
+    md += "\nResidual queries per time (all scenes):\n\n| rule |";
+    for t in TIMES {
+        md += &format!(" t = {t} |");
+    }
+    md += "\n|---|";
+    md += &"---|".repeat(TIMES.len());
+    md += "\n";
+    for rule in RULES {
+        md += &format!("| {} |", rule_name(rule));
+        for t in TIMES {
+            md += &format!(" {} |", of(rule).filter(|r| r.time == t).map(|r| r.residual_queries).sum::<u64>());
+        }
+        md += "\n";
+    }
+    md += &format!("\nWall time {wall:.1} s on {} threads (audits included).\n", rayon::current_num_threads());
+    let summary = serde_json::json!({"study": "e11", "scenes": scenes.to_string(), "times": TIMES,
+        "fresh_shared_queries": fresh, "rules": rows, "wall_seconds": wall});
+    datagen::tensorfile::write_atomic(
+        &a.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+        true,
+    )?;
+    md += "\nFigures: queries.png (residual queries per time and rule, fresh visibility for scale), total.png (cumulative queries including initialisation), readouts.png (first scene, global-ledger rule: rows base, relit, irradiance; columns t = 0, 0.5, 1).\n";
+    datagen::tensorfile::write_atomic(&a.out.join("table.md"), md.as_bytes(), true)?;
+    print!("{md}");
+    figures_for(&a.out, &res.records, ids.len() as u64)?;
+    readouts(&a.out, &res.previews)?;
+    println!("wrote {}/ (records.csv, summary.json, table.md, queries.png, total.png, readouts.png)", a.out.display());
+    Ok(())
+}
+
+fn figures_for(out: &Path, records: &[TransferRecord], scenes: u64) -> Result<()> {
+    let colours = [figures::BLUE, figures::ORANGE, figures::GREEN];
+    let per_time = FRESH_QUERIES_PER_SCENE / TIMES.len() as u64 * scenes;
+    let residual = |rule: Rule, t: f64| -> f64 {
+        records.iter().filter(|r| r.rule == rule && r.time == t).map(|r| r.residual_queries).sum::<u64>() as f64
+    };
+    let mut series: Vec<Series> = RULES
+        .iter()
+        .zip(colours)
+        .map(|(&rule, color)| Series {
+            name: rule_name(rule),
+            points: TIMES.iter().map(|&t| (t, residual(rule, t))).collect(),
+            color,
+        })
+        .collect();
+    series.push(Series {
+        name: "fresh shared visibility",
+        points: TIMES.iter().map(|&t| (t, per_time as f64)).collect(),
+        color: figures::GREY,
+    });
+    figures::line_chart(
+        &out.join("queries.png"),
+        "E11 (Figure 12, left): residual queries per known time",
+        "time t along the affine path",
+        "queries (all scenes)",
+        &series,
+        None,
+        true,
+    )?;
+    let init =
+        |rule: Rule| -> f64 { records.iter().filter(|r| r.rule == rule).map(|r| r.init_queries).sum::<u64>() as f64 };
+    let mut series: Vec<Series> = RULES
+        .iter()
+        .zip(colours)
+        .map(|(&rule, color)| {
+            let mut acc = init(rule);
+            Series {
+                name: rule_name(rule),
+                points: TIMES
+                    .iter()
+                    .map(|&t| {
+                        acc += residual(rule, t);
+                        (t, acc)
+                    })
+                    .collect(),
+                color,
+            }
+        })
+        .collect();
+    series.push(Series {
+        name: "fresh shared visibility",
+        points: TIMES.iter().enumerate().map(|(k, &t)| (t, ((k + 1) as u64 * per_time) as f64)).collect(),
+        color: figures::GREY,
+    });
+    figures::line_chart(
+        &out.join("total.png"),
+        "E11 (Figure 12, right): cumulative queries including initialisation",
+        "time t along the affine path",
+        "cumulative queries (all scenes)",
+        &series,
+        None,
+        true,
+    )
+}
+
+/// Figure 13: rows are the readouts, columns the preview times (display: sRGB, clipped).
+fn readouts(out: &Path, previews: &[renderer::transfer::TransferPreview]) -> Result<()> {
+    use datagen::image::{contact_sheet, from_grid};
+    let mut tiles = Vec::new();
+    for r in Readout::ALL {
+        for t in PREVIEW_TIMES {
+            let p = previews.iter().find(|p| p.readout == r && p.time == t).context("preview missing")?;
+            // Irradiance is ~3x brighter than radiance: scale it for display only.
+            let scale = if r == Readout::Irradiance { 0.35 } else { 1.0 };
+            let img: Vec<renderer::Rgb> = p.image.iter().map(|c| c.map(|x| x * scale)).collect();
+            tiles.push(from_grid(&img, datagen::scene::ROWS, datagen::scene::COLS, 4));
+        }
+    }
+    let sheet = contact_sheet(&tiles, PREVIEW_TIMES.len(), 4);
+    datagen::tensorfile::write_atomic(&out.join("readouts.png"), &sheet.to_png()?, true)?;
+    Ok(())
+}
