@@ -59,29 +59,34 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
-    println!("\nper-batch percentiles over 2,000 batches (one core):");
-    for (m, s, frame) in benches() {
-        let budgets: &[usize] = if s == Schedule::E8 { &[2] } else { &[1, 2, 4, 8] };
-        for &n in budgets {
-            if !wanted(&label(m, s, n)) {
-                continue;
+    // Percentiles, interleaved: one batch of every method in turn, 2,000 rounds, so machine
+    // drift (this is a shared VM) hits all methods alike and their ratios stay comparable.
+    println!("\nper-batch percentiles over 2,000 interleaved rounds (one core):");
+    let groups: Vec<(Schedule, usize)> =
+        vec![(Schedule::E8, 2), (Schedule::E10, 1), (Schedule::E10, 2), (Schedule::E10, 4), (Schedule::E10, 8)];
+    for (sched, n) in groups {
+        let warmed: Vec<(String, BatchBench)> = benches()
+            .into_iter()
+            .filter(|&(m, s, _)| s == sched && wanted(&label(m, s, n)))
+            .map(|(m, s, frame)| {
+                (
+                    label(m, s, n),
+                    BatchBench::warmed(m, s, frame, n, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 }),
+                )
+            })
+            .collect();
+        let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(2000); warmed.len()];
+        for _ in 0..2000 {
+            for (k, (_, b)) in warmed.iter().enumerate() {
+                let mut st = b.state();
+                let t0 = Instant::now();
+                std::hint::black_box(b.batch(&mut st));
+                times[k].push(t0.elapsed().as_secs_f64() * 1e6);
             }
-            let b = BatchBench::warmed(m, s, frame, n, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 });
-            let mut t: Vec<f64> = (0..2000)
-                .map(|_| {
-                    let mut st = b.state();
-                    let t0 = Instant::now();
-                    std::hint::black_box(b.batch(&mut st));
-                    t0.elapsed().as_secs_f64() * 1e6
-                })
-                .collect();
+        }
+        for ((name, _), mut t) in warmed.iter().zip(times) {
             t.sort_by(f64::total_cmp);
-            println!(
-                "  {:<48} median {:>7.1} us   p99 {:>7.1} us",
-                label(m, s, n),
-                t[t.len() / 2],
-                t[t.len() * 99 / 100]
-            );
+            println!("  {:<48} median {:>7.1} us   p99 {:>7.1} us", name, t[t.len() / 2], t[t.len() * 99 / 100]);
         }
     }
 }

@@ -1,9 +1,11 @@
 """Load an AUREOLE-R prior checkpoint without Rust or burn: safetensors + NumPy (torch optional).
 
-    python3 checkpoints/load_prior.py checkpoints/prior.safetensors data/floor36-test.safetensors
+    python3 checkpoints/load_prior.py checkpoints/prior.safetensors data/floor36-test.safetensors [--torch]
 
 prints the checkpoint's metadata and its BCE / Brier on a ray dataset written by
-`aureole datagen`, which must match `aureole eval --checkpoint ... --split test`.
+`aureole datagen`, which must match `aureole eval --checkpoint ... --split test`. With
+`--torch` it also evaluates the equivalent torch module and prints its scores and its largest
+difference from the NumPy path.
 """
 import json
 import sys
@@ -50,13 +52,24 @@ def torch_module(layers, mean, std):
     return lambda x: torch.sigmoid(net((x.float() - m) / s))[:, 0]
 
 
+def scores(p, y):
+    pc = np.clip(p, 1e-7, 1 - 1e-7)
+    bce = -np.mean(y * np.log(pc) + (1 - y) * np.log(1 - pc))
+    return {"rows": int(len(y)), "bce": round(float(bce), 6), "brier": round(float(np.mean((p - y) ** 2)), 6)}
+
+
 if __name__ == "__main__":
-    layers, mean, std, meta = load(sys.argv[1])
+    args = [a for a in sys.argv[1:] if a != "--torch"]
+    layers, mean, std, meta = load(args[0])
     print("architecture", meta["architecture"], "selected epoch", meta["selected_epoch"], "backend", meta["backend"])
-    if len(sys.argv) > 2:
-        d = load_file(sys.argv[2])
+    if len(args) > 1:
+        d = load_file(args[1])
         p = predict(layers, mean, std, d["features"]).astype(np.float64)
         y = d["label"].astype(np.float64)
-        pc = np.clip(p, 1e-7, 1 - 1e-7)
-        bce = -np.mean(y * np.log(pc) + (1 - y) * np.log(1 - pc))
-        print(json.dumps({"rows": int(len(y)), "bce": round(float(bce), 6), "brier": round(float(np.mean((p - y) ** 2)), 6)}))
+        print(json.dumps(scores(p, y)))
+        if "--torch" in sys.argv:
+            import torch
+
+            with torch.no_grad():
+                pt = torch_module(layers, mean, std)(torch.from_numpy(d["features"])).double().numpy()
+            print(json.dumps({"torch": scores(pt, y), "max_abs_diff_vs_numpy": float(np.max(np.abs(pt - p)))}))

@@ -26,6 +26,7 @@
 pub mod dataset;
 pub mod error;
 pub mod image;
+pub mod motion;
 pub mod oracle;
 pub mod quadratic;
 pub mod rng;

@@ -46,15 +46,35 @@ pub struct Ledger {
     since_snapshot: Vec<f64>,
     /// Entry k's geometry is identical to the current one.
     identical: Vec<bool>,
+    /// Derived from the current entry on every advance (see [`AtRest`]).
+    at_rest: AtRest,
     /// Guard relative to the scene scale (PROTOCOL §4: a small positive margin).
     guard: f64,
+}
+
+/// What the checks need from the current entry, refreshed on advance: identity flags per past
+/// entry (direct reuse), the current ledgers, and the snapshot rule's thresholds
+/// `rho.next_up() + guard` per past entry and sphere.
+#[derive(Clone, Debug, Default)]
+struct AtRest {
+    global_unmoved: Vec<bool>,
+    path_unmoved: Vec<bool>,
+    global_now: f64,
+    path_now: [f64; MAX_SPHERES],
+    snapshot: Vec<f64>,
 }
 
 /// Most spheres a ledger tracks: facts keep per-sphere clearances inline (no allocation per
 /// fact; floor36 has 3).
 pub const MAX_SPHERES: usize = 4;
 
-/// A stored exact fact about one segment (48 bytes, `Copy`).
+/// A stored exact fact about one segment (`Copy`, no allocation).
+///
+/// The path-ledger rules are stored as *expiries*: C3 keeps the fact true while the motion
+/// charged since it was made, plus the endpoint displacement, stays below its margin minus the
+/// guard, i.e. while `B_t + eta < B_k + |m| - guard`. The right side is fixed at record time
+/// (rounded down), so a check is one comparison against the current ledger (rounded up): the
+/// same C3 condition as `|m| > (B_t - B_k) + eta + guard`, evaluated without a subtraction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fact {
     pub visible: bool,
@@ -63,6 +83,13 @@ pub struct Fact {
     pub per_sphere: [f64; MAX_SPHERES],
     /// The ledger entry (geometry) the fact was made at.
     pub geometry: u32,
+    /// Global ledger value the fact holds below: `B_k + |m| - guard`, rounded down (NaN for
+    /// broken geometry, which never certifies).
+    pub expiry: f64,
+    /// Per-sphere ledger expiries: for a clear segment every sphere must stay below its own;
+    /// for a blocked one any witness sphere (negative clearance) may; `-inf` where a sphere
+    /// cannot carry the fact, `+inf` for unused slots of a clear one.
+    pub sphere_expiry: [f64; MAX_SPHERES],
 }
 
 /// What memory keeps for one term: the newest fact and the one before it if that was made
@@ -112,8 +139,26 @@ impl Ledger {
             snapshots: spheres.to_vec(),
             since_snapshot: vec![0.0; n],
             identical: vec![true],
+            at_rest: AtRest::default(),
             guard: 1e-9 * scale,
         }
+        .refreshed()
+    }
+
+    /// Recompute the same-endpoint thresholds against the current entry.
+    fn refreshed(mut self) -> Self {
+        self.refresh();
+        self
+    }
+    fn refresh(&mut self) {
+        let (entries, now, g) = (self.entries(), self.entries() - 1, self.guard);
+        self.at_rest = AtRest {
+            global_unmoved: (0..entries).map(|k| self.global[now] == self.global[k]).collect(),
+            path_unmoved: (0..entries).map(|k| self.path(now) == self.path(k)).collect(),
+            global_now: self.global[now],
+            path_now: std::array::from_fn(|s| if s < self.spheres { self.path(now)[s] } else { 0.0 }),
+            snapshot: self.since_snapshot.iter().map(|&rho| rho.next_up() + g).collect(),
+        };
     }
 
     /// Advance to the next frame's announced geometry (same sphere identities). Returns
@@ -137,6 +182,7 @@ impl Ledger {
         self.since_snapshot = (0..entries)
             .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| sphere_motion(a, b)).collect::<Vec<_>>())
             .collect();
+        self.refresh();
         true
     }
 
@@ -169,47 +215,92 @@ impl Ledger {
             *d = seg.distance(s.center) - s.radius;
         }
         let clearance = seg.clearance(self.current());
+        let visible = datagen::oracle::visible_from_clearance(clearance);
+        let now = self.entries() - 1;
+        let expiry =
+            |margin: f64, ledger: f64| (ledger + (margin.abs().next_down() - self.guard).next_down()).next_down();
+        let sphere_expiry = std::array::from_fn(|s| match s < self.spheres {
+            false if visible => f64::INFINITY,
+            false => f64::NEG_INFINITY,
+            true if (visible && per_sphere[s] > 0.0) || (!visible && per_sphere[s] < 0.0) => {
+                expiry(per_sphere[s], self.path(now)[s])
+            }
+            true => f64::NEG_INFINITY,
+        });
         Fact {
-            visible: datagen::oracle::visible_from_clearance(clearance),
+            visible,
             clearance,
             per_sphere,
             geometry: self.geometry(),
+            expiry: if clearance.is_nan() { f64::NAN } else { expiry(clearance, self.global[now]) },
+            sphere_expiry,
         }
     }
 
     /// Is `fact` still the true answer for its segment moved by at most `eta` (0 for the same
     /// endpoints)? Conservative: margins rounded down, motion rounded up, plus the guard.
+    /// Identical geometry and endpoints allow direct reuse even with zero margin, but each rule
+    /// can only see identity through its own bookkeeping: the path ledgers know that nothing
+    /// moved since the record, the snapshot rule compares the geometries themselves.
     pub fn valid(&self, fact: &Fact, eta: f64, rule: Rule) -> bool {
-        if fact.clearance.is_nan() {
+        match rule {
+            Rule::GlobalLedger => self.global_valid(fact.expiry, fact.geometry, eta),
+            Rule::PerSphere => self.per_sphere_valid(fact.visible, &fact.sphere_expiry, fact.geometry, eta),
+            Rule::Snapshot => self.snapshot_valid(fact.visible, fact.clearance, &fact.per_sphere, fact.geometry, eta),
+        }
+    }
+
+    /// The global path ledger on a fact's expiry: `(B_t + eta)↑ < B_k + |m|↓ - guard`.
+    #[inline]
+    pub fn global_valid(&self, expiry: f64, geometry: u32, eta: f64) -> bool {
+        (self.at_rest.global_now + eta).next_up() < expiry
+            || (eta == 0.0 && self.at_rest.global_unmoved[geometry as usize] && !expiry.is_nan())
+    }
+
+    /// The per-sphere dependency ledger on a fact's sphere expiries: a clear segment needs every
+    /// sphere below its own expiry, a blocked one any witness.
+    #[inline]
+    pub fn per_sphere_valid(&self, visible: bool, sphere_expiry: &[f64; MAX_SPHERES], geometry: u32, eta: f64) -> bool {
+        let holds = |s: usize| (self.at_rest.path_now[s] + eta).next_up() < sphere_expiry[s];
+        let n = self.spheres;
+        let by_margin = if visible { (0..n).all(holds) } else { (0..n).any(holds) };
+        // NaN expiries (broken geometry) fail every comparison, so they never certify.
+        by_margin
+            || (eta == 0.0
+                && self.at_rest.path_unmoved[geometry as usize]
+                && !sphere_expiry[..n].iter().any(|e| e.is_nan()))
+    }
+
+    /// The snapshot-distance rule: each sphere's distance from the record's geometry, not its
+    /// path, bounds the change (C3 needs only the two geometries).
+    pub fn snapshot_valid(
+        &self,
+        visible: bool,
+        clearance: f64,
+        per_sphere: &[f64; MAX_SPHERES],
+        geometry: u32,
+        eta: f64,
+    ) -> bool {
+        if clearance.is_nan() {
             return false; // broken geometry is never certified
         }
-        let k = fact.geometry as usize;
-        let now = self.entries() - 1;
-        let covers = |margin: f64, rho: f64| margin.abs().next_down() > (rho + eta).next_up() + self.guard;
-        // Identical geometry and endpoints allow direct reuse even with zero margin, but each
-        // rule can only see identity through its own bookkeeping: the path ledgers know that
-        // nothing moved since the record, the snapshot rule compares the geometries themselves.
-        let unmoved = match rule {
-            Rule::GlobalLedger => self.global[now] == self.global[k],
-            Rule::PerSphere => self.path(now) == self.path(k),
-            Rule::Snapshot => self.identical[k],
-        };
-        if eta == 0.0 && unmoved {
+        let (k, n) = (geometry as usize, self.spheres);
+        if eta == 0.0 && self.identical[k] {
             return true;
         }
-        // Motion bound of sphere s since the fact was made, per rule.
-        let rho = |s: usize| match rule {
-            Rule::PerSphere => (self.path(now)[s] - self.path(k)[s]).next_up(),
-            Rule::Snapshot => self.since_snapshot[k * self.spheres + s],
-            Rule::GlobalLedger => unreachable!("handled below"),
-        };
-        match rule {
-            Rule::GlobalLedger => covers(fact.clearance, (self.global[now] - self.global[k]).next_up()),
-            // A clear segment constrains every sphere; a blocked one needs one continuing witness.
-            _ if fact.visible => {
-                (0..self.spheres).all(|s| fact.per_sphere[s] > 0.0 && covers(fact.per_sphere[s], rho(s)))
+        let need = |s: usize| {
+            if eta == 0.0 {
+                self.at_rest.snapshot[k * n + s]
+            } else {
+                (self.since_snapshot[k * n + s] + eta).next_up() + self.guard
             }
-            _ => (0..self.spheres).any(|s| fact.per_sphere[s] < 0.0 && covers(fact.per_sphere[s], rho(s))),
+        };
+        let covers = |s: usize| per_sphere[s].abs().next_down() > need(s);
+        // A clear segment constrains every sphere; a blocked one needs one continuing witness.
+        if visible {
+            (0..n).all(|s| per_sphere[s] > 0.0 && covers(s))
+        } else {
+            (0..n).any(|s| per_sphere[s] < 0.0 && covers(s))
         }
     }
 }

@@ -71,10 +71,13 @@ impl Certified {
     /// The term `u` selects under the proposal restricted to `open` (inverse CDF), and its mass.
     fn pick(&self, open: &[usize], u: f64) -> (usize, f64) {
         let total: f64 = open.iter().map(|&j| self.weights[j]).sum();
+        // Compare unnormalised partial sums with u * total: one multiply instead of a
+        // division per term.
+        let target = u * total;
         let mut acc = 0.0;
         for &j in open {
-            acc += self.weights[j] / total;
-            if u < acc {
+            acc += self.weights[j];
+            if target < acc {
                 return (j, self.weights[j] / total);
             }
         }

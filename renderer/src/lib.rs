@@ -6,9 +6,15 @@
 //! - The estimator reads only physical answers it paid a query for ([`estimator::PhysicalQueries`]);
 //!   exact references and risks live on the audit path ([`audit`]), never online.
 //! - Every term that can contribute has proposal mass, so the corrected linear output is
-//!   unbiased however wrong the control (the prior, the memory) is.
-//! - State grows with what is touched: world memory is sparse over observed (receiver,
-//!   emitter) pairs; unoccluded contributions are the engine's and are never stored.
+//!   unbiased however wrong the control (the prior, the memory) is. The one exception is
+//!   deliberate: a term leaves the support only when a C3 certificate (or identical geometry)
+//!   makes its stored value exact ([`certificate`], [`elimination`]); the unsafe negative
+//!   control, which breaks this, exists to be measured, and its bias is in its risk.
+//! - Which branch an estimator takes (the exact sum, the number of draws) is decided by
+//!   support size and budget, never by observed values.
+//! - State grows with what is touched: memories are sparse per touched receiver; the ledger
+//!   grows only when the geometry changes; unoccluded contributions are the engine's and are
+//!   never stored.
 //! - float64 throughout; risks use cancellation-free centred forms.
 //! - No burn: priors arrive as `infer` checkpoints.
 

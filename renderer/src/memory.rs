@@ -13,6 +13,8 @@
 use datagen::scene::EMITTERS;
 use rustc_hash::FxHashMap as HashMap;
 
+use crate::certificate::{Fact, FactSlot, Ledger, MAX_SPHERES, Rule};
+
 /// Key of a term: `receiver * 36 + emitter`.
 pub type TermKey = u32;
 
@@ -84,13 +86,182 @@ pub struct WorldMemory {
     epoch: u32,
 }
 
-/// The certified methods' memory: the facts of every term ever traced (`FactSlot`: the
-/// newest fact and one older at another geometry).
-pub type FactStore = Blocks<crate::certificate::FactSlot>;
+/// One receiver's facts, laid out by field: a check under the global ledger reads 12 bytes
+/// per term (expiry, geometry), so a receiver's batch touches a few cache lines. What only
+/// the per-sphere or snapshot rule reads is kept only for them.
+#[derive(Clone, Debug)]
+pub struct FactBlock {
+    present: u64,
+    /// Terms whose `previous` is set (so a miss never touches the cold array).
+    has_previous: u64,
+    visible: u64,
+    geometry: [u32; EMITTERS],
+    expiry: [f64; EMITTERS],
+    /// Per-sphere rule only.
+    sphere_expiry: Option<Box<[[f64; MAX_SPHERES]; EMITTERS]>>,
+    /// Snapshot rule only: overall and per-sphere clearances.
+    margins: Option<Box<[(f64, [f64; MAX_SPHERES]); EMITTERS]>>,
+    /// Snapshot rule only: the fact before the newest, made at another geometry.
+    previous: Option<Box<[Option<Fact>; EMITTERS]>>,
+}
+
+/// Fields a store did not keep: NaN never certifies anything.
+const UNKNOWN: [f64; MAX_SPHERES] = [f64::NAN; MAX_SPHERES];
+
+impl FactBlock {
+    fn empty(rule: Option<Rule>) -> Self {
+        FactBlock {
+            present: 0,
+            has_previous: 0,
+            visible: 0,
+            geometry: [0; EMITTERS],
+            expiry: [f64::NAN; EMITTERS],
+            sphere_expiry: (rule == Some(Rule::PerSphere)).then(|| Box::new([UNKNOWN; EMITTERS])),
+            margins: (rule == Some(Rule::Snapshot)).then(|| Box::new([(f64::NAN, UNKNOWN); EMITTERS])),
+            previous: (rule == Some(Rule::Snapshot)).then(|| Box::new([None; EMITTERS])),
+        }
+    }
+    fn has(&self, j: usize) -> bool {
+        self.present >> j & 1 == 1
+    }
+    fn bit(&self, j: usize) -> bool {
+        self.visible >> j & 1 == 1
+    }
+    /// The term's facts as a [`FactSlot`] (fields this store does not keep are NaN).
+    pub fn slot(&self, j: usize) -> Option<FactSlot> {
+        let (clearance, per_sphere) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
+        self.has(j).then(|| FactSlot {
+            newest: Fact {
+                visible: self.bit(j),
+                clearance,
+                per_sphere,
+                geometry: self.geometry[j],
+                expiry: self.expiry[j],
+                sphere_expiry: self.sphere_expiry.as_ref().map_or(UNKNOWN, |e| e[j]),
+            },
+            previous: self.previous.as_ref().and_then(|p| p[j]),
+        })
+    }
+    /// The newest stored visibility, valid or not (global reset, the unsafe control).
+    pub fn newest_visible(&self, j: usize) -> Option<bool> {
+        self.has(j).then(|| self.bit(j))
+    }
+    /// [`FactSlot::certified`] (same endpoints), reading the newest fact's fields in place.
+    #[inline]
+    pub fn certified(&self, j: usize, ledger: &Ledger, rule: Rule) -> Option<bool> {
+        if !self.has(j) {
+            return None;
+        }
+        let (v, g) = (self.bit(j), self.geometry[j]);
+        let ok = match rule {
+            Rule::GlobalLedger => ledger.global_valid(self.expiry[j], g, 0.0),
+            Rule::PerSphere => {
+                ledger.per_sphere_valid(v, self.sphere_expiry.as_ref().map_or(&UNKNOWN, |e| &e[j]), g, 0.0)
+            }
+            Rule::Snapshot => {
+                let (c, m) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
+                ledger.snapshot_valid(v, c, &m, g, 0.0)
+            }
+        };
+        if ok {
+            return Some(v);
+        }
+        if self.has_previous >> j & 1 == 0 {
+            return None;
+        }
+        self.previous.as_ref()?[j].filter(|f| ledger.valid(f, 0.0, rule)).map(|f| f.visible)
+    }
+    /// [`FactBlock::certified`] for all 36 terms at once (one pass over the block).
+    pub fn certify_all(&self, ledger: &Ledger, rule: Rule) -> [Option<bool>; EMITTERS] {
+        std::array::from_fn(|j| self.certified(j, ledger, rule))
+    }
+    fn set(&mut self, j: usize, slot: FactSlot) {
+        let f = slot.newest;
+        self.present |= 1 << j;
+        self.visible = (self.visible & !(1 << j)) | ((f.visible as u64) << j);
+        self.geometry[j] = f.geometry;
+        self.expiry[j] = f.expiry;
+        if let Some(e) = &mut self.sphere_expiry {
+            e[j] = f.sphere_expiry;
+        }
+        if let Some(m) = &mut self.margins {
+            m[j] = (f.clearance, f.per_sphere);
+        }
+        let keep = match &mut self.previous {
+            Some(p) => {
+                p[j] = slot.previous;
+                slot.previous.is_some()
+            }
+            None => false,
+        };
+        self.has_previous = (self.has_previous & !(1 << j)) | ((keep as u64) << j);
+    }
+}
+
+/// The certified methods' memory: the facts of every term ever traced (per term a
+/// [`FactSlot`]: the newest fact and, for the snapshot rule, one older at another geometry),
+/// one [`FactBlock`] per touched receiver.
+///
+/// Only the snapshot rule keeps the older fact. Under a path ledger it can never be valid when
+/// the newest is not: by C3 the newer margin is at least the older one minus the motion
+/// between them, which the ledger already charged, so keeping it would cost memory and reads
+/// for nothing. Per-sphere clearances are kept only for the rules that read them.
+#[derive(Clone, Debug, Default)]
+pub struct FactStore {
+    blocks: HashMap<u32, Box<FactBlock>>,
+    len: usize,
+    rule: Option<Rule>,
+}
+
+impl FactStore {
+    /// A store for facts checked under `rule` (None: stored values are used without a rule).
+    pub fn new(rule: Option<Rule>) -> Self {
+        FactStore { rule, ..FactStore::default() }
+    }
+    pub fn receiver(&self, receiver: usize) -> Option<&FactBlock> {
+        self.blocks.get(&(receiver as u32)).map(|b| &**b)
+    }
+    /// Record a new fact for term `k` (superseding as [`FactSlot::push`] does).
+    pub fn commit(&mut self, k: TermKey, f: Fact) {
+        let (r, j) = (k / EMITTERS as u32, k as usize % EMITTERS);
+        let rule = self.rule;
+        let block = self.blocks.entry(r).or_insert_with(|| Box::new(FactBlock::empty(rule)));
+        let slot = match block.slot(j) {
+            Some(mut s) => {
+                s.push(f);
+                s
+            }
+            None => {
+                self.len += 1;
+                FactSlot::new(f)
+            }
+        };
+        block.set(j, slot);
+    }
+    /// Terms stored.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn clear(&mut self) {
+        self.blocks.clear();
+        self.len = 0;
+    }
+}
 
 impl WorldMemory {
     pub fn get(&self, k: TermKey) -> Option<Record> {
         self.records.get(k).copied()
+    }
+    /// The 36 records of one receiver, read once per receiver by the methods.
+    pub fn receiver(&self, receiver: usize) -> Option<&[Option<Record>; EMITTERS]> {
+        self.records.receiver(receiver)
+    }
+    /// Is `r` accepted in the current trust epoch?
+    pub fn is_trusted(&self, r: &Record) -> bool {
+        r.epoch == self.epoch
     }
     /// A record accepted in the current trust epoch.
     pub fn trusted(&self, k: TermKey) -> Option<bool> {

@@ -67,9 +67,15 @@ pub enum Support {
 /// prior costs variance, never bias.
 pub const SHAPING_FLOOR: f64 = 0.1;
 
+/// The prior-dependent factor of the shaped proposal, `max(sqrt(p (1 - p)), floor)`: a
+/// function of the prior alone, so it is computed with the prior, not in the batch.
+pub fn residual_scale(p: f64) -> f64 {
+    (p * (1.0 - p)).max(0.0).sqrt().max(SHAPING_FLOOR)
+}
+
 /// Shaped proposal weight of an unresolved term.
 pub fn shaped_weight(b: Rgb, p: f64) -> f64 {
-    luminance(b) * (p * (1.0 - p)).max(0.0).sqrt().max(SHAPING_FLOOR)
+    luminance(b) * residual_scale(p)
 }
 
 impl Method {
@@ -187,9 +193,10 @@ pub struct OnlineState<'a> {
 
 /// The visibility guesses `vhat_j` (control `h_j = b_j vhat_j`) of one receiver.
 pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> [f64; EMITTERS] {
+    let block = s.memory.receiver(receiver);
     std::array::from_fn(|j| {
         let k = key(receiver, j);
-        let stored = s.memory.get(k).map(|r| r.visible as u8 as f64);
+        let stored = block.and_then(|b| b[j]).map(|r| r.visible as u8 as f64);
         let prior = s.prior[j] as f64;
         match m {
             Method::RawImportance => 0.0,
@@ -216,8 +223,9 @@ pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> [
     let base: [f64; EMITTERS] = std::array::from_fn(|j| luminance(b[j]));
     match m {
         Method::ActiveWorldCv | Method::GuardedActive => {
-            let open: [f64; EMITTERS] =
-                std::array::from_fn(|j| if s.memory.trusted(key(receiver, j)).is_some() { 0.0 } else { base[j] });
+            let block = s.memory.receiver(receiver);
+            let trusted = |j: usize| block.and_then(|b| b[j]).is_some_and(|r| s.memory.is_trusted(&r));
+            let open: [f64; EMITTERS] = std::array::from_fn(|j| if trusted(j) { 0.0 } else { base[j] });
             let open_sum: f64 = open.iter().sum();
             let base_sum: f64 = base.iter().sum();
             let (value, vsum) = if open_sum > 0.0 { (open, open_sum) } else { (base, base_sum) };

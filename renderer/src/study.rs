@@ -11,16 +11,16 @@ use std::time::Instant;
 use datagen::Scene;
 use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::{EMITTERS, receiver_position};
+use datagen::scene::{EMITTERS, luminance, receiver_position};
 use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::audit;
-use crate::certificate::{Fact, FactSlot, Ledger};
+use crate::certificate::{Fact, Ledger};
 use crate::elimination::{Certified, Eliminated, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
-use crate::methods::{Method, OnlineState, Support, control, proposal, shaped_weight};
+use crate::methods::{Method, OnlineState, Support, control, proposal, residual_scale};
 use crate::schedule::{Frame, KnownMotion, Phase, e8_schedule, e10_schedule, hidden_change, relight, viewport};
 
 /// Which camera schedule and scene changes a study runs.
@@ -158,8 +158,19 @@ pub struct StudyOutput {
     pub previews: Vec<Preview>,
 }
 
-/// The prior's visibility for each term of each viewport receiver (slot order).
-type ViewPrior = Vec<[f32; EMITTERS]>;
+/// The prior's visibility for each term of each viewport receiver (slot order), with the
+/// proposal shape it induces (`residual_scale(p)`, computed with the prior, not per batch).
+struct ViewPrior {
+    p: Vec<[f32; EMITTERS]>,
+    shape: Vec<[f64; EMITTERS]>,
+}
+
+impl std::ops::Index<usize> for ViewPrior {
+    type Output = [f32; EMITTERS];
+    fn index(&self, slot: usize) -> &[f32; EMITTERS] {
+        &self.p[slot]
+    }
+}
 
 /// Prior rows of `receivers` at geometry `spheres`, in one batched evaluation.
 fn prior_rows(prior: &infer::Checkpoint, scene: &Scene, spheres: &[Sphere], receivers: &[usize]) -> ViewPrior {
@@ -171,7 +182,9 @@ fn prior_rows(prior: &infer::Checkpoint, scene: &Scene, spheres: &[Sphere], rece
         .collect();
     let mut out = vec![0.0f32; receivers.len() * EMITTERS];
     prior.predict_into(&feats, &mut out);
-    out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect()
+    let p: Vec<[f32; EMITTERS]> = out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect();
+    let shape = p.iter().map(|row| row.map(|v| residual_scale(v as f64))).collect();
+    ViewPrior { p, shape }
 }
 
 /// The scene state a frame is rendered at: E8 applies relight and the hidden change in place;
@@ -241,11 +254,14 @@ struct MethodState {
 }
 
 impl MethodState {
-    fn new(scene: &Scene) -> Self {
+    fn new(scene: &Scene, m: Method) -> Self {
         MethodState {
             memory: WorldMemory::default(),
             screen: ScreenHistory::default(),
-            facts: FactStore::default(),
+            facts: FactStore::new(match m.support() {
+                Some(Support::Certificates(rule)) => Some(rule),
+                _ => None,
+            }),
             ledger: Ledger::new(&scene.spheres, SCENE_SCALE),
         }
     }
@@ -288,7 +304,7 @@ fn run_one(
     let keep = cfg.preview == Some((scene_id, replicate));
     for &m in &cfg.methods {
         let mut scene = world.initial.clone();
-        let mut state = MethodState::new(&scene);
+        let mut state = MethodState::new(&scene, m);
         for f in &schedule {
             world.apply(&mut scene, f);
             if f.after_gap {
@@ -456,26 +472,24 @@ fn certified_frame(
         state.facts.clear();
     }
     let us_all = uniforms(input, receivers.len());
+    let const_shape = [residual_scale(input.p_const); EMITTERS];
     let mut online: Vec<(Certified, Eliminated)> = Vec::with_capacity(receivers.len());
     let mut pending: Vec<(TermKey, Fact)> = Vec::with_capacity(receivers.len() * n);
     for (slot, &i) in receivers.iter().enumerate() {
         let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
-        let block = state.facts.receiver(i);
-        let known: Vec<Option<bool>> = (0..EMITTERS)
-            .map(|j| {
-                let slot = block?[j].as_ref()?;
-                match support {
-                    Support::Certificates(rule) => slot.certified(&state.ledger, 0.0, rule),
-                    Support::Reset | Support::Unsafe => Some(slot.newest.visible),
-                }
-            })
-            .collect();
-        let vhat: Vec<f64> = (0..EMITTERS)
-            .map(|j| if m.constant_prior() { input.p_const } else { input.prior[slot][j] as f64 })
-            .collect();
+        let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
+            (None, _) => vec![None; EMITTERS],
+            (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule).to_vec(),
+            (Some(block), Support::Reset | Support::Unsafe) => (0..EMITTERS).map(|j| block.newest_visible(j)).collect(),
+        };
+        let (vhat, shape): (Vec<f64>, &[f64; EMITTERS]) = if m.constant_prior() {
+            (vec![input.p_const; EMITTERS], &const_shape)
+        } else {
+            (input.prior[slot].iter().map(|&p| p as f64).collect(), &input.prior.shape[slot])
+        };
         // Certified terms leave the sampling problem: their weight is never read.
         let weights: Vec<f64> =
-            (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { shaped_weight(b[j], vhat[j]) }).collect();
+            (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
         let c = Certified { b, known, vhat, weights };
         let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut pending };
         let us = &us_all[slot * n..(slot + 1) * n];
@@ -484,7 +498,7 @@ fn certified_frame(
     }
     let queries = pending.len() as u64;
     for (k, f) in pending {
-        state.facts.upsert(k, FactSlot::new(f), |s| s.push(f));
+        state.facts.commit(k, f);
     }
     let online_seconds = t0.elapsed().as_secs_f64();
 
@@ -581,7 +595,7 @@ impl BatchBench {
         let world = World::new(scene_id, schedule);
         let priors = frame_priors(prior, &world, &frames);
         let mut scene = world.initial.clone();
-        let mut state = MethodState::new(&scene);
+        let mut state = MethodState::new(&scene, method);
         for f in &frames[..frame] {
             world.apply(&mut scene, f);
             if f.after_gap {

@@ -3,6 +3,7 @@
 pub mod datagen;
 pub mod demo;
 pub mod eval;
+pub mod heads;
 pub mod physical;
 pub mod scene;
 pub mod study;

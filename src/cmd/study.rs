@@ -33,6 +33,28 @@ pub enum Study {
     /// pareto-queries.png, previews.png. About two minutes on 2 cores (one budget: 30 s).
     E10(PhysicalArgs),
     E11(super::transfer::E11Args),
+    /// The future-teacher head (paper §11, P3; PROTOCOL §5.1).
+    ///
+    /// Trains (or reuses, from --out) a privileged teacher on exact future labels, a causal
+    /// student distilled from the teacher's probabilities and a causal student trained on hard
+    /// future labels, on motion sequences of the prior's splits (train 0-47, val 48-55), then
+    /// scores constant, the prior at the stale geometry, both students and the teacher on the
+    /// test scenes 56-63 per horizon (1, 2, 4, 8 frames). Writes the three checkpoints with
+    /// their curves, table.md, table.csv and brier-by-horizon.png. About a minute.
+    Ft(FtArgs),
+}
+
+#[derive(clap::Args)]
+pub struct FtArgs {
+    /// Output directory.
+    #[arg(long, default_value = "studies/ft")]
+    out: PathBuf,
+    /// The prior scored at stale geometry (default: the embedded prior).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Retrain the heads and replace existing outputs.
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn run(s: Study) -> Result<()> {
@@ -42,6 +64,7 @@ pub fn run(s: Study) -> Result<()> {
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
+        Study::Ft(a) => super::heads::study(&a.out, a.force, &super::checkpoint(a.checkpoint.as_deref())?),
     }
 }
 

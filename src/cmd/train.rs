@@ -61,6 +61,11 @@ pub struct Args {
     /// Discard an existing run (outputs and resume state) in --out and start over.
     #[arg(long)]
     force: bool,
+    /// Train an extra head instead of the prior: `future-teacher` trains the privileged
+    /// teacher and the distilled and hard-label causal students of PROTOCOL §5.1 into --out
+    /// (presets and overrides above do not apply). `counterfactual` is not implemented yet.
+    #[arg(long)]
+    head: Option<String>,
     /// Stop after this many epochs, keeping resume state (to test interruption).
     #[arg(long, hide = true)]
     stop_after_epoch: Option<usize>,
@@ -225,6 +230,18 @@ fn write_curve(out: &Path, o: &train::RunOutcome) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    match a.head.as_deref() {
+        None => {}
+        Some("future-teacher") => {
+            if a.out.join(super::heads::TEACHER).exists() && !a.force {
+                bail!("{} already holds future-teacher heads (pass --force to train again)", a.out.display());
+            }
+            super::heads::train_future(&a.out, true, false)?;
+            return Ok(());
+        }
+        Some("counterfactual") => bail!("the counterfactual head is not implemented yet (issue: extra heads)"),
+        Some(o) => bail!("unknown head '{o}' (expected future-teacher or counterfactual)"),
+    }
     let c = config_from(&a)?;
     let test_ids: SceneRange = a.test_ids.parse()?;
     let resuming = a.out.join("state").join("state.safetensors").exists() && !a.force;

@@ -14,6 +14,7 @@
 
 pub mod config;
 pub mod data;
+pub mod head;
 pub mod run;
 
 pub use config::{Augment, Backend, TrainConfig};

@@ -70,7 +70,7 @@ pub struct RunOutcome {
 }
 
 #[allow(deprecated)] // burn-ndarray is deprecated in 0.22 but users asked to keep it
-fn device(backend: Backend) -> Result<Device, TrainError> {
+pub(crate) fn device(backend: Backend) -> Result<Device, TrainError> {
     match backend {
         Backend::Flex => Ok(Device::flex()),
         Backend::Ndarray => Ok(Device::ndarray()),
@@ -96,9 +96,14 @@ pub fn scores(z: &[f32], y: &[f32]) -> (f64, f64) {
 
 /// Logits of a prepared split under `model`, evaluated without autodiff in chunks.
 fn logits(model: &VisibilityPrior, split: &PreparedSplit, device: &Device) -> Vec<f32> {
-    let mut out = Vec::with_capacity(split.rows());
-    for chunk in split.x.chunks(16 * 16384) {
-        let x = Tensor::<2>::from_data(TensorData::new(chunk.to_vec(), [chunk.len() / 16, 16]), device);
+    logits_of(model, &split.x, 16, device)
+}
+
+/// Logits of standardised rows `x` (`width` per row), without autodiff, in chunks.
+pub(crate) fn logits_of(model: &VisibilityPrior, x: &[f32], width: usize, device: &Device) -> Vec<f32> {
+    let mut out = Vec::with_capacity(x.len() / width);
+    for chunk in x.chunks(width * 16384) {
+        let x = Tensor::<2>::from_data(TensorData::new(chunk.to_vec(), [chunk.len() / width, width]), device);
         let z = model.forward(x).into_data();
         out.extend_from_slice(z.as_slice::<f32>().expect("f32 logits"));
     }
@@ -106,7 +111,7 @@ fn logits(model: &VisibilityPrior, split: &PreparedSplit, device: &Device) -> Ve
 }
 
 /// Batch order of epoch `e` (1-based): a Fisher-Yates permutation from the run's seed.
-fn epoch_order(seed: u64, epoch: usize, n: usize) -> Vec<u32> {
+pub(crate) fn epoch_order(seed: u64, epoch: usize, n: usize) -> Vec<u32> {
     let mut rng = SceneRng::new(&format!("aureole/train/seed/{seed}/epoch/{epoch}"), Stream::Labels);
     let mut idx: Vec<u32> = (0..n as u32).collect();
     for k in (1..n).rev() {

@@ -1,0 +1,220 @@
+//! The future-teacher head (paper §11, P3; PROTOCOL §5.1): `aureole train --head
+//! future-teacher` and `aureole study ft`.
+//!
+//! Three networks on the prior's disjoint scene splits (train 0-47, validation 48-55, test
+//! 56-63): a privileged *teacher* (causal inputs plus the sphere state at t + tau) trained on
+//! exact future labels; a causal *distilled student* trained on the teacher's probabilities
+//! (soft BCE); and, for comparison, a causal *hard-label student* trained on the exact future
+//! labels. The students' training calls receive only causal rows and their targets.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use datagen::SceneRange;
+use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, PRIVILEGED_FEATURES, causal_names, teacher_names};
+use infer::Checkpoint;
+use train::head::{HeadData, HeadSpec, augment_rows, fit_head};
+
+use crate::figures::{self, Series};
+
+pub const TRAIN: SceneRange = SceneRange { first: 0, last: 47 };
+pub const VAL: SceneRange = SceneRange { first: 48, last: 55 };
+pub const TEST: SceneRange = SceneRange { first: 56, last: 63 };
+
+/// Checkpoint file names, in training order.
+pub const TEACHER: &str = "future-teacher.safetensors";
+pub const DISTILLED: &str = "future-student-distilled.safetensors";
+pub const HARD: &str = "future-student-hard.safetensors";
+
+/// Per-sphere 4-wide blocks of the rows: prior spheres, displacements (and future states).
+const CAUSAL_BLOCKS: [usize; 2] = [4, 16];
+const TEACHER_BLOCKS: [usize; 3] = [4, 16, CAUSAL_FEATURES];
+
+fn causal_rows(r: &HeadRows) -> Vec<f64> {
+    r.causal.iter().flat_map(|c| c.0).collect()
+}
+
+/// The teacher's rows: causal then privileged features.
+fn teacher_rows(r: &HeadRows) -> Vec<f64> {
+    r.causal.iter().zip(&r.privileged).flat_map(|(c, p)| c.0.into_iter().chain(p.future)).collect()
+}
+
+fn labels(r: &HeadRows) -> Vec<f32> {
+    r.privileged.iter().map(|p| p.label as u8 as f32).collect()
+}
+
+fn spec(head: &str, names: Vec<String>, seed: u64, targets: &str) -> HeadSpec {
+    let mut s = HeadSpec::standard(head, names, seed);
+    for (k, v) in [
+        ("train_scene_ids", TRAIN.to_string()),
+        ("val_scene_ids", VAL.to_string()),
+        ("targets", targets.to_string()),
+        ("horizons", format!("{HORIZONS:?}")),
+        (
+            "augmentation",
+            "24 exact symmetry variants of every training row (x/y reflections x sphere-slot orders)".to_string(),
+        ),
+        ("command", "aureole train --head future-teacher".to_string()),
+    ] {
+        s.provenance.insert(k.into(), v);
+    }
+    s
+}
+
+/// Train (or load, when `out` already holds them and not `force`) the teacher and both
+/// students; returns them with their training curves' selected epochs and seconds.
+pub fn train_future(out: &Path, force: bool, quiet: bool) -> Result<[(Checkpoint, usize, f64); 3]> {
+    let paths = [TEACHER, DISTILLED, HARD].map(|f| out.join(f));
+    if paths.iter().all(|p| p.exists()) && !force {
+        let load = |p: &Path| -> Result<(Checkpoint, usize, f64)> {
+            let ck = Checkpoint::load(p)?;
+            let e = ck.metadata().get("selected_epoch").and_then(|v| v.parse().ok()).unwrap_or(0);
+            // Training time is not part of the checkpoint bytes; it is in the curve beside it.
+            let mut secs = 0.0;
+            for r in csv::Reader::from_path(p.with_extension("curve.csv"))?.deserialize::<train::EpochRecord>() {
+                secs += r?.seconds;
+            }
+            Ok((ck, e, secs))
+        };
+        return Ok([load(&paths[0])?, load(&paths[1])?, load(&paths[2])?]);
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let say = |m: &str| {
+        if !quiet {
+            eprintln!("{m}");
+        }
+    };
+    say("future-teacher: generating motion sequences and rows (train 0-47, val 48-55)");
+    let (tr, va) = (HeadRows::generate(TRAIN), HeadRows::generate(VAL));
+    let (yt, yv) = (labels(&tr), labels(&va));
+    let pb = super::progress(3, "heads");
+    if quiet {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let fit = |spec: &HeadSpec, x: &[f64], y: &[f32], xv: &[f64]| -> Result<train::RunOutcome> {
+        Ok(fit_head(spec, &HeadData { x_train: x, y_train: y, x_val: xv, y_val: &yv })?)
+    };
+    // Training rows get the 24 exact symmetry variants (the prior's improved recipe);
+    // validation rows stay as they are.
+    let yt24: Vec<f32> = (0..24).flat_map(|_| yt.iter().copied()).collect();
+    let teacher_train = augment_rows(&teacher_rows(&tr), CAUSAL_FEATURES + PRIVILEGED_FEATURES, &TEACHER_BLOCKS);
+    let teacher = fit(
+        &spec("future-teacher", teacher_names(), 11, "exact future labels"),
+        &teacher_train,
+        &yt24,
+        &teacher_rows(&va),
+    )?;
+    pb.inc(1);
+    // The students see causal rows only; the distilled one learns the teacher's probabilities
+    // on the same (augmented) rows.
+    let soft = teacher.checkpoint.predict(&teacher_train);
+    drop(teacher_train);
+    let ct = augment_rows(&causal_rows(&tr), CAUSAL_FEATURES, &CAUSAL_BLOCKS);
+    let cv = causal_rows(&va);
+    let distilled = fit(
+        &spec("future-student-distilled", causal_names(), 12, "teacher probabilities (soft BCE)"),
+        &ct,
+        &soft,
+        &cv,
+    )?;
+    pb.inc(1);
+    let hard = fit(&spec("future-student-hard", causal_names(), 13, "exact future labels"), &ct, &yt24, &cv)?;
+    pb.finish_and_clear();
+    let mut done = Vec::new();
+    for (run, path) in [teacher, distilled, hard].into_iter().zip(&paths) {
+        run.checkpoint.save(path, true)?;
+        let csv_path = path.with_extension("curve.csv");
+        let mut w = csv::Writer::from_writer(Vec::new());
+        run.curve.iter().try_for_each(|r| w.serialize(r))?;
+        datagen::tensorfile::write_atomic(&csv_path, &w.into_inner()?, true)?;
+        say(&format!(
+            "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
+            path.display(),
+            run.selected_epoch,
+            run.curve[run.selected_epoch - 1].val_bce,
+            run.train_seconds
+        ));
+        done.push((run.checkpoint, run.selected_epoch, run.train_seconds));
+    }
+    Ok(done.try_into().map_err(|_| anyhow::anyhow!("three runs"))?)
+}
+
+#[derive(serde::Serialize)]
+struct Row {
+    horizon: usize,
+    predictor: &'static str,
+    rows: usize,
+    brier: f64,
+    bce: f64,
+}
+
+/// `aureole study ft`: train (or reuse) the heads in --out, then score every predictor per
+/// horizon on the test scenes.
+pub fn study(out: &Path, force: bool, prior: &Checkpoint) -> Result<()> {
+    if out.join("table.md").exists() && !force {
+        bail!("{} already holds ft results (pass --force to replace them)", out.display());
+    }
+    let [(teacher, te, ts), (distilled, de, ds), (hard, he, hs)] = train_future(out, force, false)?;
+    let test = HeadRows::generate(TEST);
+    let train_rows = HeadRows::generate(TRAIN);
+    let p_const = train_rows.privileged.iter().filter(|p| p.label).count() as f64 / train_rows.rows() as f64;
+    let y: Vec<u8> = test.privileged.iter().map(|p| p.label as u8).collect();
+    let stale: Vec<f64> = test.stale_prior_features.iter().flat_map(|f| *f).collect();
+    let preds: Vec<(&'static str, Vec<f32>)> = vec![
+        ("constant", vec![p_const as f32; test.rows()]),
+        ("prior at stale geometry t", prior.predict(&stale)),
+        ("student, hard future labels", hard.predict(&causal_rows(&test))),
+        ("student, distilled from the teacher", distilled.predict(&causal_rows(&test))),
+        ("teacher (privileged future state)", teacher.predict(&teacher_rows(&test))),
+    ];
+    let mut rows = Vec::new();
+    let mut md = format!(
+        "Future-teacher head (PROTOCOL §5.1): test scenes {TEST}, {} rows ({} causal features, {} privileged). Selected epochs: teacher {te}, distilled {de}, hard {he} (of 40; training {:.1} s, {:.1} s, {:.1} s). Constant = training mean future visibility {p_const:.4}.\n\n| horizon | predictor | rows | Brier | BCE |\n|---|---|---|---|---|\n",
+        test.rows(),
+        CAUSAL_FEATURES,
+        PRIVILEGED_FEATURES,
+        ts,
+        ds,
+        hs
+    );
+    for &tau in HORIZONS.iter() {
+        let idx: Vec<usize> = (0..test.rows()).filter(|&k| test.horizon(k) == tau).collect();
+        for (name, p) in &preds {
+            let pk: Vec<f32> = idx.iter().map(|&k| p[k]).collect();
+            let yk: Vec<u8> = idx.iter().map(|&k| y[k]).collect();
+            let s = infer::metrics::score(&pk, &yk);
+            md += &format!("| {tau} | {name} | {} | {:.5} | {:.5} |\n", s.rows, s.brier, s.bce);
+            rows.push(Row { horizon: tau, predictor: name, rows: s.rows, brier: s.brier, bce: s.bce });
+        }
+    }
+    let mut w = csv::Writer::from_writer(Vec::new());
+    rows.iter().try_for_each(|r| w.serialize(r))?;
+    datagen::tensorfile::write_atomic(&out.join("table.csv"), &w.into_inner()?, true)?;
+    datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
+    let colours = [figures::GREY, figures::PURPLE, figures::ORANGE, figures::BLUE, figures::GREEN];
+    let series: Vec<Series> = preds
+        .iter()
+        .zip(colours)
+        .map(|((name, _), color)| Series {
+            name,
+            points: rows
+                .iter()
+                .filter(|r| r.predictor == *name)
+                .map(|r| ((r.horizon as f64).log2(), r.brier))
+                .collect(),
+            color,
+        })
+        .collect();
+    figures::line_chart(
+        &out.join("brier-by-horizon.png"),
+        "Future visibility: test Brier per horizon (log2 tau: 0 = 1 frame, 3 = 8 frames)",
+        "log2 horizon (frames)",
+        "test Brier",
+        &series,
+        None,
+        true,
+    )?;
+    print!("{md}");
+    println!("wrote {}/ (checkpoints, curves, table.md, table.csv, brier-by-horizon.png)", out.display());
+    Ok(())
+}
