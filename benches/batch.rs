@@ -47,13 +47,25 @@ fn wanted(label: &str) -> bool {
 fn bench(c: &mut Criterion) {
     let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();
     let p_const: f64 = ck.metadata()["train_mean_visibility"].parse().unwrap();
+    let cf = std::sync::Arc::new(
+        infer::Checkpoint::load(std::path::Path::new("checkpoints/heads/counterfactual.safetensors")).unwrap(),
+    );
     let mut g = c.benchmark_group("batch_320_receivers");
     g.sample_size(50);
     for (m, s, frame) in benches() {
         if !wanted(&label(m, s, 2)) {
             continue;
         }
-        let b = BatchBench::warmed(m, s, frame, 2, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 });
+        let b = BatchBench::warmed(
+            m,
+            s,
+            frame,
+            2,
+            &ck,
+            p_const,
+            if s == Schedule::E8 { 100 } else { 400 },
+            Some(cf.clone()),
+        );
         g.bench_function(label(m, s, 2), |bench| {
             bench.iter_batched_ref(|| b.state(), |st| b.batch(st), BatchSize::SmallInput)
         });
@@ -71,7 +83,16 @@ fn bench(c: &mut Criterion) {
             .map(|(m, s, frame)| {
                 (
                     label(m, s, n),
-                    BatchBench::warmed(m, s, frame, n, &ck, p_const, if s == Schedule::E8 { 100 } else { 400 }),
+                    BatchBench::warmed(
+                        m,
+                        s,
+                        frame,
+                        n,
+                        &ck,
+                        p_const,
+                        if s == Schedule::E8 { 100 } else { 400 },
+                        Some(cf.clone()),
+                    ),
                 )
             })
             .collect();

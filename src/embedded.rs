@@ -9,3 +9,11 @@ static PRIOR: &[u8] = include_bytes!("../checkpoints/prior.safetensors");
 pub fn prior() -> Result<infer::Checkpoint, infer::CheckpointError> {
     infer::Checkpoint::from_bytes(Path::new("<embedded checkpoints/prior.safetensors>"), PRIOR)
 }
+
+/// `checkpoints/heads/counterfactual.safetensors` at build time (E10's counterfactual control).
+static COUNTERFACTUAL: &[u8] = include_bytes!("../checkpoints/heads/counterfactual.safetensors");
+
+/// The embedded counterfactual head, validated like any file.
+pub fn counterfactual() -> Result<infer::Checkpoint, infer::CheckpointError> {
+    infer::Checkpoint::from_bytes(Path::new("<embedded checkpoints/heads/counterfactual.safetensors>"), COUNTERFACTUAL)
+}

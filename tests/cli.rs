@@ -177,3 +177,31 @@ fn study_e8_writes_records_summary_table_and_figures() {
         "already holds",
     );
 }
+
+/// The shipped future-teacher heads are what `aureole train --head future-teacher` makes, byte
+/// for byte (flex, ~3.5 minutes on 2 cores).
+#[test]
+fn shipped_heads_reproduce_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = aureole(&["train", "--head", "future-teacher", "--out", dir.path().to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["future-teacher.safetensors", "future-student-distilled.safetensors", "future-student-hard.safetensors"] {
+        let shipped = std::fs::read(format!("{}/checkpoints/heads/{f}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        assert!(std::fs::read(dir.path().join(f)).unwrap() == shipped, "{f} is not reproduced");
+    }
+    let again = aureole(&["train", "--head", "future-teacher", "--out", dir.path().to_str().unwrap()]);
+    assert_refused(&again, "already holds");
+    assert_refused(&aureole(&["train", "--head", "oracle", "--out", dir.path().to_str().unwrap()]), "unknown head");
+}
+
+/// The shipped counterfactual head is what `aureole train --head counterfactual` makes, byte
+/// for byte (flex, ~1.5 minutes on 2 cores).
+#[test]
+fn shipped_counterfactual_head_reproduces_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = aureole(&["train", "--head", "counterfactual", "--out", dir.path().to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f = "counterfactual.safetensors";
+    let shipped = std::fs::read(format!("{}/checkpoints/heads/{f}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    assert!(std::fs::read(dir.path().join(f)).unwrap() == shipped, "{f} is not reproduced");
+}

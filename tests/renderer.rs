@@ -98,6 +98,7 @@ fn tiny(methods: Vec<Method>) -> StudyConfig {
         rays_per_receiver: 2,
         preview: None,
         preview_frames: Vec::new(),
+        counterfactual: None,
     }
 }
 

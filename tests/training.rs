@@ -230,3 +230,54 @@ fn wgpu_training_matches_the_cpu() {
         assert!((a.val_bce - b.val_bce).abs() < 1e-4, "epoch {}: val BCE {} vs {}", a.epoch, a.val_bce, b.val_bce);
     }
 }
+
+/// P3 on a case with a known answer: the teacher sees a hidden fair bit h that the causal
+/// student cannot; distillation on the teacher's probabilities (soft BCE) drives the student
+/// to the causal optimum, the teacher's average over h, not to either branch.
+#[test]
+fn p3_distillation_learns_the_teacher_average_and_not_the_hidden_bit() {
+    use datagen::rng::{SceneRng, Stream};
+    use train::head::{HeadData, HeadSpec, fit_head};
+    let table = [[0.05f32, 0.45], [0.2, 0.9], [0.7, 0.9], [0.1, 0.3]];
+    let average: Vec<f32> = table.iter().map(|t| (t[0] + t[1]) / 2.0).collect();
+    let mut rng = SceneRng::new("tests/training/p3", Stream::Labels);
+    let mut draw = |n: usize| {
+        let (mut x, mut soft, mut hard) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..n {
+            let c = rng.below(4) as usize;
+            let h = rng.below(2) as usize;
+            x.extend([c as f64, (c % 2) as f64]);
+            soft.push(table[c][h]);
+            hard.push((rng.uniform() < table[c][h] as f64) as u8 as f32);
+        }
+        (x, soft, hard)
+    };
+    let (xt, soft, _) = draw(8192);
+    let (xv, _, yv) = draw(4096);
+    let spec = HeadSpec {
+        epochs: 30,
+        batch_size: 64,
+        hidden: vec![8, 8],
+        ..HeadSpec::standard("p3-student", vec!["x".into(), "x_mod_2".into()], 5)
+    };
+    let run = fit_head(&spec, &HeadData { x_train: &xt, y_train: &soft, x_val: &xv, y_val: &yv }).unwrap();
+    let p = run.checkpoint.predict(&[0.0, 0.0, 1.0, 1.0, 2.0, 0.0, 3.0, 1.0]);
+    for c in 0..4 {
+        assert!((p[c] - average[c]).abs() < 0.03, "x = {c}: student {} vs teacher average {}", p[c], average[c]);
+    }
+    // No causal predictor beats the average on fresh labels; the student comes close to it.
+    let bce = |q: &[f32]| -> f64 {
+        let mut s = 0.0;
+        for (k, &y) in yv.iter().enumerate() {
+            let c = xv[2 * k] as usize;
+            let q = q[c] as f64;
+            s -= y as f64 * q.ln() + (1.0 - y as f64) * (1.0 - q).ln();
+        }
+        s / yv.len() as f64
+    };
+    let best = bce(&average);
+    assert!(bce(&p) >= best - 1e-3 && bce(&p) < best + 0.01, "student {} vs optimum {best}", bce(&p));
+    // Soft targets outside [0, 1] or NaN features are refused, not trained on.
+    let bad = vec![1.5f32; soft.len()];
+    assert!(fit_head(&spec, &HeadData { x_train: &xt, y_train: &bad, x_val: &xv, y_val: &yv }).is_err());
+}

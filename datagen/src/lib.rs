@@ -23,6 +23,7 @@
 //! assert_eq!(scene.visible(0, 0), oracle::visible_from_clearance(d));
 //! ```
 
+pub mod counterfactual;
 pub mod dataset;
 pub mod error;
 pub mod image;

@@ -163,6 +163,13 @@ impl HeadRows {
     /// `ROWS_PER_SCENE` rows per scene: frame t uniform in 1..=FRAMES-8, horizon uniform over
     /// [`HORIZONS`], receiver and emitter uniform (draws from the scene's Labels stream).
     pub fn generate(scenes: SceneRange) -> Self {
+        let seqs: Vec<MotionSequence> = scenes.ids().map(MotionSequence::generate).collect();
+        Self::of_sequences(scenes, &seqs)
+    }
+
+    /// The rows of given sequences (one per scene of `scenes`, in order); the row draws depend
+    /// on the scene id only, so sequences that share their history give the same causal rows.
+    pub fn of_sequences(scenes: SceneRange, seqs: &[MotionSequence]) -> Self {
         let mut out = HeadRows {
             scenes,
             causal: Vec::new(),
@@ -170,8 +177,8 @@ impl HeadRows {
             stale_label: Vec::new(),
             stale_prior_features: Vec::new(),
         };
-        for id in scenes.ids() {
-            let seq = MotionSequence::generate(id);
+        for seq in seqs {
+            let id = seq.scene.id;
             let mut rng =
                 SceneRng::new(&format!("{}/scene/{id}/ft-rows", crate::scene::GENERATOR_VERSION), Stream::Labels);
             for _ in 0..ROWS_PER_SCENE {
@@ -183,7 +190,7 @@ impl HeadRows {
                 let c = causal_features(&seq.frames[t - 1], &seq.frames[t], e, i, tau);
                 out.stale_prior_features.push(c.0[..16].try_into().expect("16"));
                 out.causal.push(c);
-                out.privileged.push(privileged(&seq, t, tau, i, j));
+                out.privileged.push(privileged(seq, t, tau, i, j));
                 out.stale_label.push(seq.visible(t, i, j));
             }
         }

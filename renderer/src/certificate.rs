@@ -199,6 +199,10 @@ impl Ledger {
     pub fn global(&self) -> f64 {
         self.global[self.entries() - 1]
     }
+    /// The global ledger at entry `geometry` (a fact's stamp `B_k`).
+    pub fn global_at(&self, geometry: u32) -> f64 {
+        self.global[geometry as usize]
+    }
     pub fn current(&self) -> &[Sphere] {
         self.snapshot(self.entries() - 1)
     }

@@ -18,6 +18,7 @@
 //! - float64 throughout; risks use cancellation-free centred forms.
 //! - No burn: priors arrive as `infer` checkpoints.
 
+pub mod ahead;
 pub mod audit;
 pub mod certificate;
 pub mod elimination;

@@ -109,7 +109,7 @@ pub struct FactBlock {
 const UNKNOWN: [f64; MAX_SPHERES] = [f64::NAN; MAX_SPHERES];
 
 impl FactBlock {
-    fn empty(rule: Option<Rule>) -> Self {
+    fn empty(rule: Option<Rule>, margins: bool) -> Self {
         FactBlock {
             present: 0,
             has_previous: 0,
@@ -117,7 +117,7 @@ impl FactBlock {
             geometry: [0; EMITTERS],
             expiry: [f64::NAN; EMITTERS],
             sphere_expiry: (rule == Some(Rule::PerSphere)).then(|| Box::new([UNKNOWN; EMITTERS])),
-            margins: (rule == Some(Rule::Snapshot)).then(|| Box::new([(f64::NAN, UNKNOWN); EMITTERS])),
+            margins: (margins || rule == Some(Rule::Snapshot)).then(|| Box::new([(f64::NAN, UNKNOWN); EMITTERS])),
             previous: (rule == Some(Rule::Snapshot)).then(|| Box::new([None; EMITTERS])),
         }
     }
@@ -141,6 +141,12 @@ impl FactBlock {
             },
             previous: self.previous.as_ref().and_then(|p| p[j]),
         })
+    }
+    /// The newest fact's clearance and ledger entry, where the store keeps margins (evidence for
+    /// the counterfactual control).
+    pub fn newest_evidence(&self, j: usize) -> Option<(bool, f64, u32)> {
+        let m = self.margins.as_ref()?;
+        self.has(j).then(|| (self.bit(j), m[j].0, self.geometry[j]))
     }
     /// The newest stored visibility, valid or not (global reset, the unsafe control).
     pub fn newest_visible(&self, j: usize) -> Option<bool> {
@@ -211,6 +217,7 @@ pub struct FactStore {
     blocks: HashMap<u32, Box<FactBlock>>,
     len: usize,
     rule: Option<Rule>,
+    margins: bool,
 }
 
 impl FactStore {
@@ -218,14 +225,18 @@ impl FactStore {
     pub fn new(rule: Option<Rule>) -> Self {
         FactStore { rule, ..FactStore::default() }
     }
+    /// As [`FactStore::new`], also keeping every fact's clearance.
+    pub fn with_margins(rule: Option<Rule>) -> Self {
+        FactStore { rule, margins: true, ..FactStore::default() }
+    }
     pub fn receiver(&self, receiver: usize) -> Option<&FactBlock> {
         self.blocks.get(&(receiver as u32)).map(|b| &**b)
     }
     /// Record a new fact for term `k` (superseding as [`FactSlot::push`] does).
     pub fn commit(&mut self, k: TermKey, f: Fact) {
         let (r, j) = (k / EMITTERS as u32, k as usize % EMITTERS);
-        let rule = self.rule;
-        let block = self.blocks.entry(r).or_insert_with(|| Box::new(FactBlock::empty(rule)));
+        let (rule, margins) = (self.rule, self.margins);
+        let block = self.blocks.entry(r).or_insert_with(|| Box::new(FactBlock::empty(rule, margins)));
         let slot = match block.slot(j) {
             Some(mut s) => {
                 s.push(f);

@@ -48,6 +48,10 @@ pub enum Method {
     ConstantPriorCertificates,
     /// Negative control: every old observation treated as exact, no validity check.
     UnsafeElimination,
+    /// As certificate elimination; an unresolved term with an expired fact takes its control
+    /// from the counterfactual head (prior features plus the fact's bit, clearance and the
+    /// motion since), others from the prior.
+    CertificateEliminationCf,
 }
 
 /// Which stored facts a certified method treats as exact.
@@ -91,7 +95,7 @@ impl Method {
     pub const E9: [Method; 5] =
         [Method::RawImportance, Method::WorldCv, Method::ActiveWorldCv, Method::ScreenCv, Method::GuardedActive];
 
-    pub const E10: [Method; 9] = [
+    pub const E10: [Method; 10] = [
         Method::RawImportance,
         Method::GuardedActive,
         Method::GlobalReset,
@@ -101,8 +105,9 @@ impl Method {
         Method::UnsafeElimination,
         Method::CertificateEliminationPerSphere,
         Method::CertificateEliminationSnapshot,
+        Method::CertificateEliminationCf,
     ];
-    const ALL: [Method; 15] = [
+    const ALL: [Method; 16] = [
         Method::RawImportance,
         Method::NeuralCv,
         Method::ScreenCv,
@@ -118,6 +123,7 @@ impl Method {
         Method::CertificateEliminationSnapshot,
         Method::ConstantPriorCertificates,
         Method::UnsafeElimination,
+        Method::CertificateEliminationCf,
     ];
 
     pub fn name(self) -> &'static str {
@@ -137,6 +143,7 @@ impl Method {
             Method::CertificateEliminationSnapshot => "certificate_elimination_snapshot",
             Method::ConstantPriorCertificates => "constant_prior_certificates",
             Method::UnsafeElimination => "unsafe_elimination",
+            Method::CertificateEliminationCf => "certificate_elimination_cf_control",
         }
     }
     pub fn parse(s: &str) -> Option<Method> {
@@ -146,9 +153,10 @@ impl Method {
     pub fn support(self) -> Option<Support> {
         Some(match self {
             Method::GlobalReset => Support::Reset,
-            Method::CertificateIid | Method::CertificateElimination | Method::ConstantPriorCertificates => {
-                Support::Certificates(Rule::GlobalLedger)
-            }
+            Method::CertificateIid
+            | Method::CertificateElimination
+            | Method::ConstantPriorCertificates
+            | Method::CertificateEliminationCf => Support::Certificates(Rule::GlobalLedger),
             Method::CertificateEliminationPerSphere => Support::Certificates(Rule::PerSphere),
             Method::CertificateEliminationSnapshot => Support::Certificates(Rule::Snapshot),
             Method::UnsafeElimination => Support::Unsafe,
@@ -213,6 +221,7 @@ pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> [f64; EMITTER
             | Method::CertificateElimination
             | Method::CertificateEliminationPerSphere
             | Method::CertificateEliminationSnapshot
+            | Method::CertificateEliminationCf
             | Method::UnsafeElimination => prior,
         }
     })

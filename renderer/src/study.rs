@@ -131,6 +131,8 @@ pub struct StudyConfig {
     /// (scene, replicate) whose per-receiver estimates are kept at `preview_frames`.
     pub preview: Option<(u32, u32)>,
     pub preview_frames: Vec<usize>,
+    /// The counterfactual head, for [`Method::CertificateEliminationCf`].
+    pub counterfactual: Option<std::sync::Arc<infer::Checkpoint>>,
 }
 
 /// E8/E9 frames kept for previews: the last revisit frame, the first and the last
@@ -258,10 +260,13 @@ impl MethodState {
         MethodState {
             memory: WorldMemory::default(),
             screen: ScreenHistory::default(),
-            facts: FactStore::new(match m.support() {
-                Some(Support::Certificates(rule)) => Some(rule),
-                _ => None,
-            }),
+            facts: {
+                let rule = match m.support() {
+                    Some(Support::Certificates(rule)) => Some(rule),
+                    _ => None,
+                };
+                if m == Method::CertificateEliminationCf { FactStore::with_margins(rule) } else { FactStore::new(rule) }
+            },
             ledger: Ledger::new(&scene.spheres, SCENE_SCALE),
         }
     }
@@ -482,14 +487,17 @@ fn certified_frame(
             (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule).to_vec(),
             (Some(block), Support::Reset | Support::Unsafe) => (0..EMITTERS).map(|j| block.newest_visible(j)).collect(),
         };
-        let (vhat, shape): (Vec<f64>, &[f64; EMITTERS]) = if m.constant_prior() {
+        let (mut vhat, shape): (Vec<f64>, &[f64; EMITTERS]) = if m.constant_prior() {
             (vec![input.p_const; EMITTERS], &const_shape)
         } else {
             (input.prior[slot].iter().map(|&p| p as f64).collect(), &input.prior.shape[slot])
         };
         // Certified terms leave the sampling problem: their weight is never read.
-        let weights: Vec<f64> =
+        let mut weights: Vec<f64> =
             (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
+        if m == Method::CertificateEliminationCf {
+            counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
+        }
         let c = Certified { b, known, vhat, weights };
         let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut pending };
         let us = &us_all[slot * n..(slot + 1) * n];
@@ -531,6 +539,51 @@ fn certified_frame(
     Rendered { record, online_seconds, shown }
 }
 
+/// The counterfactual control of a receiver's unresolved terms that have an expired fact: the
+/// head sees the term's prior features at the current geometry and its fact (bit, clearance,
+/// endpoint displacement 0, global-ledger motion since the record). Evaluated online (it
+/// depends on memory), so its cost is part of the batch.
+#[allow(clippy::too_many_arguments)]
+fn counterfactual_controls(
+    input: &FrameInput<'_>,
+    state: &MethodState,
+    i: usize,
+    known: &[Option<bool>],
+    b: &[Rgb],
+    vhat: &mut [f64],
+    weights: &mut [f64],
+) {
+    let (Some(cf), Some(block)) = (input.cfg.counterfactual.as_ref(), state.facts.receiver(i)) else { return };
+    let canonical = datagen::scene::canonical_order(&input.scene.spheres);
+    let mut terms = Vec::new();
+    let mut feats = Vec::new();
+    for j in (0..EMITTERS).filter(|&j| known[j].is_none()) {
+        if let Some((v, clearance, geometry)) = block.newest_evidence(j) {
+            let e = datagen::counterfactual::Evidence {
+                visible: v,
+                clearance,
+                displacement: 0.0,
+                motion: state.ledger.global() - state.ledger.global_at(geometry),
+            };
+            terms.push(j);
+            feats.extend(datagen::counterfactual::cf_features_sorted(
+                i,
+                input.scene.emitters[j].position,
+                &canonical,
+                &e,
+            ));
+        }
+    }
+    if terms.is_empty() {
+        return;
+    }
+    let p = cf.predict(&feats);
+    for (&j, &pj) in terms.iter().zip(&p) {
+        vhat[j] = pj as f64;
+        weights[j] = crate::methods::shaped_weight(b[j], vhat[j]);
+    }
+}
+
 /// Run a study, parallel over (scene, replicate); records do not depend on the thread count.
 pub fn run(cfg: &StudyConfig, prior: &infer::Checkpoint, p_const: f64, tick: impl Fn() + Sync) -> StudyOutput {
     let jobs: Vec<(u32, u32)> = cfg.scenes.iter().flat_map(|&s| (0..cfg.replicates).map(move |r| (s, r))).collect();
@@ -570,7 +623,8 @@ pub struct BatchBench {
 pub struct BenchState(MethodState);
 
 impl BatchBench {
-    /// The state of `method` on `scene_id` after every frame before `frame` of `schedule`.
+    /// The state of `method` on `scene_id` after every frame before `frame` of `schedule`
+    /// (`counterfactual`: the head for the counterfactual-control method).
     pub fn warmed(
         method: Method,
         schedule: Schedule,
@@ -579,6 +633,7 @@ impl BatchBench {
         prior: &infer::Checkpoint,
         p_const: f64,
         scene_id: u32,
+        counterfactual: Option<std::sync::Arc<infer::Checkpoint>>,
     ) -> Self {
         let cfg = StudyConfig {
             name: "bench".into(),
@@ -590,6 +645,7 @@ impl BatchBench {
             rays_per_receiver: budget,
             preview: None,
             preview_frames: Vec::new(),
+            counterfactual,
         };
         let frames = schedule.frames();
         let world = World::new(scene_id, schedule);

@@ -10,17 +10,15 @@
 //! exact terms: it must equal an independent reference (quadratic oracle) to the last bit.
 
 use datagen::Scene;
-use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::{COLS, EMITTERS, RECEIVERS, ROWS, receiver_position, unoccluded_at};
-use glam::DVec3;
+use datagen::scene::{EMITTERS, RECEIVERS, receiver_position, unoccluded_at};
 use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::certificate::{Fact, Ledger, Rule};
 
 /// The prescribed query times.
-pub const TIMES: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
+pub use datagen::counterfactual::TIMES;
 /// Fresh shared visibility: every term of the fine grid traced at every time.
 pub const FRESH_QUERIES_PER_SCENE: u64 = (RECEIVERS * EMITTERS * TIMES.len()) as u64;
 
@@ -47,35 +45,8 @@ impl Readout {
     }
 }
 
-/// Anchor of a fine-grid receiver: its own cell rounded down to even row and column.
-pub fn anchor_of(receiver: usize) -> usize {
-    let (r, c) = (receiver / COLS, receiver % COLS);
-    (r - r % 2) * COLS + (c - c % 2)
-}
-
-/// The anchor receivers (16 x 32).
-pub fn anchors() -> Vec<usize> {
-    (0..ROWS).step_by(2).flat_map(|r| (0..COLS).step_by(2).map(move |c| r * COLS + c)).collect()
-}
-
-/// The announced affine path of a scene: `w_s` with |w_s| ~ U(0.05, 0.2), uniform direction;
-/// a velocity that would sink a sphere into the floor by t = 1 has its vertical part flipped.
-pub fn velocities(scene: &Scene) -> Vec<DVec3> {
-    let mut rng =
-        SceneRng::new(&format!("{}/scene/{}/e11-path", datagen::scene::GENERATOR_VERSION, scene.id), Stream::Motion);
-    scene
-        .spheres
-        .iter()
-        .map(|s| {
-            let w = rng.unit_vector() * rng.range(0.05, 0.2);
-            if s.center.z + w.z < s.radius { DVec3::new(w.x, w.y, -w.z) } else { w }
-        })
-        .collect()
-}
-
-fn geometry_at(scene: &Scene, w: &[DVec3], t: f64) -> Vec<Sphere> {
-    scene.spheres.iter().zip(w).map(|(s, w)| Sphere { center: s.center + t * *w, ..*s }).collect()
-}
+pub use datagen::counterfactual::{anchor_of, anchors};
+use datagen::counterfactual::{geometry_at, velocities};
 
 /// One (scene, rule, time) record.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -134,7 +105,7 @@ fn radiance(appearance: &Scene, i: usize, v: &[bool]) -> Rgb {
 
 fn run_scene(id: u32, rules: &[Rule], preview_times: &[f64], keep_preview: bool) -> TransferOutput {
     let scene = Scene::generate(id);
-    let w = velocities(&scene);
+    let w = velocities(&scene, "e11-path");
     let appearances: Vec<Scene> = Readout::ALL.iter().map(|&r| readout_scene(&scene, r)).collect();
     let mut records = Vec::new();
     let mut previews = Vec::new();
@@ -231,4 +202,131 @@ pub fn run(scenes: &[u32], rules: &[Rule], preview_times: &[f64], tick: impl Fn(
         out.previews.extend(p.previews);
     }
     out
+}
+
+/// Where the controls of the budgeted E11 come from (evaluated at the query's time).
+pub enum ControlSource<'a> {
+    Constant(f64),
+    /// The 16-feature prior at the query's geometry.
+    Prior(&'a infer::Checkpoint),
+    /// The counterfactual head: prior features plus the frozen anchor's evidence.
+    Counterfactual(&'a infer::Checkpoint),
+}
+
+/// One (scene, time, control, budget) record of the budgeted E11 (base readout).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BudgetRecord {
+    pub scene: u32,
+    pub time: f64,
+    pub control: String,
+    /// Residual queries allowed per receiver (C2 over the unresolved terms).
+    pub budget: usize,
+    /// Residual queries made (a receiver with at most `budget` unresolved terms traces them
+    /// all and is exact).
+    pub residual_queries: u64,
+    /// Mean expected linear-RGB MSE over the 2,048 receivers (exact for budgets <= 2, the C2
+    /// path estimate above).
+    pub expected_mse: f64,
+}
+
+/// Budgeted E11: as [`run`] with the global ledger, but the unresolved complement of each
+/// receiver is sampled with `n` sequential residual queries (C2) behind the control, instead of
+/// traced in full. Unbiased for every control; the error depends on the control.
+pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: &[usize]) -> Vec<BudgetRecord> {
+    use crate::elimination::{Certified, risk};
+    use crate::estimator::PhysicalQueries;
+    use datagen::counterfactual::{cf_features, evidence, motion_since_snapshot};
+    struct Truth<'a>(&'a [bool]);
+    impl PhysicalQueries for Truth<'_> {
+        fn query(&mut self, j: usize) -> bool {
+            self.0[j]
+        }
+    }
+    let parts: Vec<Vec<BudgetRecord>> = scenes
+        .par_iter()
+        .map(|&id| {
+            let scene = Scene::generate(id);
+            let w = velocities(&scene, "e11-path");
+            let mut ledger = Ledger::new(&scene.spheres, 8.0);
+            let facts: Vec<Fact> = (0..RECEIVERS * EMITTERS)
+                .map(|k| {
+                    ledger.record(receiver_position(anchor_of(k / EMITTERS)), scene.emitters[k % EMITTERS].position)
+                })
+                .collect();
+            let mut out = Vec::new();
+            for &t in TIMES.iter() {
+                let g = geometry_at(&scene, &w, t);
+                ledger.advance(&g);
+                let motion = motion_since_snapshot(&w, t);
+                for (name, src) in sources {
+                    // Control guesses for every term of the grid at this time.
+                    let p: Vec<f32> = match src {
+                        ControlSource::Constant(c) => vec![*c as f32; RECEIVERS * EMITTERS],
+                        ControlSource::Prior(ck) => {
+                            let canon = datagen::scene::canonical_order(&g);
+                            let f: Vec<f64> = (0..RECEIVERS * EMITTERS)
+                                .flat_map(|k| {
+                                    datagen::scene::prior_features(
+                                        receiver_position(k / EMITTERS),
+                                        scene.emitters[k % EMITTERS].position,
+                                        &canon,
+                                    )
+                                })
+                                .collect();
+                            ck.predict(&f)
+                        }
+                        ControlSource::Counterfactual(ck) => {
+                            let f: Vec<f64> = (0..RECEIVERS * EMITTERS)
+                                .flat_map(|k| {
+                                    let (i, j) = (k / EMITTERS, k % EMITTERS);
+                                    cf_features(i, scene.emitters[j].position, &g, &evidence(&scene, i, j, motion))
+                                })
+                                .collect();
+                            ck.predict(&f)
+                        }
+                    };
+                    for &n in budgets {
+                        let (mut total, mut queries) = (0.0, 0u64);
+                        let mut crn = SceneRng::new(&format!("aureole/e11/budgeted/{id}/{t}/{n}"), Stream::Labels);
+                        for i in 0..RECEIVERS {
+                            let pi = receiver_position(i);
+                            let eta = if anchor_of(i) == i {
+                                0.0
+                            } else {
+                                (pi - receiver_position(anchor_of(i))).length().next_up()
+                            };
+                            let truth: Vec<bool> = (0..EMITTERS)
+                                .map(|j| datagen::oracle::visible(pi, scene.emitters[j].position, &g))
+                                .collect();
+                            let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
+                            let known: Vec<Option<bool>> = (0..EMITTERS)
+                                .map(|j| {
+                                    let f = &facts[i * EMITTERS + j];
+                                    ledger.valid(f, eta, Rule::GlobalLedger).then_some(f.visible)
+                                })
+                                .collect();
+                            let vhat: Vec<f64> =
+                                p[i * EMITTERS..(i + 1) * EMITTERS].iter().map(|&x| x as f64).collect();
+                            let weights = (0..EMITTERS).map(|j| crate::methods::shaped_weight(b[j], vhat[j])).collect();
+                            let c = Certified { b, known, vhat, weights };
+                            let us: Vec<f64> = (0..n).map(|_| crn.uniform()).collect();
+                            let o = c.sequential(&us, &mut Truth(&truth));
+                            queries += o.traced.len() as u64;
+                            total += risk(&c, &truth, n, true, &o.traced).0;
+                        }
+                        out.push(BudgetRecord {
+                            scene: id,
+                            time: t,
+                            control: name.to_string(),
+                            budget: n,
+                            residual_queries: queries,
+                            expected_mse: total / RECEIVERS as f64,
+                        });
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    parts.into_iter().flatten().collect()
 }

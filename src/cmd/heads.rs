@@ -61,11 +61,11 @@ fn spec(head: &str, names: Vec<String>, seed: u64, targets: &str) -> HeadSpec {
     s
 }
 
-/// Train (or load, when `out` already holds them and not `force`) the teacher and both
+/// Train (or load, when `out` already holds them and not `retrain`) the teacher and both
 /// students; returns them with their training curves' selected epochs and seconds.
-pub fn train_future(out: &Path, force: bool, quiet: bool) -> Result<[(Checkpoint, usize, f64); 3]> {
+pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoint, usize, f64); 3]> {
     let paths = [TEACHER, DISTILLED, HARD].map(|f| out.join(f));
-    if paths.iter().all(|p| p.exists()) && !force {
+    if paths.iter().all(|p| p.exists()) && !retrain {
         let load = |p: &Path| -> Result<(Checkpoint, usize, f64)> {
             let ck = Checkpoint::load(p)?;
             let e = ck.metadata().get("selected_epoch").and_then(|v| v.parse().ok()).unwrap_or(0);
@@ -139,6 +139,66 @@ pub fn train_future(out: &Path, force: bool, quiet: bool) -> Result<[(Checkpoint
     Ok(done.try_into().map_err(|_| anyhow::anyhow!("three runs"))?)
 }
 
+/// Renderer use: controls for frame t + tau prepared at t, corrected by 2 fresh rays per
+/// receiver at t + tau (R1, q ∝ lum(b), equal queries for every control); exact expected MSE
+/// per test scene, and scene-bootstrap reductions of the distilled student's control.
+fn ahead_ablation(
+    out: &Path,
+    prior: &Checkpoint,
+    hard: &Checkpoint,
+    distilled: &Checkpoint,
+    teacher: &Checkpoint,
+    p_const: f64,
+) -> Result<String> {
+    use renderer::ahead::{FRAMES_T, Source, run};
+    let sources = [
+        ("constant", Source::Constant(p_const)),
+        ("stale prior", Source::StalePrior(prior)),
+        ("hard student", Source::Student(hard)),
+        ("distilled student", Source::Student(distilled)),
+        ("teacher (privileged reference)", Source::Teacher(teacher)),
+    ];
+    let scenes: Vec<u32> = TEST.ids().collect();
+    let recs = run(&scenes, &sources, 2);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    recs.iter().try_for_each(|r| w.serialize(r))?;
+    datagen::tensorfile::write_atomic(&out.join("ahead.csv"), &w.into_inner()?, true)?;
+    let per_scene = |control: &str, tau: usize| -> Vec<f64> {
+        scenes
+            .iter()
+            .map(|&s| {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter(|r| r.scene == s && r.horizon == tau && r.control == control)
+                    .map(|r| r.expected_mse)
+                    .collect();
+                v.iter().sum::<f64>() / v.len() as f64
+            })
+            .collect()
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let mut md = format!(
+        "\n### Renderer use: controls prepared at t for frame t + tau, corrected by 2 fresh rays per receiver at t + tau\n\nExact expected MSE of R1 (q ∝ lum(b), equal queries), 320 receivers, t in {FRAMES_T:?}, test scenes {TEST}; `ahead.csv`. Reductions are 95% scene-bootstrap intervals (10,000 resamples).\n\n| horizon | constant | stale prior | hard student | distilled student | teacher (reference) | distilled vs stale prior | distilled vs constant | distilled vs hard |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for tau in HORIZONS {
+        md += &format!("| {tau} |");
+        for (name, _) in &sources {
+            md += &format!(" {:.6} |", mean(&per_scene(name, tau)));
+        }
+        for other in ["stale prior", "constant", "hard student"] {
+            let (p, lo, hi) = renderer::stats::reduction_interval(
+                &per_scene("distilled student", tau),
+                &per_scene(other, tau),
+                10_000,
+                &format!("aureole/ft/ahead/{tau}/{other}"),
+            );
+            md += &format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi);
+        }
+        md += "\n";
+    }
+    Ok(md)
+}
+
 #[derive(serde::Serialize)]
 struct Row {
     horizon: usize,
@@ -150,11 +210,11 @@ struct Row {
 
 /// `aureole study ft`: train (or reuse) the heads in --out, then score every predictor per
 /// horizon on the test scenes.
-pub fn study(out: &Path, force: bool, prior: &Checkpoint) -> Result<()> {
+pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Result<()> {
     if out.join("table.md").exists() && !force {
         bail!("{} already holds ft results (pass --force to replace them)", out.display());
     }
-    let [(teacher, te, ts), (distilled, de, ds), (hard, he, hs)] = train_future(out, force, false)?;
+    let [(teacher, te, ts), (distilled, de, ds), (hard, he, hs)] = train_future(out, retrain, false)?;
     let test = HeadRows::generate(TEST);
     let train_rows = HeadRows::generate(TRAIN);
     let p_const = train_rows.privileged.iter().filter(|p| p.label).count() as f64 / train_rows.rows() as f64;
@@ -190,6 +250,7 @@ pub fn study(out: &Path, force: bool, prior: &Checkpoint) -> Result<()> {
     let mut w = csv::Writer::from_writer(Vec::new());
     rows.iter().try_for_each(|r| w.serialize(r))?;
     datagen::tensorfile::write_atomic(&out.join("table.csv"), &w.into_inner()?, true)?;
+    md += &ahead_ablation(out, prior, &hard, &distilled, &teacher, p_const)?;
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     let colours = [figures::GREY, figures::PURPLE, figures::ORANGE, figures::BLUE, figures::GREEN];
     let series: Vec<Series> = preds
@@ -216,5 +277,163 @@ pub fn study(out: &Path, force: bool, prior: &Checkpoint) -> Result<()> {
     )?;
     print!("{md}");
     println!("wrote {}/ (checkpoints, curves, table.md, table.csv, brier-by-horizon.png)", out.display());
+    Ok(())
+}
+
+/// The counterfactual head's checkpoint file.
+pub const COUNTERFACTUAL: &str = "counterfactual.safetensors";
+
+/// Train (or load, unless `retrain`) the counterfactual head (PROTOCOL §5.1, eq. 13) into `out`.
+pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(Checkpoint, usize)> {
+    use datagen::counterfactual::{BRANCHES, CF_FEATURES, CfRows, cf_names};
+    let path = out.join(COUNTERFACTUAL);
+    if path.exists() && !retrain {
+        let ck = Checkpoint::load(&path)?;
+        let e = ck.metadata().get("selected_epoch").and_then(|v| v.parse().ok()).unwrap_or(0);
+        return Ok((ck, e));
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    if !quiet {
+        eprintln!("counterfactual: snapshots of scenes {TRAIN} (train) and {VAL} (val), {BRANCHES} branches each");
+    }
+    let (tr, va) = (CfRows::generate(TRAIN), CfRows::generate(VAL));
+    let flat = |r: &CfRows| -> Vec<f64> { r.x.iter().flat_map(|x| *x).collect() };
+    let lab = |r: &CfRows| -> Vec<f32> { r.label.iter().map(|&l| l as u8 as f32).collect() };
+    // The evidence columns are scalars, invariant under the floor's reflections and slot orders.
+    let xt = augment_rows(&flat(&tr), CF_FEATURES, &[4]);
+    let yt: Vec<f32> = (0..24).flat_map(|_| lab(&tr)).collect();
+    let mut s =
+        spec("counterfactual", cf_names(), 14, "exact visibility of counterfactual queries, all branches (eq. 13)");
+    s.provenance.insert("command".into(), "aureole train --head counterfactual".into());
+    s.provenance.insert("branches_per_snapshot".into(), BRANCHES.to_string());
+    s.provenance.remove("horizons");
+    let run = fit_head(&s, &HeadData { x_train: &xt, y_train: &yt, x_val: &flat(&va), y_val: &lab(&va) })?;
+    run.checkpoint.save(&path, true)?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    run.curve.iter().try_for_each(|r| w.serialize(r))?;
+    datagen::tensorfile::write_atomic(&path.with_extension("curve.csv"), &w.into_inner()?, true)?;
+    if !quiet {
+        eprintln!(
+            "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
+            path.display(),
+            run.selected_epoch,
+            run.curve[run.selected_epoch - 1].val_bce,
+            run.train_seconds
+        );
+    }
+    Ok((run.checkpoint, run.selected_epoch))
+}
+
+/// `aureole study cf`: the counterfactual head against the plain prior, the nearest anchor's
+/// stored bit and the constant on test snapshots, then the budgeted E11 (scenes 600-607).
+pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Result<()> {
+    use datagen::counterfactual::CfRows;
+    use renderer::transfer::{ControlSource, budgeted};
+    if out.join("table.md").exists() && !force {
+        bail!("{} already holds cf results (pass --force to replace them)", out.display());
+    }
+    let (cf, epoch) = train_counterfactual(out, retrain, false)?;
+    let test = CfRows::generate(TEST);
+    let train_rows = CfRows::generate(TRAIN);
+    let p_const = train_rows.label.iter().filter(|&&l| l).count() as f64 / train_rows.label.len() as f64;
+    let y: Vec<u8> = test.label.iter().map(|&l| l as u8).collect();
+    let x: Vec<f64> = test.x.iter().flat_map(|x| *x).collect();
+    let plain: Vec<f64> = test.x.iter().flat_map(|x| x[..16].to_vec()).collect();
+    let preds: Vec<(&str, Vec<f32>)> = vec![
+        ("constant", vec![p_const as f32; y.len()]),
+        ("nearest anchor's stored visibility", test.x.iter().map(|x| x[16] as f32).collect()),
+        ("plain prior at the query geometry", prior.predict(&plain)),
+        ("counterfactual head", cf.predict(&x)),
+    ];
+    let mut md = format!(
+        "Counterfactual head (PROTOCOL §5.1, eq. 13): test snapshots {TEST}, {} queries over 4 branches each, selected epoch {epoch} of 40.\n\n| predictor | Brier | BCE | accuracy |\n|---|---|---|---|\n",
+        y.len()
+    );
+    for (name, p) in &preds {
+        let s = infer::metrics::score(p, &y);
+        md += &format!("| {name} | {:.5} | {:.5} | {:.4} |\n", s.brier, s.bce, s.accuracy);
+    }
+    let scenes: Vec<u32> = (600..=607).collect();
+    let budgets = [1, 2, 4, 8];
+    let sources = [
+        ("constant", ControlSource::Constant(p_const)),
+        ("plain prior", ControlSource::Prior(prior)),
+        ("counterfactual head", ControlSource::Counterfactual(&cf)),
+    ];
+    let recs = budgeted(&scenes, &sources, &budgets);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    recs.iter().try_for_each(|r| w.serialize(r))?;
+    datagen::tensorfile::write_atomic(&out.join("budgeted-e11.csv"), &w.into_inner()?, true)?;
+    let per_scene = |c: &str, n: usize| -> Vec<f64> {
+        scenes
+            .iter()
+            .map(|&s| {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter(|r| r.scene == s && r.control == c && r.budget == n)
+                    .map(|r| r.expected_mse)
+                    .collect();
+                v.iter().sum::<f64>() / v.len() as f64
+            })
+            .collect()
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let init = 512 * 36 * scenes.len() as u64;
+    md += &format!(
+        "\n### Budgeted E11 (scenes 600-607, global ledger): n residual queries per receiver over the unresolved terms (C2) instead of tracing them all\n\nExpected linear-RGB MSE of the base readout, mean over receivers, times and scenes (`budgeted-e11.csv`); total queries include the {init} initialisation queries. Tracing every unresolved term (E11) is exact. Reductions: 95% scene-bootstrap intervals.\n\n| n | total queries | constant | plain prior | counterfactual head | head vs plain prior | head vs constant |\n|---|---|---|---|---|---|---|\n"
+    );
+    for n in budgets {
+        let q: u64 = recs
+            .iter()
+            .filter(|r| r.control == "counterfactual head" && r.budget == n)
+            .map(|r| r.residual_queries)
+            .sum();
+        md += &format!("| {n} | {} |", init + q);
+        for (c, _) in &sources {
+            md += &format!(" {:.3e} |", mean(&per_scene(c, n)));
+        }
+        for other in ["plain prior", "constant"] {
+            let (p, lo, hi) = renderer::stats::reduction_interval(
+                &per_scene("counterfactual head", n),
+                &per_scene(other, n),
+                10_000,
+                &format!("aureole/cf/budgeted/{n}/{other}"),
+            );
+            md += &format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi);
+        }
+        md += "\n";
+    }
+    let colours = [figures::GREY, figures::PURPLE, figures::BLUE];
+    let series: Vec<Series> = sources
+        .iter()
+        .zip(colours)
+        .map(|((c, _), color)| Series {
+            name: c,
+            points: budgets
+                .iter()
+                .map(|&n| {
+                    let q: u64 =
+                        recs.iter().filter(|r| r.control == *c && r.budget == n).map(|r| r.residual_queries).sum();
+                    ((init + q) as f64, mean(&per_scene(c, n)).log10())
+                })
+                .collect(),
+            color,
+        })
+        .collect();
+    figures::line_chart(
+        &out.join("budgeted-e11.png"),
+        "Budgeted E11: error vs total queries (budgets 1, 2, 4, 8 per receiver)",
+        "total queries (8 scenes, incl. initialisation)",
+        "log10 expected MSE",
+        &series,
+        None,
+        true,
+    )?;
+    datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
+    print!("{md}");
+    println!(
+        "wrote {}/ (counterfactual.safetensors, curve, table.md, budgeted-e11.csv, budgeted-e11.png)",
+        out.display()
+    );
     Ok(())
 }

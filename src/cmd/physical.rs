@@ -89,6 +89,8 @@ fn plan(w: Which) -> Plan {
                 (CertificateEliminationPerSphere, CertificateElimination, Phase::Return),
                 (CertificateEliminationSnapshot, CertificateElimination, Phase::Return),
                 (CertificateElimination, UnsafeElimination, Phase::Jump),
+                (CertificateEliminationCf, CertificateElimination, Phase::Smooth),
+                (CertificateEliminationCf, CertificateElimination, Phase::Jump),
             ],
         },
     }
@@ -136,6 +138,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         .get("train_mean_visibility")
         .and_then(|v| v.parse().ok())
         .context("checkpoint lacks train_mean_visibility")?;
+    let counterfactual = (w == Which::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
     let pb = super::progress((scenes.len() as u32 * a.replicates) as u64 * budgets.len() as u64, name);
     let t0 = Instant::now();
     let mut records: Vec<FrameRecord> = Vec::new();
@@ -153,6 +156,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
             rays_per_receiver: budget,
             preview: (budget == MAIN_BUDGET).then_some((scenes.first, 0)),
             preview_frames: plan.preview_frames.clone(),
+            counterfactual: counterfactual.clone(),
         };
         let res = renderer::study::run(&cfg, &ck, p_const, || pb.inc(1));
         records.extend(res.records);
@@ -448,7 +452,7 @@ fn known_motion_tables(
     Ok(md)
 }
 
-const PALETTE: [plotters::style::RGBColor; 9] = [
+const PALETTE: [plotters::style::RGBColor; 10] = [
     figures::GREY,
     figures::PURPLE,
     figures::GREEN,
@@ -458,6 +462,7 @@ const PALETTE: [plotters::style::RGBColor; 9] = [
     plotters::style::RGBColor(23, 190, 207),
     plotters::style::RGBColor(188, 189, 34),
     plotters::style::RGBColor(140, 86, 75),
+    plotters::style::RGBColor(227, 119, 194),
 ];
 
 /// Mean of `f` per frame over a method's records.

@@ -35,26 +35,41 @@ pub enum Study {
     E11(super::transfer::E11Args),
     /// The future-teacher head (paper §11, P3; PROTOCOL §5.1).
     ///
-    /// Trains (or reuses, from --out) a privileged teacher on exact future labels, a causal
+    /// Trains (or reuses, from --out; --retrain to force) a privileged teacher on exact future labels, a causal
     /// student distilled from the teacher's probabilities and a causal student trained on hard
     /// future labels, on motion sequences of the prior's splits (train 0-47, val 48-55), then
     /// scores constant, the prior at the stale geometry, both students and the teacher on the
     /// test scenes 56-63 per horizon (1, 2, 4, 8 frames). Writes the three checkpoints with
-    /// their curves, table.md, table.csv and brier-by-horizon.png. About a minute.
-    Ft(FtArgs),
+    /// their curves, table.md, table.csv, brier-by-horizon.png, and the renderer ablation ahead.csv
+    /// (controls prepared at t, corrected by fresh rays at t + tau). About 4 minutes with training.
+    Ft(HeadStudyArgs),
+    /// The counterfactual head (paper §12, eq. 13; PROTOCOL §5.1).
+    ///
+    /// Trains (or reuses, from --out; --retrain to force) the head on snapshots of scenes 0-47
+    /// (validation 48-55): the E11 anchor grid frozen at t = 0, queries from the fine grid at the
+    /// E11 times along 4 affine branches per snapshot; inputs are the query's prior features and
+    /// the nearest anchor's evidence (stored bit, clearance, endpoint displacement, motion). Scores
+    /// it against the constant, the anchor's stored bit and the plain prior on test snapshots
+    /// 56-63, then runs the budgeted E11 on scenes 600-607 (n = 1, 2, 4, 8 residual queries per
+    /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
+    /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
+    Cf(HeadStudyArgs),
 }
 
 #[derive(clap::Args)]
-pub struct FtArgs {
-    /// Output directory.
-    #[arg(long, default_value = "studies/ft")]
-    out: PathBuf,
+pub struct HeadStudyArgs {
+    /// Output directory (default studies/ft or studies/cf).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// The prior scored at stale geometry (default: the embedded prior).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
-    /// Retrain the heads and replace existing outputs.
+    /// Replace existing tables and figures.
     #[arg(long)]
     force: bool,
+    /// Retrain the heads even if --out holds them (otherwise they are reused).
+    #[arg(long)]
+    retrain: bool,
 }
 
 pub fn run(s: Study) -> Result<()> {
@@ -64,7 +79,18 @@ pub fn run(s: Study) -> Result<()> {
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
-        Study::Ft(a) => super::heads::study(&a.out, a.force, &super::checkpoint(a.checkpoint.as_deref())?),
+        Study::Cf(a) => super::heads::study_cf(
+            &a.out.clone().unwrap_or_else(|| "studies/cf".into()),
+            a.force,
+            a.retrain,
+            &super::checkpoint(a.checkpoint.as_deref())?,
+        ),
+        Study::Ft(a) => super::heads::study(
+            &a.out.clone().unwrap_or_else(|| "studies/ft".into()),
+            a.force,
+            a.retrain,
+            &super::checkpoint(a.checkpoint.as_deref())?,
+        ),
     }
 }
 

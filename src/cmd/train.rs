@@ -63,7 +63,8 @@ pub struct Args {
     force: bool,
     /// Train an extra head instead of the prior: `future-teacher` trains the privileged
     /// teacher and the distilled and hard-label causal students of PROTOCOL §5.1 into --out
-    /// (presets and overrides above do not apply). `counterfactual` is not implemented yet.
+    /// (presets and overrides above do not apply); `counterfactual` trains the counterfactual
+    /// head (prior features plus the frozen anchor's evidence, several branches per snapshot).
     #[arg(long)]
     head: Option<String>,
     /// Stop after this many epochs, keeping resume state (to test interruption).
@@ -239,7 +240,13 @@ pub fn run(a: Args) -> Result<()> {
             super::heads::train_future(&a.out, true, false)?;
             return Ok(());
         }
-        Some("counterfactual") => bail!("the counterfactual head is not implemented yet (issue: extra heads)"),
+        Some("counterfactual") => {
+            if a.out.join(super::heads::COUNTERFACTUAL).exists() && !a.force {
+                bail!("{} already holds a counterfactual head (pass --force to train again)", a.out.display());
+            }
+            super::heads::train_counterfactual(&a.out, true, false)?;
+            return Ok(());
+        }
         Some(o) => bail!("unknown head '{o}' (expected future-teacher or counterfactual)"),
     }
     let c = config_from(&a)?;
