@@ -9,6 +9,7 @@ pub mod scene;
 pub mod study;
 pub mod train;
 pub mod transfer;
+pub mod witness;
 
 use indicatif::{ProgressBar, ProgressStyle};
 

@@ -54,6 +54,10 @@ pub enum Study {
     /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
     /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
     Cf(HeadStudyArgs),
+    /// E3 (paper §29.2, P5): known-model sample allocation, exact and Monte Carlo.
+    E3(super::witness::WitnessArgs),
+    /// E5 (paper §29.2, P3/P4): nuisance state, query synergy, double counting, the future bit.
+    E5(super::witness::WitnessArgs),
 }
 
 #[derive(clap::Args)]
@@ -79,6 +83,8 @@ pub fn run(s: Study) -> Result<()> {
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
+        Study::E3(a) => super::witness::e3(a),
+        Study::E5(a) => super::witness::e5(a),
         Study::Cf(a) => super::heads::study_cf(
             &a.out.clone().unwrap_or_else(|| "studies/cf".into()),
             a.force,
