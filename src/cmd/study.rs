@@ -23,8 +23,9 @@ pub enum Study {
     /// U(0.6, 1.0) (8 frames) and a return to the pre-jump positions (12 frames), all announced.
     /// Methods: raw importance, the v2 guard (guarded active), global reset, certificate iid,
     /// certificate elimination (global path ledger), constant-prior certificates, the unsafe
-    /// elimination negative control, and certificate elimination with the per-sphere ledger and
-    /// with the snapshot-distance rule. The prior is re-evaluated for each frame's announced
+    /// elimination negative control, and certificate elimination with the per-sphere ledger,
+    /// with the snapshot-distance rule, and with the (embedded) counterfactual head as the
+    /// control of expired terms. The prior is re-evaluated for each frame's announced
     /// geometry (timed apart from batches). Every served-exact term is audited offline against
     /// the independent quadratic oracle (false accepts). The per-receiver budget is swept
     /// (--budgets, default 2,1,4,8; 2 is the protocol's and the tables') for the matched-time
