@@ -123,10 +123,7 @@ pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoi
     let mut done = Vec::new();
     for (run, path) in [teacher, distilled, hard].into_iter().zip(&paths) {
         run.checkpoint.save(path, true)?;
-        let csv_path = path.with_extension("curve.csv");
-        let mut w = csv::Writer::from_writer(Vec::new());
-        run.curve.iter().try_for_each(|r| w.serialize(r))?;
-        datagen::tensorfile::write_atomic(&csv_path, &w.into_inner()?, true)?;
+        super::write_csv(&path.with_extension("curve.csv"), &run.curve)?;
         say(&format!(
             "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
             path.display(),
@@ -160,21 +157,14 @@ fn ahead_ablation(
     ];
     let scenes: Vec<u32> = TEST.ids().collect();
     let recs = run(&scenes, &sources, 2);
-    let mut w = csv::Writer::from_writer(Vec::new());
-    recs.iter().try_for_each(|r| w.serialize(r))?;
-    datagen::tensorfile::write_atomic(&out.join("ahead.csv"), &w.into_inner()?, true)?;
+    super::write_csv(&out.join("ahead.csv"), &recs)?;
     let per_scene = |control: &str, tau: usize| -> Vec<f64> {
-        scenes
-            .iter()
-            .map(|&s| {
-                let v: Vec<f64> = recs
-                    .iter()
-                    .filter(|r| r.scene == s && r.horizon == tau && r.control == control)
-                    .map(|r| r.expected_mse)
-                    .collect();
-                v.iter().sum::<f64>() / v.len() as f64
-            })
-            .collect()
+        super::scene_means(
+            &scenes,
+            &recs,
+            |r| r.scene,
+            |r| (r.horizon == tau && r.control == control).then_some(r.expected_mse),
+        )
     };
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let mut md = format!(
@@ -247,9 +237,7 @@ pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Resu
             rows.push(Row { horizon: tau, predictor: name, rows: s.rows, brier: s.brier, bce: s.bce });
         }
     }
-    let mut w = csv::Writer::from_writer(Vec::new());
-    rows.iter().try_for_each(|r| w.serialize(r))?;
-    datagen::tensorfile::write_atomic(&out.join("table.csv"), &w.into_inner()?, true)?;
+    super::write_csv(&out.join("table.csv"), &rows)?;
     md += &ahead_ablation(out, prior, &hard, &distilled, &teacher, p_const)?;
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     let colours = [figures::GREY, figures::PURPLE, figures::ORANGE, figures::BLUE, figures::GREEN];
@@ -309,9 +297,7 @@ pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(C
     s.provenance.remove("horizons");
     let run = fit_head(&s, &HeadData { x_train: &xt, y_train: &yt, x_val: &flat(&va), y_val: &lab(&va) })?;
     run.checkpoint.save(&path, true)?;
-    let mut w = csv::Writer::from_writer(Vec::new());
-    run.curve.iter().try_for_each(|r| w.serialize(r))?;
-    datagen::tensorfile::write_atomic(&path.with_extension("curve.csv"), &w.into_inner()?, true)?;
+    super::write_csv(&path.with_extension("curve.csv"), &run.curve)?;
     if !quiet {
         eprintln!(
             "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
@@ -361,21 +347,9 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
         ("counterfactual head", ControlSource::Counterfactual(&cf)),
     ];
     let recs = budgeted(&scenes, &sources, &budgets);
-    let mut w = csv::Writer::from_writer(Vec::new());
-    recs.iter().try_for_each(|r| w.serialize(r))?;
-    datagen::tensorfile::write_atomic(&out.join("budgeted-e11.csv"), &w.into_inner()?, true)?;
+    super::write_csv(&out.join("budgeted-e11.csv"), &recs)?;
     let per_scene = |c: &str, n: usize| -> Vec<f64> {
-        scenes
-            .iter()
-            .map(|&s| {
-                let v: Vec<f64> = recs
-                    .iter()
-                    .filter(|r| r.scene == s && r.control == c && r.budget == n)
-                    .map(|r| r.expected_mse)
-                    .collect();
-                v.iter().sum::<f64>() / v.len() as f64
-            })
-            .collect()
+        super::scene_means(&scenes, &recs, |r| r.scene, |r| (r.control == c && r.budget == n).then_some(r.expected_mse))
     };
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let init = 512 * 36 * scenes.len() as u64;

@@ -12,6 +12,7 @@ use renderer::stats::reduction_interval;
 use renderer::study::{FrameRecord, Schedule, StudyConfig, Timing};
 
 use super::study::PhysicalArgs;
+use super::write_csv;
 use crate::figures::{self, Series};
 
 #[derive(Clone, Copy, PartialEq)]
@@ -102,15 +103,6 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
-}
-
-fn write_csv<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<()> {
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        csv.serialize(r)?;
-    }
-    datagen::tensorfile::write_atomic(path, &csv.into_inner()?, true)?;
-    Ok(())
 }
 
 pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {

@@ -267,11 +267,7 @@ fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDatas
 }
 
 fn write_outputs(out: &Path, rows: &[Row], curves: &[(String, Vec<(f64, f64, bool)>)]) -> Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        w.serialize(r)?;
-    }
-    datagen::tensorfile::write_atomic(&out.join("e7.csv"), &w.into_inner()?, true)?;
+    super::write_csv(&out.join("e7.csv"), rows)?;
     datagen::tensorfile::write_atomic(&out.join("e7.json"), serde_json::to_string_pretty(&rows)?.as_bytes(), true)?;
 
     let mut md = String::from(

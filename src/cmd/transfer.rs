@@ -61,11 +61,7 @@ pub fn run(a: E11Args) -> Result<()> {
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
 
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for r in &res.records {
-        csv.serialize(r)?;
-    }
-    datagen::tensorfile::write_atomic(&a.out.join("records.csv"), &csv.into_inner()?, true)?;
+    super::write_csv(&a.out.join("records.csv"), &res.records)?;
 
     let fresh = FRESH_QUERIES_PER_SCENE * ids.len() as u64;
     let of = |rule: Rule| res.records.iter().filter(move |r| r.rule == rule);
