@@ -270,3 +270,52 @@ fn the_sampler_draws_each_term_with_its_proposal_probability() {
     assert_eq!(frozen.term_for(0.999_999_999_999), 3);
     assert!(Frozen::new(vec![[1.0; 3]], &[0.5], &[f64::NAN]).is_err());
 }
+
+/// C6 (paper §19.9): with f_j = a q_j raw importance sampling is exact on every draw, and any
+/// control with nonconstant h_j / q_j has positive variance: no memory-based control can
+/// promise variance dominance over raw importance sampling for every scene.
+#[test]
+fn c6_raw_importance_sampling_beats_any_nonproportional_control_on_proportional_scenes() {
+    let mut rng = SceneRng::new("tests/estimator/c6", Stream::Labels);
+    for trial in 0..50 {
+        let k = 2 + trial % 5;
+        let w: Vec<f64> = (0..k).map(|_| rng.range(0.05, 1.0)).collect();
+        let q: Vec<f64> = w.iter().map(|x| x / w.iter().sum::<f64>()).collect();
+        let a = rng.range(0.1, 10.0);
+        let b: Vec<Rgb> = q.iter().map(|&qj| [a * qj; 3]).collect();
+        let vis = vec![true; k];
+        let raw = Frozen::with_control(b.clone(), vec![[0.0; 3]; k], &w).unwrap();
+        let h: Vec<Rgb> = (0..k).map(|_| [rng.range(0.0, 2.0) * a / k as f64; 3]).collect();
+        let ratios: Vec<f64> = h.iter().zip(&q).map(|(h, q)| h[0] / q).collect();
+        assert!(ratios.iter().any(|r| (r - ratios[0]).abs() > 1e-6), "the control is not proportional to q");
+        let control = Frozen::with_control(b.clone(), h, &w).unwrap();
+        for j in 0..k {
+            let y = estimate_for(&raw, &vis, &[j]);
+            assert!((y[0] - a).abs() <= 1e-12 * a, "raw importance sampling is exact on every draw");
+        }
+        let var = tuples(control.proposal(), 1)
+            .iter()
+            .map(|(d, p)| p * (estimate_for(&control, &vis, d)[0] - a).powi(2))
+            .sum::<f64>();
+        assert!(var > 1e-12 * a * a, "trial {trial}: the control's variance {var:e} is positive");
+        assert!(iid_risk(&raw, &b, 1) <= 1e-24 * a * a, "R2 agrees: zero up to rounding");
+    }
+}
+
+/// §19.5: no sample-by-sample monotonicity. f = (1, 1) under uniform sampling: the control
+/// h = (0, 0) already has zero variance; learning the first term exactly, h = (1, 0), raises
+/// the one-sample variance to 1.
+#[test]
+fn a_more_accurate_control_can_have_more_variance() {
+    let b = vec![[1.0; 3], [1.0; 3]];
+    let vis = [true, true];
+    let variance = |h: Vec<Rgb>| {
+        let frozen = Frozen::with_control(b.clone(), h, &[1.0, 1.0]).unwrap();
+        tuples(frozen.proposal(), 1)
+            .iter()
+            .map(|(d, p)| p * (estimate_for(&frozen, &vis, d)[0] - 2.0).powi(2))
+            .sum::<f64>()
+    };
+    assert_eq!(variance(vec![[0.0; 3], [0.0; 3]]), 0.0);
+    assert!((variance(vec![[1.0; 3], [0.0; 3]]) - 1.0).abs() < 1e-12);
+}

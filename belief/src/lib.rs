@@ -2,9 +2,19 @@
 //!
 //! A local belief is a Gaussian `N(m, P)` over latent scene coordinates. Evidence arrives as
 //! linear observations `o = H x + e`, `e ~ N(0, R)`; the update is exact conditioning, in the
-//! Joseph covariance form (eq. 8) or the information form (eq. 9). On top: the one-query value
-//! of evidence (P4, eq. 16), greedy allocation and its optimality in the separable case (P5),
-//! and the witnesses E3 and E5 (`witness`).
+//! Joseph covariance form (eq. 8) or the information form (eq. 9). On top:
+//!
+//! | module | results |
+//! |---|---|
+//! | here | eq. 8-9 (predict, Joseph and information updates), P4's query value (eq. 16), P5's separable allocation |
+//! | [`predictive`] | P1: the coarsest predictive quotient of a finite controlled hidden-state model |
+//! | [`closure`] | P2: the linear query-closure quotient (iterated span of output and query rows) |
+//! | [`optics`] | P6: the realizable area-mixture family of passive reciprocal operators |
+//! | [`evidence`] | P7 shared evidence, P8 persistence and its process-noise floor, eq. 21 update interval, §15 decorrelation of an added channel |
+//! | [`coding`] | P9: task-weighted rank-r transform coding |
+//! | [`contraction`] | P10: bounded propagation of memory error |
+//! | [`residual`] | P12: the residual-risk metric R4, its future form R5 (R6 is [`query_value`] with it) |
+//! | [`witness`], [`atlas`] | the witnesses E1-E6 |
 //!
 //! **Invariants**
 //! - float64; covariances stay symmetric positive semidefinite: the Joseph form is used for
@@ -15,6 +25,14 @@
 
 use nalgebra::{DMatrix, DVector};
 
+pub mod atlas;
+pub mod closure;
+pub mod coding;
+pub mod contraction;
+pub mod evidence;
+pub mod optics;
+pub mod predictive;
+pub mod residual;
 pub mod witness;
 
 /// Why a belief operation was refused.
@@ -26,6 +44,8 @@ pub enum BeliefError {
     NonFinite(&'static str),
     #[error("{0} is not positive definite")]
     NotPositiveDefinite(&'static str),
+    #[error("invalid parameter: {0}")]
+    Parameter(String),
 }
 
 fn finite(m: &DMatrix<f64>, what: &'static str) -> Result<(), BeliefError> {
@@ -34,6 +54,70 @@ fn finite(m: &DMatrix<f64>, what: &'static str) -> Result<(), BeliefError> {
 
 fn symmetrised(p: DMatrix<f64>) -> DMatrix<f64> {
     (&p + p.transpose()) * 0.5
+}
+
+/// The symmetric square root of a symmetric positive semidefinite matrix (negative rounding
+/// noise in its eigenvalues clamps to zero).
+pub fn sqrt_psd(s: &DMatrix<f64>) -> DMatrix<f64> {
+    let e = symmetrised(s.clone()).symmetric_eigen();
+    let d = DMatrix::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0).sqrt()));
+    symmetrised(&e.eigenvectors * d * e.eigenvectors.transpose())
+}
+
+/// An orthonormal basis (columns) of the column span of `m`: left singular vectors whose
+/// singular value exceeds `tol * max(1, σ_max)`.
+pub fn orthonormal_span(m: &DMatrix<f64>, tol: f64) -> DMatrix<f64> {
+    if m.ncols() == 0 {
+        return DMatrix::zeros(m.nrows(), 0);
+    }
+    let svd = m.clone().svd(true, false);
+    let u = svd.u.expect("requested");
+    let cut = tol * svd.singular_values.max().max(1.0);
+    let keep: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > cut).collect();
+    DMatrix::from_fn(m.nrows(), keep.len(), |r, c| u[(r, keep[c])])
+}
+
+/// The smallest subspace containing the columns of `generators` and invariant under every map
+/// in `maps` (P1's test span and P2's query closure are both this): the span is enlarged by the
+/// image of every map until its dimension stops growing, which takes at most `n` rounds.
+/// Returns an orthonormal basis as columns.
+pub fn invariant_span(generators: &DMatrix<f64>, maps: &[DMatrix<f64>], tol: f64) -> DMatrix<f64> {
+    let mut basis = orthonormal_span(generators, tol);
+    loop {
+        let mut cols = vec![basis.clone()];
+        cols.extend(maps.iter().map(|a| a * &basis));
+        let stacked = DMatrix::from_columns(
+            &cols.iter().flat_map(|m| m.column_iter().map(|c| c.into_owned())).collect::<Vec<_>>(),
+        );
+        let next = orthonormal_span(&stacked, tol);
+        if next.ncols() == basis.ncols() {
+            return basis;
+        }
+        basis = next;
+    }
+}
+
+/// Standard normal draws (Box-Muller) on the platform-independent uniforms of
+/// [`datagen::rng::SceneRng`], so every Monte Carlo witness is the same on every machine.
+pub struct Normal(datagen::rng::SceneRng);
+
+impl Normal {
+    pub fn new(tag: &str) -> Self {
+        Normal(datagen::rng::SceneRng::new(tag, datagen::rng::Stream::Labels))
+    }
+    pub fn draw(&mut self) -> f64 {
+        let (u1, u2) = (self.0.uniform().max(f64::MIN_POSITIVE), self.0.uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+    /// A draw from `N(m, S)` through the symmetric root `s_half = S^{1/2}`.
+    pub fn gaussian(&mut self, m: &DVector<f64>, s_half: &DMatrix<f64>) -> DVector<f64> {
+        let z = DVector::from_fn(m.len(), |_, _| self.draw());
+        m + s_half * z
+    }
+    /// The underlying uniform stream (for masks and other discrete draws).
+    pub fn uniforms(&mut self) -> &mut datagen::rng::SceneRng {
+        &mut self.0
+    }
 }
 
 /// A Gaussian belief `N(m, P)`.
@@ -65,6 +149,22 @@ impl Gaussian {
             return Err(BeliefError::NonFinite("mean"));
         }
         Ok(Gaussian { m, p: symmetrised(p) })
+    }
+
+    /// The prediction step of eq. 8: `m⁻ = A m + b`, `P⁻ = A P Aᵀ + Q`.
+    pub fn predict(&self, a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<Gaussian, BeliefError> {
+        let n = self.m.len();
+        if a.shape() != (n, n) || b.len() != n || q.shape() != (n, n) {
+            return Err(BeliefError::Shape(format!(
+                "A {:?}, b {}, Q {:?} for a {n}-dimensional belief",
+                a.shape(),
+                b.len(),
+                q.shape()
+            )));
+        }
+        finite(a, "A")?;
+        finite(q, "Q")?;
+        Gaussian::new(a * &self.m + b, a * &self.p * a.transpose() + q)
     }
 
     /// Exact conditioning on `o = H x + e`, `e ~ N(0, R)`, in Joseph form (eq. 8):

@@ -1,6 +1,7 @@
-//! The paper's foundational witnesses whose numbers are closed forms (§29.1-29.2): E3
-//! (allocation) and E5 (nuisance state, query synergy, double counting, the causal future bit).
-//! Every number is computed here from the model, never stored.
+//! The paper's foundational witnesses (§29.1-29.2) other than the atlas ([`crate::atlas`]):
+//! E3 (allocation), E4 (transform coding), E5 (nuisance state, query synergy, double counting,
+//! the causal future bit) and E6 (correlated weak signals). Every number is computed here from
+//! the model, never stored; Monte Carlo draws come from fixed, named streams.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -57,12 +58,8 @@ pub fn e3(draws: usize) -> E3 {
         std::iter::once(m.loss(&[0; 12])).chain(path.iter().map(|n| m.loss(n))).collect()
     };
     let alloc = fut.last().expect("36 queries").clone();
-    let mut rng = datagen::rng::SceneRng::new("aureole/e3/monte-carlo", datagen::rng::Stream::Labels);
-    let mut normal = move || {
-        // Box-Muller on our deterministic uniforms.
-        let (u1, u2) = (rng.uniform().max(f64::MIN_POSITIVE), rng.uniform());
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    };
+    let mut rng = crate::Normal::new("aureole/e3/monte-carlo");
+    let mut normal = move || rng.draw();
     let losses: Vec<f64> = (0..draws)
         .map(|_| {
             (0..12)
@@ -144,7 +141,9 @@ pub fn e5() -> E5 {
     // The future bit: exact expectations over B ∈ {-1, 1}, each with probability 1/2.
     let bits = [-1.0f64, 1.0];
     let causal = bits.iter().map(|b| 0.5 * (b - 0.0).powi(2)).sum();
-    let teacher = bits.iter().map(|b| 0.5 * (b - b).powi(2)).sum();
+    // The teacher sees B and predicts it; the causal predictor can only predict E[B].
+    let teacher_prediction = |b: f64| b;
+    let teacher = bits.iter().map(|&b| 0.5 * (b - teacher_prediction(b)).powi(2)).sum();
     E5 {
         task_variance_nuisance_known: task_var(0.0),
         task_variance_nuisance_deleted: task_var(1.0),
@@ -154,5 +153,176 @@ pub fn e5() -> E5 {
         first_query_value: query_value(&p, &w, &h1, 0.1),
         teacher_mse: teacher,
         causal_mse: causal,
+    }
+}
+
+/// E4's source (ours; the paper does not print its Σ and W): eight coordinates with variances
+/// evenly from 0.5 to 2.0 and correlation `0.6^|i-j|`, task weights (4, 3, 2, 1, 1, 0.5, 0.5,
+/// 0.25), rank four.
+pub fn e4_source() -> crate::coding::Source {
+    let d = 8;
+    let var: Vec<f64> = (0..d).map(|i| 0.5 + 1.5 * i as f64 / (d - 1) as f64).collect();
+    let sigma = DMatrix::from_fn(d, d, |i, j| (var[i] * var[j]).sqrt() * 0.6f64.powi((i as i32 - j as i32).abs()));
+    let w = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 3.0, 2.0, 1.0, 1.0, 0.5, 0.5, 0.25]));
+    crate::coding::Source::new(DVector::zeros(d), &sigma, &w).expect("E4's source is valid")
+}
+
+/// E4's outcome (P9).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct E4 {
+    pub rank: usize,
+    pub draws: usize,
+    /// Eq. 25: the trailing eigenvalues of K.
+    pub predicted: f64,
+    /// Monte Carlo weighted error of the optimal code.
+    pub measured: f64,
+    /// The W-blind code: leading eigenvectors of Σ (whitened coordinates' PCA of Σ^{1/2}).
+    pub unweighted_predicted: f64,
+    pub unweighted_measured: f64,
+    /// Exact distortion of random orthonormal rank-r transforms: min, mean, max.
+    pub random: (f64, f64, f64),
+    pub random_transforms: usize,
+    /// Distortion against rank 0..=d: optimal, unweighted, mean random.
+    pub by_rank: Vec<(usize, f64, f64, f64)>,
+}
+
+/// A random orthonormal d x r basis: Gram-Schmidt (QR) of a Gaussian matrix.
+fn random_basis(normal: &mut crate::Normal, d: usize, r: usize) -> DMatrix<f64> {
+    let g = DMatrix::from_fn(d, r, |_, _| normal.draw());
+    g.qr().q().columns(0, r).into_owned()
+}
+
+/// Run E4: `draws` source draws through the optimal and W-blind rank-four codes, and
+/// `transforms` random rank-four transforms (exact distortion).
+pub fn e4(draws: usize, transforms: usize) -> E4 {
+    let src = e4_source();
+    let d = src.m.len();
+    let rank = 4;
+    let mut normal = crate::Normal::new("aureole/e4/monte-carlo");
+    let w = src.w.clone();
+    // The W-blind code keeps the leading eigenvectors of Σ, expressed as a basis for the
+    // whitened innovation: the principal directions of Σ^{1/2}.
+    let blind = |r: usize| {
+        let plain =
+            crate::coding::Source::new(src.m.clone(), &(&src.sigma_half * &src.sigma_half), &DMatrix::identity(d, d))
+                .expect("valid");
+        plain.optimal_basis(r)
+    };
+    let (opt, unw) = (src.optimal_basis(rank), blind(rank));
+    let (mut e_opt, mut e_unw) = (0.0, 0.0);
+    for _ in 0..draws {
+        let s = normal.gaussian(&src.m, &src.sigma_half);
+        for (u, acc) in [(&opt, &mut e_opt), (&unw, &mut e_unw)] {
+            let err = &s - src.reconstruct(u, &s);
+            *acc += (err.transpose() * &w * &err)[(0, 0)];
+        }
+    }
+    let random_at = |normal: &mut crate::Normal, r: usize| -> Vec<f64> {
+        (0..transforms).map(|_| src.distortion(&random_basis(normal, d, r))).collect()
+    };
+    let rand4 = random_at(&mut normal, rank);
+    let by_rank = (0..=d)
+        .map(|r| {
+            let rs = if r == 0 { vec![src.k.trace()] } else { random_at(&mut normal, r) };
+            (r, src.optimal_distortion(r), src.distortion(&blind(r)), rs.iter().sum::<f64>() / rs.len() as f64)
+        })
+        .collect();
+    E4 {
+        rank,
+        draws,
+        predicted: src.optimal_distortion(rank),
+        measured: e_opt / draws as f64,
+        unweighted_predicted: src.distortion(&unw),
+        unweighted_measured: e_unw / draws as f64,
+        random: (
+            rand4.iter().cloned().fold(f64::INFINITY, f64::min),
+            rand4.iter().sum::<f64>() / rand4.len() as f64,
+            rand4.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        ),
+        random_transforms: transforms,
+        by_rank,
+    }
+}
+
+/// E6's model (ours; the paper prints only its outcome): a scalar `x ~ N(0, 1)` and two weak
+/// signals `s_i = x + ε_i`, `Var ε_i = 8`, noise correlation 0.5.
+pub const E6_NOISE_VAR: f64 = 8.0;
+pub const E6_CORRELATION: f64 = 0.5;
+
+/// E6's outcome: predicted (model) and measured (Monte Carlo) posterior risk of the correct
+/// joint update, of the update that assumes independent noise, and of the §15 decorrelated
+/// sequential update.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct E6 {
+    pub draws: usize,
+    pub correct_predicted: f64,
+    pub correct_measured: f64,
+    pub independent_predicted: f64,
+    pub independent_measured: f64,
+    /// The independence estimator's exact risk under the true noise (what it should have
+    /// reported).
+    pub independent_exact: f64,
+    pub decorrelated_predicted: f64,
+    pub decorrelated_measured: f64,
+    /// `independent_measured / independent_predicted - 1`.
+    pub understatement: f64,
+}
+
+pub fn e6(draws: usize) -> E6 {
+    use crate::Gaussian;
+    let (v, rho) = (E6_NOISE_VAR, E6_CORRELATION);
+    let prior = Gaussian::new(DVector::zeros(1), DMatrix::identity(1, 1)).expect("valid");
+    let h = DMatrix::from_element(2, 1, 1.0);
+    let r_true = DMatrix::from_row_slice(2, 2, &[v, rho * v, rho * v, v]);
+    let r_indep = DMatrix::from_diagonal(&DVector::from_vec(vec![v, v]));
+    let r_half = crate::sqrt_psd(&r_true);
+    let gain = |r: &DMatrix<f64>| -> (DMatrix<f64>, f64) {
+        let post = prior.update(&h, r, &DVector::zeros(2)).expect("valid");
+        let s = &h * &prior.p * h.transpose() + r;
+        (&prior.p * h.transpose() * s.try_inverse().expect("positive definite"), post.p[(0, 0)])
+    };
+    let (k_true, p_true) = gain(&r_true);
+    let (k_ind, p_ind) = gain(&r_indep);
+    let one = DMatrix::from_element(1, 1, 1.0);
+    let (s1, s2) = (DMatrix::from_element(1, 1, 1.0), DMatrix::from_element(1, 1, rho * v));
+    let decorrelated_update = |o: &DVector<f64>| -> Gaussian {
+        let first =
+            prior.update(&one, &DMatrix::from_element(1, 1, v), &DVector::from_element(1, o[0])).expect("valid");
+        let d = crate::evidence::decorrelate(
+            &DVector::from_element(1, o[0]),
+            &s1,
+            &DMatrix::from_element(1, 1, v),
+            &DVector::from_element(1, o[1]),
+            &one,
+            &DMatrix::from_element(1, 1, v),
+            &s2,
+        )
+        .expect("valid");
+        first.update(&d.h, &d.r, &d.s).expect("valid")
+    };
+    let p_dec = decorrelated_update(&DVector::zeros(2)).p[(0, 0)];
+    let mut normal = crate::Normal::new("aureole/e6/monte-carlo");
+    let (mut e_true, mut e_ind, mut e_dec) = (0.0, 0.0, 0.0);
+    for _ in 0..draws {
+        let x = normal.draw();
+        let o = DVector::from_element(2, x) + normal.gaussian(&DVector::zeros(2), &r_half);
+        e_true += (x - (&k_true * &o)[0]).powi(2);
+        e_ind += (x - (&k_ind * &o)[0]).powi(2);
+        e_dec += (x - decorrelated_update(&o).m[0]).powi(2);
+    }
+    let n = draws as f64;
+    // x - K s = (1 - K 1) x - K ε.
+    let bias = 1.0 - (&k_ind * &h)[(0, 0)];
+    let independent_exact = bias * bias + (&k_ind * &r_true * k_ind.transpose())[(0, 0)];
+    E6 {
+        draws,
+        correct_predicted: p_true,
+        correct_measured: e_true / n,
+        independent_predicted: p_ind,
+        independent_measured: e_ind / n,
+        independent_exact,
+        decorrelated_predicted: p_dec,
+        decorrelated_measured: e_dec / n,
+        understatement: e_ind / n / p_ind - 1.0,
     }
 }

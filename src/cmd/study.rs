@@ -55,10 +55,27 @@ pub enum Study {
     /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
     /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
     Cf(HeadStudyArgs),
+    /// E1 (paper §29.1-29.2, P8): atlas persistence after a 500-frame diversion.
+    ///
+    /// A 64 x 160 atlas seen through a 64 x 48 viewport, 1/8 of visible cells observed per frame
+    /// (noise variance 0.0144), prior N(0.5, 0.09), lighting 0.72 then 1.18 on return, 24 visit +
+    /// 500 diversion + 24 return frames, 24 noise seeds. Frame, screen (previous frame only),
+    /// world (canonical memory) and versioned memories on shared masks and noise. Writes
+    /// summary.json, records.csv, table.md, return-mse.png, revisit.png. About a second.
+    E1(super::witness::AtlasArgs),
+    /// E2 (paper §29.1-29.2): E1 with a hidden material change during the diversion; the
+    /// versioned memory receives the authoritative change event, the stale world does not.
+    E2(super::witness::AtlasArgs),
     /// E3 (paper §29.2, P5): known-model sample allocation, exact and Monte Carlo.
     E3(super::witness::WitnessArgs),
+    /// E4 (paper §19.1, §29.2, P9): task-weighted rank-four transform coding, exact vs 100,000
+    /// draws, against the W-blind code and random transforms.
+    E4(super::witness::WitnessArgs),
     /// E5 (paper §29.2, P3/P4): nuisance state, query synergy, double counting, the future bit.
     E5(super::witness::WitnessArgs),
+    /// E6 (paper §15, §29.2): correlated weak signals: correct, independence-assumed and
+    /// decorrelated updates, predicted vs 150,000-draw measured risk.
+    E6(super::witness::WitnessArgs),
 }
 
 #[derive(clap::Args)]
@@ -84,8 +101,12 @@ pub fn run(s: Study) -> Result<()> {
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
+        Study::E1(a) => super::witness::atlas(a, false),
+        Study::E2(a) => super::witness::atlas(a, true),
         Study::E3(a) => super::witness::e3(a),
+        Study::E4(a) => super::witness::e4(a),
         Study::E5(a) => super::witness::e5(a),
+        Study::E6(a) => super::witness::e6(a),
         Study::Cf(a) => super::heads::study_cf(
             &a.out.clone().unwrap_or_else(|| "studies/cf".into()),
             a.force,

@@ -97,3 +97,274 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
     print!("{md}");
     Ok(())
 }
+
+/// E1/E2 options.
+#[derive(clap::Args)]
+pub struct AtlasArgs {
+    #[command(flatten)]
+    witness: WitnessArgs,
+    /// Pan the visit camera over columns 0..23 instead of holding it (the return's low columns
+    /// are then seen in few visit frames: the thin-evidence variant).
+    #[arg(long)]
+    pan: bool,
+}
+
+/// One method's per-seed summary in E1/E2: mean and 95% seed-bootstrap interval.
+#[derive(serde::Serialize)]
+struct MethodSummary {
+    method: &'static str,
+    first_return: (f64, f64, f64),
+    all_return: (f64, f64, f64),
+}
+
+#[derive(serde::Serialize)]
+struct AtlasRecord {
+    seed: usize,
+    method: &'static str,
+    return_frame: usize,
+    mse: f64,
+}
+
+/// E1 (static material) and E2 (hidden material change): the atlas witness over 24 noise
+/// seeds. Writes summary.json, records.csv (seed x method x return frame), table.md,
+/// return-mse.png and revisit.png (the first return frame of seed 0: truth, then each method).
+pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
+    let AtlasArgs { witness: a, pan } = args;
+    use belief::atlas::{self, METHODS, Method};
+    use rayon::prelude::*;
+    let name = match (changed, pan) {
+        (false, false) => "e1",
+        (true, false) => "e2",
+        (false, true) => "e1-pan",
+        (true, true) => "e2-pan",
+    };
+    let out = prepare(&a, name)?;
+    let pb = super::progress(atlas::SEEDS as u64, name);
+    let runs: Vec<_> = (0..atlas::SEEDS)
+        .into_par_iter()
+        .map(|s| {
+            let r = atlas::simulate(s, changed, pan);
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let records: Vec<AtlasRecord> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(seed, (run, _))| {
+            METHODS.iter().enumerate().flat_map(move |(m, method)| {
+                run.return_mse[m].iter().enumerate().map(move |(k, &mse)| AtlasRecord {
+                    seed,
+                    method: method.name(),
+                    return_frame: k,
+                    mse,
+                })
+            })
+        })
+        .collect();
+    super::write_csv(&out.join("records.csv"), &records)?;
+    let per_seed = |m: usize, all: bool| -> Vec<f64> {
+        runs.iter()
+            .map(|(r, _)| {
+                if all {
+                    r.return_mse[m].iter().sum::<f64>() / r.return_mse[m].len() as f64
+                } else {
+                    r.return_mse[m][0]
+                }
+            })
+            .collect()
+    };
+    let idx = |m: Method| METHODS.iter().position(|&x| x == m).expect("listed");
+    let tag = format!("aureole/{name}/bootstrap");
+    let summaries: Vec<MethodSummary> = METHODS
+        .iter()
+        .enumerate()
+        .map(|(m, method)| MethodSummary {
+            method: method.name(),
+            first_return: renderer::stats::mean_interval(&per_seed(m, false), 10_000, &tag),
+            all_return: renderer::stats::mean_interval(&per_seed(m, true), 10_000, &tag),
+        })
+        .collect();
+    let (screen, world) = (idx(Method::Screen), idx(Method::World));
+    let first_red =
+        renderer::stats::reduction_interval(&per_seed(world, false), &per_seed(screen, false), 10_000, &tag);
+    let all_red = renderer::stats::reduction_interval(&per_seed(world, true), &per_seed(screen, true), 10_000, &tag);
+    let never = runs.iter().map(|(r, _)| r.never_observed).sum::<f64>() / runs.len() as f64;
+    let summary = serde_json::json!({
+        "study": name,
+        "seeds": atlas::SEEDS,
+        "methods": summaries,
+        "world_vs_screen_first_return_reduction": first_red,
+        "world_vs_screen_all_return_reduction": all_red,
+        "first_return_cells_never_observed": never,
+    });
+    write(&out, "summary.json", serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let ci = |e: (f64, f64, f64)| format!("{:.6} [{:.6}, {:.6}]", e.0, e.1, e.2);
+    let s = |m: Method| &summaries[idx(m)];
+    let paper: [(&str, &str); 4] = if changed {
+        [
+            ("frame", ""),
+            ("screen", "(restarted)"),
+            ("world", "0.066758 [0.066314, 0.067201] (stale)"),
+            ("versioned", "0.017248 [0.017181, 0.017314]"),
+        ]
+    } else {
+        [
+            ("frame", ""),
+            ("screen", "0.017245 [0.017178, 0.017311]; all 24: 0.011104"),
+            ("world", "0.012319 [0.012189, 0.012450]; all 24: 0.007532"),
+            ("versioned", "(= world)"),
+        ]
+    };
+    let mut md = format!(
+        "{} ({} noise seeds; 95% seed-bootstrap intervals, 10,000 resamples). Output (radiance) MSE over the 64 x 48 viewport.{}\n\n| method | first return frame | all 24 return frames | paper |\n|---|---|---|---|\n",
+        if changed { "E2, hidden material change" } else { "E1, static material" },
+        atlas::SEEDS,
+        if pan { " Visit camera: panning (--pan, the thin-evidence variant)." } else { "" }
+    );
+    for (sm, (_, p)) in summaries.iter().zip(paper) {
+        md += &format!("| {} | {} | {} | {p} |\n", sm.method, ci(sm.first_return), ci(sm.all_return));
+    }
+    if changed {
+        md += &format!(
+            "\nStale world / screen on the first return: {:.2}x (paper 3.87x). Versioned reset / screen: {:.4} (paper: matches screen).\n",
+            s(Method::World).first_return.0 / s(Method::Screen).first_return.0,
+            s(Method::Versioned).first_return.0 / s(Method::Screen).first_return.0,
+        );
+    } else {
+        md += &format!(
+            "\nWorld vs screen, first return: {:.2}% lower [{:.2}, {:.2}] (paper 28.56%); all 24 return frames: {:.2}% lower [{:.2}, {:.2}] (paper 32.16%).\n",
+            100.0 * first_red.0,
+            100.0 * first_red.1,
+            100.0 * first_red.2,
+            100.0 * all_red.0,
+            100.0 * all_red.1,
+            100.0 * all_red.2
+        );
+    }
+    md += &format!(
+        "First-return viewport cells never observed before the return: {:.2}% (mean over seeds).\n",
+        100.0 * never
+    );
+    write(&out, "table.md", md.as_bytes())?;
+    let colors = [figures::GREY, figures::ORANGE, figures::BLUE, figures::GREEN];
+    let curves: Vec<Vec<(f64, f64)>> = (0..METHODS.len())
+        .map(|m| {
+            (0..atlas::RETURN)
+                .map(|k| {
+                    (k as f64, (runs.iter().map(|(r, _)| r.return_mse[m][k]).sum::<f64>() / runs.len() as f64).log10())
+                })
+                .collect()
+        })
+        .collect();
+    let series: Vec<Series> = METHODS
+        .iter()
+        .zip(curves)
+        .zip(colors)
+        .map(|((m, points), color)| Series { name: m.name(), points, color })
+        .collect();
+    figures::line_chart(
+        &out.join("return-mse.png"),
+        if changed { "E2 (Figure 4): changed-material revisit" } else { "E1 (Figure 3): static-material revisit" },
+        "return frame",
+        "log10 output MSE (mean over seeds)",
+        &series,
+        None,
+        true,
+    )?;
+    let revisit = &runs[0].1;
+    let tile = |v: &[f64]| {
+        let rgb: Vec<[f64; 3]> = v.iter().map(|&x| [x; 3]).collect();
+        datagen::image::from_grid(&rgb, atlas::ROWS, atlas::VIEW_COLS, 4)
+    };
+    let tiles: Vec<_> =
+        std::iter::once(tile(&revisit.truth)).chain(revisit.estimates.iter().map(|e| tile(e))).collect();
+    write(&out, "revisit.png", &datagen::image::contact_sheet(&tiles, tiles.len(), 4).to_png()?)?;
+    print!("{md}");
+    println!("revisit.png: truth, {} (seed 0, first return frame)", METHODS.map(|m| m.name()).join(", "));
+    Ok(())
+}
+
+/// E4 (P9): rank-four task-weighted transform coding, exact and 100,000 Monte Carlo draws,
+/// against the W-blind code and 1,000 random transforms. Writes e4.json, by-rank.csv,
+/// table.md, distortion.png.
+pub fn e4(a: WitnessArgs) -> Result<()> {
+    let out = prepare(&a, "e4")?;
+    let r = belief::witness::e4(100_000, 1000);
+    write(&out, "e4.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
+    let mut csv = String::from("rank,optimal,unweighted,random_mean\n");
+    for (k, o, u, m) in &r.by_rank {
+        csv += &format!("{k},{o},{u},{m}\n");
+    }
+    write(&out, "by-rank.csv", csv.as_bytes())?;
+    let md = format!(
+        "E4 (P9), rank {}, {} draws (our source: the paper does not print its Σ and W).\n\n| code | predicted weighted distortion | measured | paper |\n|---|---|---|---|\n| optimal (leading eigenvectors of K) | {:.6} | {:.6} | 1.243035 / 1.241154 (its own source) |\n| W-blind (leading eigenvectors of Σ) | {:.6} | {:.6} | |\n| {} random orthonormal transforms: min / mean / max | {:.6} / {:.6} / {:.6} | | |\n",
+        r.rank,
+        r.draws,
+        r.predicted,
+        r.measured,
+        r.unweighted_predicted,
+        r.unweighted_measured,
+        r.random_transforms,
+        r.random.0,
+        r.random.1,
+        r.random.2
+    );
+    write(&out, "table.md", md.as_bytes())?;
+    let pts = |f: &dyn Fn(&(usize, f64, f64, f64)) -> f64| r.by_rank.iter().map(|x| (x.0 as f64, f(x))).collect();
+    figures::line_chart(
+        &out.join("distortion.png"),
+        "E4 (Figure 6): weighted distortion vs rank",
+        "rank r",
+        "expected W-weighted error",
+        &[
+            Series { name: "random transforms (mean)", points: pts(&|x| x.3), color: figures::GREY },
+            Series { name: "W-blind (PCA of Σ)", points: pts(&|x| x.2), color: figures::ORANGE },
+            Series { name: "optimal, eq. 25", points: pts(&|x| x.1), color: figures::BLUE },
+        ],
+        None,
+        true,
+    )?;
+    print!("{md}");
+    Ok(())
+}
+
+/// E6: two weak signals with correlated noise, updated jointly (correct), as if independent,
+/// and by the §15 decorrelated sequential update; predicted vs 150,000-draw measured risk.
+/// Writes e6.json, table.md, risk.png.
+pub fn e6(a: WitnessArgs) -> Result<()> {
+    let out = prepare(&a, "e6")?;
+    let r = belief::witness::e6(150_000);
+    write(&out, "e6.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
+    let md = format!(
+        "E6, {} draws (our model: x ~ N(0, 1), s_i = x + e_i, Var e_i = {}, correlation {}; the paper prints only its outcome).\n\n| update | predicted risk | measured | paper (its own model) |\n|---|---|---|---|\n| correct joint | {:.6} | {:.6} | 0.929067 / 0.934814 |\n| independence assumed | {:.6} | {:.6} (exact {:.6}) | 0.900000 / 1.001176 |\n| decorrelated sequential (§15) | {:.6} | {:.6} | |\n\nThe independence model understates its realised risk by {:.2}% (paper 11.24%).\n",
+        r.draws,
+        belief::witness::E6_NOISE_VAR,
+        belief::witness::E6_CORRELATION,
+        r.correct_predicted,
+        r.correct_measured,
+        r.independent_predicted,
+        r.independent_measured,
+        r.independent_exact,
+        r.decorrelated_predicted,
+        r.decorrelated_measured,
+        100.0 * r.understatement
+    );
+    write(&out, "table.md", md.as_bytes())?;
+    let est = |p: f64| figures::Estimate { mean: p, lo: p, hi: p };
+    figures::interval_panels(
+        &out.join("risk.png"),
+        "E6: predicted vs measured posterior risk",
+        &["correct joint", "independence assumed", "decorrelated (§15)"],
+        &[("predicted", figures::BLUE), ("measured", figures::ORANGE)],
+        &[
+            vec![est(r.correct_predicted), est(r.correct_measured)],
+            vec![est(r.independent_predicted), est(r.independent_measured)],
+            vec![est(r.decorrelated_predicted), est(r.decorrelated_measured)],
+        ],
+        true,
+    )?;
+    print!("{md}");
+    Ok(())
+}
