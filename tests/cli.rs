@@ -205,3 +205,38 @@ fn shipped_counterfactual_head_reproduces_byte_for_byte() {
     let shipped = std::fs::read(format!("{}/checkpoints/heads/{f}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     assert!(std::fs::read(dir.path().join(f)).unwrap() == shipped, "{f} is not reproduced");
 }
+
+/// The shipped witness studies are exactly what the commands write (same seed, same bytes),
+/// so every number in RESULTS.md's belief-layer section comes from a command in the repo.
+#[test]
+fn shipped_witness_studies_reproduce_byte_for_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (study, extra) in [
+        ("e1", None),
+        ("e2", None),
+        ("e1", Some("--pan")),
+        ("e2", Some("--pan")),
+        ("e3", None),
+        ("e4", None),
+        ("e5", None),
+        ("e6", None),
+    ] {
+        let name = if extra.is_some() { format!("{study}-pan") } else { study.to_string() };
+        let out = tmp.path().join(&name);
+        let mut args = vec!["study", study, "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let o = aureole(&args);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies").join(&name);
+        let mut files: Vec<_> = std::fs::read_dir(&shipped).unwrap().map(|e| e.unwrap().file_name()).collect();
+        files.sort();
+        assert!(files.len() >= 2, "{name} ships its outputs");
+        for f in files {
+            let (a, b) = (std::fs::read(shipped.join(&f)).unwrap(), std::fs::read(out.join(&f)).unwrap());
+            assert!(a == b, "{name}/{} differs from the shipped file", f.to_string_lossy());
+        }
+        // A second run into the same directory refuses to overwrite.
+        let again = aureole(&args);
+        assert!(!again.status.success() && stderr(&again).contains("--force"), "{name} must not overwrite silently");
+    }
+}

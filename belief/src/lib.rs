@@ -20,8 +20,13 @@
 //! - float64; covariances stay symmetric positive semidefinite: the Joseph form is used for
 //!   covariance updates and the result is symmetrised; information-form inputs must be positive
 //!   definite (refused otherwise, never silently regularised).
-//! - Decompositions come from nalgebra (Cholesky, symmetric eigen), not hand-written code.
-//! - Bad shapes, non-finite values and non-positive noise are typed errors, not panics.
+//! - Decompositions come from nalgebra (Cholesky, symmetric eigen, SVD, QR), not hand-written
+//!   code; rank decisions (the quotients' spans) use one relative singular-value tolerance.
+//! - Bad shapes, non-finite values, non-positive noise, non-stochastic rows and weights
+//!   outside their domain are typed errors, not panics; bounds that need a contraction refuse
+//!   `ρ ≥ 1` rather than return a meaningless number.
+//! - Every Monte Carlo draw comes from a named, platform-independent stream ([`Normal`]), so
+//!   the witnesses are the same bytes on every machine.
 
 use nalgebra::{DMatrix, DVector};
 
