@@ -778,3 +778,31 @@ fn e6_independence_assumption_understates_its_risk() {
     assert!((r.independent_measured - r.independent_exact).abs() < se);
     assert!(r.independent_exact > 1.05 * r.independent_predicted && r.understatement > 0.05);
 }
+
+/// E5's double counting: one ray (noise 0.1) counted twenty times reports variance 0.004975,
+/// but the estimate it produces errs by far more than the correct single-ray posterior
+/// variance 1/11: the report understates the actual error about twentyfold.
+#[test]
+fn double_counting_one_ray_understates_the_error() {
+    let e = e5();
+    let correct = 1.0 / (1.0 + 1.0 / 0.1);
+    let (k, reported, actual) = *e.double_counting.last().unwrap();
+    assert_eq!(k, 20);
+    assert!((reported - e.variance_counted_twenty_times).abs() < 1e-15);
+    assert!(actual > correct && actual > 19.0 * reported, "reported {reported}, actual {actual}");
+    // Monte Carlo of that estimator confirms its actual error.
+    let mut normal = belief::Normal::new("tests/belief/double-counting");
+    let gain = 1.0 - reported;
+    let draws = 100_000;
+    let mse = (0..draws)
+        .map(|_| {
+            let x = normal.draw();
+            let o = x + 0.1f64.sqrt() * normal.draw();
+            (x - gain * o).powi(2)
+        })
+        .sum::<f64>()
+        / draws as f64;
+    assert!((mse - actual).abs() < 0.01 * actual, "{mse} vs {actual}");
+    // Counting it once is exact.
+    assert!((e.double_counting[0].1 - correct).abs() < 1e-15 && (e.double_counting[0].2 - correct).abs() < 1e-12);
+}

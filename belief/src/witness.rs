@@ -115,6 +115,12 @@ pub struct E5 {
     /// 0, the best causal point predictor (E[B] = 0) has MSE 1.
     pub teacher_mse: f64,
     pub causal_mse: f64,
+    /// Posterior task variance against the nuisance variance the state retained (0 = known,
+    /// 1 = deleted back to its prior): what deleting nuisance statistics costs.
+    pub nuisance_curve: Vec<(f64, f64)>,
+    /// One ray counted k = 1..=20 times as independent: (k, reported variance, actual MSE of
+    /// that posterior mean under the true single-observation model).
+    pub double_counting: Vec<(usize, f64, f64)>,
 }
 
 pub fn e5() -> E5 {
@@ -153,6 +159,22 @@ pub fn e5() -> E5 {
         first_query_value: query_value(&p, &w, &h1, 0.1),
         teacher_mse: teacher,
         causal_mse: causal,
+        nuisance_curve: (0..=20).map(|i| i as f64 / 20.0).map(|v| (v, task_var(v))).collect(),
+        double_counting: (1..=20)
+            .map(|k| {
+                // Reported: precision 1 + k / 0.1. Actual: the mean K o with K = (k/0.1)/(1 + k/0.1)
+                // errs by (1 - K) x - K e, whose variance is (1 - K)² + K² 0.1.
+                let reported = {
+                    let mut p = DMatrix::from_element(1, 1, 1.0);
+                    for _ in 0..k {
+                        p = after_query(&p, &DVector::from_element(1, 1.0), 0.1);
+                    }
+                    p[(0, 0)]
+                };
+                let gain = 1.0 - reported;
+                (k, reported, (1.0 - gain).powi(2) + gain * gain * 0.1)
+            })
+            .collect(),
     }
 }
 

@@ -77,7 +77,8 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
 }
 
 /// E5: nuisance state and query synergy (P4), double counting, and the causal future bit (P3),
-/// all exact. Writes e5.json and table.md.
+/// all exact. Writes e5.json, table.md, nuisance.csv, double-counting.csv, nuisance.png and
+/// double-counting.png.
 pub fn e5(a: WitnessArgs) -> Result<()> {
     let out = prepare(&a, "e5")?;
     let r = belief::witness::e5();
@@ -94,6 +95,39 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
         r.causal_mse
     );
     write(&out, "table.md", md.as_bytes())?;
+    let mut csv = String::from("nuisance_variance,task_variance\n");
+    for (v, t) in &r.nuisance_curve {
+        csv += &format!("{v},{t}\n");
+    }
+    write(&out, "nuisance.csv", csv.as_bytes())?;
+    let mut csv = String::from("copies,reported_variance,actual_mse\n");
+    for (k, rep, act) in &r.double_counting {
+        csv += &format!("{k},{rep},{act}\n");
+    }
+    write(&out, "double-counting.csv", csv.as_bytes())?;
+    figures::line_chart(
+        &out.join("nuisance.png"),
+        "E5: task variance after y = x1 + x2 + e vs the nuisance variance kept",
+        "nuisance variance retained in the state (0 = known, 1 = deleted)",
+        "posterior variance of x1",
+        &[Series { name: "Var(x1 | y)", points: r.nuisance_curve.clone(), color: figures::BLUE }],
+        None,
+        true,
+    )?;
+    let dc =
+        |f: &dyn Fn(&(usize, f64, f64)) -> f64| r.double_counting.iter().map(|x| (x.0 as f64, f(x).log10())).collect();
+    figures::line_chart(
+        &out.join("double-counting.png"),
+        "E5: one ray counted k times as independent evidence",
+        "times counted",
+        "log10 variance",
+        &[
+            Series { name: "reported posterior variance", points: dc(&|x| x.1), color: figures::RED },
+            Series { name: "actual MSE of that estimate", points: dc(&|x| x.2), color: figures::BLUE },
+        ],
+        None,
+        true,
+    )?;
     print!("{md}");
     Ok(())
 }
@@ -332,7 +366,7 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
 
 /// E6: two weak signals with correlated noise, updated jointly (correct), as if independent,
 /// and by the §15 decorrelated sequential update; predicted vs 150,000-draw measured risk.
-/// Writes e6.json, table.md, risk.png.
+/// Writes e6.json, table.md, risk.csv, risk.png.
 pub fn e6(a: WitnessArgs) -> Result<()> {
     let out = prepare(&a, "e6")?;
     let r = belief::witness::e6(150_000);
@@ -352,6 +386,16 @@ pub fn e6(a: WitnessArgs) -> Result<()> {
         100.0 * r.understatement
     );
     write(&out, "table.md", md.as_bytes())?;
+    let csv = format!(
+        "update,predicted_risk,measured_risk\ncorrect_joint,{},{}\nindependence_assumed,{},{}\ndecorrelated_sequential,{},{}\n",
+        r.correct_predicted,
+        r.correct_measured,
+        r.independent_predicted,
+        r.independent_measured,
+        r.decorrelated_predicted,
+        r.decorrelated_measured
+    );
+    write(&out, "risk.csv", csv.as_bytes())?;
     let est = |p: f64| figures::Estimate { mean: p, lo: p, hi: p };
     figures::interval_panels(
         &out.join("risk.png"),
