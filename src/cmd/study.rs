@@ -13,6 +13,39 @@ use crate::figures::{self, Marker, Series};
 
 #[derive(clap::Subcommand)]
 pub enum Study {
+    /// E1 (paper §29.1-29.2, P8): atlas persistence after a 500-frame diversion.
+    ///
+    /// A 64 x 160 atlas seen through a 64 x 48 viewport, 1/8 of visible cells observed per frame
+    /// (noise variance 0.0144), prior N(0.5, 0.09), lighting 0.72 then 1.18 on return, 24 visit +
+    /// 500 diversion + 24 return frames, 24 noise seeds. Frame, screen (previous frame only),
+    /// world (canonical memory) and versioned memories on shared masks and noise. Writes
+    /// summary.json, records.csv, table.md, return-mse.png, revisit.png. About a second.
+    E1(super::witness::AtlasArgs),
+    /// E2 (paper §29.1-29.2): E1 with a hidden material change; stale vs versioned memory.
+    ///
+    /// The material of columns 0..80 changes to 1 - a at diversion frame 250, unseen by every
+    /// method; the versioned memory receives the authoritative change event and resets those
+    /// cells, the stale world does not. Same outputs as E1.
+    E2(super::witness::AtlasArgs),
+    /// E3 (paper §29.2, P5): known-model sample allocation, exact and Monte Carlo.
+    E3(super::witness::WitnessArgs),
+    /// E4 (paper §19.1, §29.2, P9): task-weighted rank-four transform coding.
+    ///
+    /// Eq. 25's predicted distortion vs 100,000 draws through the optimal code, against the
+    /// W-blind code (leading eigenvectors of Σ) and 1,000 random orthonormal transforms, and the
+    /// distortion against rank. Writes e4.json, by-rank.csv, table.md, distortion.png.
+    E4(super::witness::WitnessArgs),
+    /// E5 (paper §29.2, P3/P4): nuisance state, query synergy, double counting, the future bit.
+    ///
+    /// All exact. Writes e5.json, table.md, nuisance.csv, double-counting.csv, nuisance.png and
+    /// double-counting.png.
+    E5(super::witness::WitnessArgs),
+    /// E6 (paper §15, §29.2): correlated weak signals, correct vs independence-assumed updates.
+    ///
+    /// Two weak signals of one scalar with correlated noise, assimilated jointly, as if
+    /// independent, and by the §15 decorrelated sequential update; predicted vs 150,000-draw
+    /// measured risk. Writes e6.json, risk.csv, table.md, risk.png.
+    E6(super::witness::WitnessArgs),
     E7(E7Args),
     E8(PhysicalArgs),
     E9(PhysicalArgs),
@@ -55,27 +88,6 @@ pub enum Study {
     /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
     /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
     Cf(HeadStudyArgs),
-    /// E1 (paper §29.1-29.2, P8): atlas persistence after a 500-frame diversion.
-    ///
-    /// A 64 x 160 atlas seen through a 64 x 48 viewport, 1/8 of visible cells observed per frame
-    /// (noise variance 0.0144), prior N(0.5, 0.09), lighting 0.72 then 1.18 on return, 24 visit +
-    /// 500 diversion + 24 return frames, 24 noise seeds. Frame, screen (previous frame only),
-    /// world (canonical memory) and versioned memories on shared masks and noise. Writes
-    /// summary.json, records.csv, table.md, return-mse.png, revisit.png. About a second.
-    E1(super::witness::AtlasArgs),
-    /// E2 (paper §29.1-29.2): E1 with a hidden material change during the diversion; the
-    /// versioned memory receives the authoritative change event, the stale world does not.
-    E2(super::witness::AtlasArgs),
-    /// E3 (paper §29.2, P5): known-model sample allocation, exact and Monte Carlo.
-    E3(super::witness::WitnessArgs),
-    /// E4 (paper §19.1, §29.2, P9): task-weighted rank-four transform coding, exact vs 100,000
-    /// draws, against the W-blind code and random transforms.
-    E4(super::witness::WitnessArgs),
-    /// E5 (paper §29.2, P3/P4): nuisance state, query synergy, double counting, the future bit.
-    E5(super::witness::WitnessArgs),
-    /// E6 (paper §15, §29.2): correlated weak signals: correct, independence-assumed and
-    /// decorrelated updates, predicted vs 150,000-draw measured risk.
-    E6(super::witness::WitnessArgs),
 }
 
 #[derive(clap::Args)]

@@ -138,7 +138,8 @@ pub struct AtlasArgs {
     #[command(flatten)]
     witness: WitnessArgs,
     /// Pan the visit camera over columns 0..23 instead of holding it (the return's low columns
-    /// are then seen in few visit frames: the thin-evidence variant).
+    /// are then seen in few visit frames: the thin-evidence variant). Default output:
+    /// studies/e1-pan or studies/e2-pan.
     #[arg(long)]
     pan: bool,
 }
