@@ -30,6 +30,11 @@ fn write(out: &Path, file: &str, bytes: &[u8]) -> Result<()> {
     Ok(datagen::tensorfile::write_atomic(&out.join(file), bytes, true)?)
 }
 
+/// A witness figure: a line chart in `out`, no marker, replacing an earlier one.
+fn chart(out: &Path, file: &str, title: &str, x: &str, y: &str, series: &[Series]) -> Result<()> {
+    figures::line_chart(&out.join(file), title, x, y, series, None, true)
+}
+
 /// E3 (P5): known-model sample allocation. Twelve independent coordinates (prior variances
 /// 0.6..1.4, noise 0.25, weights 24, 12, 6, 3, 0.15 x 8), 36 equal-cost queries: uniform,
 /// uncertainty-only and future-loss greedy allocations, exact expected losses, and a 2,000-draw
@@ -38,11 +43,22 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
     let out = prepare(&a, "e3")?;
     let r = belief::witness::e3(2000);
     write(&out, "e3.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
-    let mut csv = String::from("queries,uniform,uncertainty_only,future_loss\n");
-    for k in 0..=r.budget {
-        csv += &format!("{k},{},{},{}\n", r.uniform_curve[k], r.uncertainty_curve[k], r.future_loss_curve[k]);
+    #[derive(serde::Serialize)]
+    struct Row {
+        queries: usize,
+        uniform: f64,
+        uncertainty_only: f64,
+        future_loss: f64,
     }
-    write(&out, "curves.csv", csv.as_bytes())?;
+    let rows: Vec<Row> = (0..=r.budget)
+        .map(|k| Row {
+            queries: k,
+            uniform: r.uniform_curve[k],
+            uncertainty_only: r.uncertainty_curve[k],
+            future_loss: r.future_loss_curve[k],
+        })
+        .collect();
+    super::write_csv(&out.join("curves.csv"), &rows)?;
     let md = format!(
         "E3 (P5), 36 equal-cost scalar queries.\n\n| policy | allocation | expected loss | paper |\n|---|---|---|---|\n| uniform | {:?} | {:.6} | 3.415583 |\n| uncertainty only | {:?} | {:.6} | 3.415583 (\"both allocate three per coordinate\") |\n| future-loss greedy | {:?} | {:.6} | 1.584705 |\n\nReduction vs uniform: {:.2}% (paper 53.60%). Monte Carlo ({} draws) of the greedy policy: mean {:.6}, 95% CI [{:.6}, {:.6}] (paper 1.560422 [1.516022, 1.604822] with its own draws).\n",
         r.uniform_allocation,
@@ -59,8 +75,9 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
     );
     write(&out, "table.md", md.as_bytes())?;
     let pts = |c: &[f64]| c.iter().enumerate().map(|(k, &v)| (k as f64, v.log10())).collect();
-    figures::line_chart(
-        &out.join("loss.png"),
+    chart(
+        &out,
+        "loss.png",
         "E3 (Figure 5): expected future loss vs queries",
         "queries",
         "log10 expected loss",
@@ -69,8 +86,6 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
             Series { name: "uncertainty only", points: pts(&r.uncertainty_curve), color: figures::ORANGE },
             Series { name: "future-loss greedy (P5)", points: pts(&r.future_loss_curve), color: figures::BLUE },
         ],
-        None,
-        true,
     )?;
     print!("{md}");
     Ok(())
@@ -95,29 +110,42 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
         r.causal_mse
     );
     write(&out, "table.md", md.as_bytes())?;
-    let mut csv = String::from("nuisance_variance,task_variance\n");
-    for (v, t) in &r.nuisance_curve {
-        csv += &format!("{v},{t}\n");
+    #[derive(serde::Serialize)]
+    struct Nuisance {
+        nuisance_variance: f64,
+        task_variance: f64,
     }
-    write(&out, "nuisance.csv", csv.as_bytes())?;
-    let mut csv = String::from("copies,reported_variance,actual_mse\n");
-    for (k, rep, act) in &r.double_counting {
-        csv += &format!("{k},{rep},{act}\n");
+    #[derive(serde::Serialize)]
+    struct Counted {
+        copies: usize,
+        reported_variance: f64,
+        actual_mse: f64,
     }
-    write(&out, "double-counting.csv", csv.as_bytes())?;
-    figures::line_chart(
-        &out.join("nuisance.png"),
+    let rows: Vec<Nuisance> = r
+        .nuisance_curve
+        .iter()
+        .map(|&(nuisance_variance, task_variance)| Nuisance { nuisance_variance, task_variance })
+        .collect();
+    super::write_csv(&out.join("nuisance.csv"), &rows)?;
+    let rows: Vec<Counted> = r
+        .double_counting
+        .iter()
+        .map(|&(copies, reported_variance, actual_mse)| Counted { copies, reported_variance, actual_mse })
+        .collect();
+    super::write_csv(&out.join("double-counting.csv"), &rows)?;
+    chart(
+        &out,
+        "nuisance.png",
         "E5: task variance after y = x1 + x2 + e vs the nuisance variance kept",
         "nuisance variance retained in the state (0 = known, 1 = deleted)",
         "posterior variance of x1",
         &[Series { name: "Var(x1 | y)", points: r.nuisance_curve.clone(), color: figures::BLUE }],
-        None,
-        true,
     )?;
     let dc =
         |f: &dyn Fn(&(usize, f64, f64)) -> f64| r.double_counting.iter().map(|x| (x.0 as f64, f(x).log10())).collect();
-    figures::line_chart(
-        &out.join("double-counting.png"),
+    chart(
+        &out,
+        "double-counting.png",
         "E5: one ray counted k times as independent evidence",
         "times counted",
         "log10 variance",
@@ -125,8 +153,6 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
             Series { name: "reported posterior variance", points: dc(&|x| x.1), color: figures::RED },
             Series { name: "actual MSE of that estimate", points: dc(&|x| x.2), color: figures::BLUE },
         ],
-        None,
-        true,
     )?;
     print!("{md}");
     Ok(())
@@ -299,14 +325,13 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         .zip(colors)
         .map(|((m, points), color)| Series { name: m.name(), points, color })
         .collect();
-    figures::line_chart(
-        &out.join("return-mse.png"),
+    chart(
+        &out,
+        "return-mse.png",
         if changed { "E2 (Figure 4): changed-material revisit" } else { "E1 (Figure 3): static-material revisit" },
         "return frame",
         "log10 output MSE (mean over seeds)",
         &series,
-        None,
-        true,
     )?;
     let revisit = &runs[0].1;
     let tile = |v: &[f64]| {
@@ -328,11 +353,19 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
     let out = prepare(&a, "e4")?;
     let r = belief::witness::e4(100_000, 1000);
     write(&out, "e4.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
-    let mut csv = String::from("rank,optimal,unweighted,random_mean\n");
-    for (k, o, u, m) in &r.by_rank {
-        csv += &format!("{k},{o},{u},{m}\n");
+    #[derive(serde::Serialize)]
+    struct Row {
+        rank: usize,
+        optimal: f64,
+        unweighted: f64,
+        random_mean: f64,
     }
-    write(&out, "by-rank.csv", csv.as_bytes())?;
+    let rows: Vec<Row> = r
+        .by_rank
+        .iter()
+        .map(|&(rank, optimal, unweighted, random_mean)| Row { rank, optimal, unweighted, random_mean })
+        .collect();
+    super::write_csv(&out.join("by-rank.csv"), &rows)?;
     let md = format!(
         "E4 (P9), rank {}, {} draws (our source: the paper does not print its Σ and W).\n\n| code | predicted weighted distortion | measured | paper |\n|---|---|---|---|\n| optimal (leading eigenvectors of K) | {:.6} | {:.6} | 1.243035 / 1.241154 (its own source) |\n| W-blind (leading eigenvectors of Σ) | {:.6} | {:.6} | |\n| {} random orthonormal transforms: min / mean / max | {:.6} / {:.6} / {:.6} | | |\n",
         r.rank,
@@ -348,8 +381,9 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
     );
     write(&out, "table.md", md.as_bytes())?;
     let pts = |f: &dyn Fn(&(usize, f64, f64, f64)) -> f64| r.by_rank.iter().map(|x| (x.0 as f64, f(x))).collect();
-    figures::line_chart(
-        &out.join("distortion.png"),
+    chart(
+        &out,
+        "distortion.png",
         "E4 (Figure 6): weighted distortion vs rank",
         "rank r",
         "expected W-weighted error",
@@ -358,8 +392,6 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
             Series { name: "W-blind (PCA of Σ)", points: pts(&|x| x.2), color: figures::ORANGE },
             Series { name: "optimal, eq. 25", points: pts(&|x| x.1), color: figures::BLUE },
         ],
-        None,
-        true,
     )?;
     print!("{md}");
     Ok(())
@@ -387,16 +419,26 @@ pub fn e6(a: WitnessArgs) -> Result<()> {
         100.0 * r.understatement
     );
     write(&out, "table.md", md.as_bytes())?;
-    let csv = format!(
-        "update,predicted_risk,measured_risk\ncorrect_joint,{},{}\nindependence_assumed,{},{}\ndecorrelated_sequential,{},{}\n",
-        r.correct_predicted,
-        r.correct_measured,
-        r.independent_predicted,
-        r.independent_measured,
-        r.decorrelated_predicted,
-        r.decorrelated_measured
-    );
-    write(&out, "risk.csv", csv.as_bytes())?;
+    #[derive(serde::Serialize)]
+    struct Row {
+        update: &'static str,
+        predicted_risk: f64,
+        measured_risk: f64,
+    }
+    let rows = [
+        Row { update: "correct_joint", predicted_risk: r.correct_predicted, measured_risk: r.correct_measured },
+        Row {
+            update: "independence_assumed",
+            predicted_risk: r.independent_predicted,
+            measured_risk: r.independent_measured,
+        },
+        Row {
+            update: "decorrelated_sequential",
+            predicted_risk: r.decorrelated_predicted,
+            measured_risk: r.decorrelated_measured,
+        },
+    ];
+    super::write_csv(&out.join("risk.csv"), &rows)?;
     let est = |p: f64| figures::Estimate { mean: p, lo: p, hi: p };
     figures::interval_panels(
         &out.join("risk.png"),
