@@ -204,8 +204,17 @@ pub struct E4 {
     /// Exact distortion of random orthonormal rank-r transforms: min, mean, max.
     pub random: (f64, f64, f64),
     pub random_transforms: usize,
-    /// Distortion against rank 0..=d: optimal, unweighted, mean random.
-    pub by_rank: Vec<(usize, f64, f64, f64)>,
+    /// Distortion against rank 0..=d.
+    pub by_rank: Vec<RankDistortion>,
+}
+
+/// Expected weighted distortion of the three codes at one rank.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RankDistortion {
+    pub rank: usize,
+    pub optimal: f64,
+    pub unweighted: f64,
+    pub random_mean: f64,
 }
 
 /// A random orthonormal d x r basis: Gram-Schmidt (QR) of a Gaussian matrix.
@@ -246,7 +255,12 @@ pub fn e4(draws: usize, transforms: usize) -> E4 {
     let by_rank = (0..=d)
         .map(|r| {
             let rs = if r == 0 { vec![src.k.trace()] } else { random_at(&mut normal, r) };
-            (r, src.optimal_distortion(r), src.distortion(&blind(r)), rs.iter().sum::<f64>() / rs.len() as f64)
+            RankDistortion {
+                rank: r,
+                optimal: src.optimal_distortion(r),
+                unweighted: src.distortion(&blind(r)),
+                random_mean: rs.iter().sum::<f64>() / rs.len() as f64,
+            }
         })
         .collect();
     E4 {

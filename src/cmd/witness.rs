@@ -353,19 +353,7 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
     let out = prepare(&a, "e4")?;
     let r = belief::witness::e4(100_000, 1000);
     write(&out, "e4.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
-    #[derive(serde::Serialize)]
-    struct Row {
-        rank: usize,
-        optimal: f64,
-        unweighted: f64,
-        random_mean: f64,
-    }
-    let rows: Vec<Row> = r
-        .by_rank
-        .iter()
-        .map(|&(rank, optimal, unweighted, random_mean)| Row { rank, optimal, unweighted, random_mean })
-        .collect();
-    super::write_csv(&out.join("by-rank.csv"), &rows)?;
+    super::write_csv(&out.join("by-rank.csv"), &r.by_rank)?;
     let md = format!(
         "E4 (P9), rank {}, {} draws (our source: the paper does not print its Σ and W).\n\n| code | predicted weighted distortion | measured | paper |\n|---|---|---|---|\n| optimal (leading eigenvectors of K) | {:.6} | {:.6} | 1.243035 / 1.241154 (its own source) |\n| W-blind (leading eigenvectors of Σ) | {:.6} | {:.6} | |\n| {} random orthonormal transforms: min / mean / max | {:.6} / {:.6} / {:.6} | | |\n",
         r.rank,
@@ -380,7 +368,8 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
         r.random.2
     );
     write(&out, "table.md", md.as_bytes())?;
-    let pts = |f: &dyn Fn(&(usize, f64, f64, f64)) -> f64| r.by_rank.iter().map(|x| (x.0 as f64, f(x))).collect();
+    let pts =
+        |f: fn(&belief::witness::RankDistortion) -> f64| r.by_rank.iter().map(|x| (x.rank as f64, f(x))).collect();
     chart(
         &out,
         "distortion.png",
@@ -388,9 +377,9 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
         "rank r",
         "expected W-weighted error",
         &[
-            Series { name: "random transforms (mean)", points: pts(&|x| x.3), color: figures::GREY },
-            Series { name: "W-blind (PCA of Σ)", points: pts(&|x| x.2), color: figures::ORANGE },
-            Series { name: "optimal, eq. 25", points: pts(&|x| x.1), color: figures::BLUE },
+            Series { name: "random transforms (mean)", points: pts(|x| x.random_mean), color: figures::GREY },
+            Series { name: "W-blind (PCA of Σ)", points: pts(|x| x.unweighted), color: figures::ORANGE },
+            Series { name: "optimal, eq. 25", points: pts(|x| x.optimal), color: figures::BLUE },
         ],
     )?;
     print!("{md}");
