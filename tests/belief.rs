@@ -189,26 +189,28 @@ fn p1_quotient_is_the_coarsest_recursive_predictive_statistic() {
     let span = model.test_span();
     let all_tests = tests(&model, 4);
     // Independent check of the span: the rank of every test vector up to length 4.
-    let stacked = DMatrix::from_columns(&all_tests.iter().map(|t| model.test_vector(t)).collect::<Vec<_>>());
+    let stacked = DMatrix::from_columns(&all_tests.iter().map(|t| model.test_vector(t).unwrap()).collect::<Vec<_>>());
     assert_eq!(belief::orthonormal_span(&stacked, 1e-10).ncols(), span.ncols());
     assert_eq!(span.ncols(), 3, "states 2 and 3 are indistinguishable");
     let hs: Vec<_> = (0..=3).flat_map(|l| histories(&model, l)).collect();
-    let posts: Vec<DVector<f64>> = hs.iter().map(|h| model.posterior(h).unwrap()).collect();
+    let posts: Vec<DVector<f64>> = hs.iter().map(|h| model.posterior(h).unwrap().unwrap()).collect();
     let brute: Vec<DVector<f64>> = posts
         .iter()
-        .map(|b| DVector::from_iterator(all_tests.len(), all_tests.iter().map(|t| model.predict(b, t))))
+        .map(|b| DVector::from_iterator(all_tests.len(), all_tests.iter().map(|t| model.predict(b, t).unwrap())))
         .collect();
     let by_predictions = partition(&brute);
-    let by_quotient = partition(&posts.iter().map(|b| model.class(&span, b)).collect::<Vec<_>>());
+    let by_quotient = partition(&posts.iter().map(|b| model.class(&span, b).unwrap()).collect::<Vec<_>>());
     assert_eq!(by_predictions, by_quotient, "the quotient is exactly predictive equivalence");
     // Coarser than the posterior: a start that splits {2, 3} differently is a different
     // posterior with the same class, and agrees with this one on every test after every history.
     let other = p1_model([0.4, 0.1, 0.1, 0.4]);
     assert!((&model.prior - &other.prior).amax() > 0.1);
     for h in &hs {
-        let (a, b) = (model.posterior(h).unwrap(), other.posterior(h).unwrap());
-        assert!((model.class(&span, &a) - model.class(&span, &b)).amax() < 1e-12);
-        assert!(all_tests.iter().all(|t| (model.predict(&a, t) - model.predict(&b, t)).abs() < 1e-12));
+        let (a, b) = (model.posterior(h).unwrap().unwrap(), other.posterior(h).unwrap().unwrap());
+        assert!((model.class(&span, &a).unwrap() - model.class(&span, &b).unwrap()).amax() < 1e-12);
+        assert!(
+            all_tests.iter().all(|t| (model.predict(&a, t).unwrap() - model.predict(&b, t).unwrap()).abs() < 1e-12)
+        );
     }
     // Recursive: equal classes stay equal after the same feasible extension.
     let mut pairs = 0;
@@ -219,11 +221,11 @@ fn p1_quotient_is_the_coarsest_recursive_predictive_statistic() {
             }
             for u in 0..model.actions() {
                 for o in 0..model.outcomes() {
-                    let (a, b) = (model.condition(&posts[i], u, o), model.condition(&posts[j], u, o));
+                    let (a, b) = (model.condition(&posts[i], u, o).unwrap(), model.condition(&posts[j], u, o).unwrap());
                     assert_eq!(a.is_some(), b.is_some());
                     if let (Some((a, pa)), Some((b, pb))) = (a, b) {
                         assert!((pa - pb).abs() < 1e-12);
-                        assert!((model.class(&span, &a) - model.class(&span, &b)).amax() < 1e-9);
+                        assert!((model.class(&span, &a).unwrap() - model.class(&span, &b).unwrap()).amax() < 1e-9);
                         pairs += 1;
                     }
                 }
@@ -237,7 +239,7 @@ fn p1_quotient_is_the_coarsest_recursive_predictive_statistic() {
     // not sufficient: histories agreeing on it differ in the class (and on action 1's future).
     let one_step = [vec![(0, 0)], vec![(0, 1)]];
     let key = |b: &DVector<f64>, ts: &[Vec<(usize, usize)>]| {
-        DVector::from_iterator(ts.len(), ts.iter().map(|t| model.predict(b, t)))
+        DVector::from_iterator(ts.len(), ts.iter().map(|t| model.predict(b, t).unwrap()))
     };
     let by_output = partition(&posts.iter().map(|b| key(b, &one_step)).collect::<Vec<_>>());
     let confused = (0..hs.len())
@@ -317,12 +319,12 @@ fn p2_quotient_filters_exactly_and_is_minimal() {
         let mut full =
             Gaussian::new(DVector::from_fn(6, |_, _| rng.range(-1.0, 1.0)), random_spd(&mut rng, 6)).unwrap();
         let mut small = quo.belief(&full).unwrap();
-        let (cz, hz) = (quo.rows(&c), quo.rows(&h));
+        let (cz, hz) = (quo.rows(&c).unwrap(), quo.rows(&h).unwrap());
         let r = DMatrix::identity(2, 2) * 0.3;
         for _ in 0..10 {
             let u = rng.below(2) as usize;
             full = full.predict(&fam.a[u], &fam.b[u], &fam.q[u]).unwrap();
-            let (az, bz, qz) = quo.dynamics(&fam.a[u], &fam.b[u], &fam.q[u]);
+            let (az, bz, qz) = quo.dynamics(&fam.a[u], &fam.b[u], &fam.q[u]).unwrap();
             small = small.predict(&az, &bz, &qz).unwrap();
             for (rows, rz) in [(&c, &cz), (&h, &hz)] {
                 assert!((rows * &full.m - rz * &small.m).amax() < 1e-9, "trial {trial}: predicted means");
@@ -451,15 +453,15 @@ fn p8_persistence_requirement_and_floor() {
         for _ in 0..n {
             p = after_query(&p, &DVector::from_element(1, 1.0), s2);
         }
-        assert!((p[(0, 0)] - persistence_variance(p0, s2, n)).abs() < 1e-12);
+        assert!((p[(0, 0)] - persistence_variance(p0, s2, n).unwrap()).abs() < 1e-12);
         let eps = rng.range(0.001, 1.0) * p0;
         let k = required_observations(p0, s2, eps).unwrap();
-        assert!(persistence_variance(p0, s2, k) <= eps);
-        assert!(k == 0 || persistence_variance(p0, s2, k - 1) > eps, "minimal");
+        assert!(persistence_variance(p0, s2, k).unwrap() <= eps);
+        assert!(k == 0 || persistence_variance(p0, s2, k - 1).unwrap() > eps, "minimal");
         let old = rng.below(2 * k + 2);
         assert_eq!(still_required(p0, s2, eps, old).unwrap(), k.saturating_sub(old));
         // Discarding the older half of n observations leaves a larger variance.
-        assert!(persistence_variance(p0, s2, n / 2) >= persistence_variance(p0, s2, n));
+        assert!(persistence_variance(p0, s2, n / 2).unwrap() >= persistence_variance(p0, s2, n).unwrap());
     }
     // Exact integer boundary: p0 = 1, σ² = 1, ε = 1/4 needs exactly 3.
     assert_eq!(required_observations(1.0, 1.0, 0.25).unwrap(), 3);
@@ -468,13 +470,15 @@ fn p8_persistence_requirement_and_floor() {
     // however many observations came before (checked with the filter's predict step).
     let (q, g) = (0.01, 30);
     for n in [0, 10, 1_000, 1_000_000] {
-        let mut b =
-            Gaussian::new(DVector::zeros(1), DMatrix::from_element(1, 1, persistence_variance(0.09, 0.0144, n)))
-                .unwrap();
+        let mut b = Gaussian::new(
+            DVector::zeros(1),
+            DMatrix::from_element(1, 1, persistence_variance(0.09, 0.0144, n).unwrap()),
+        )
+        .unwrap();
         for _ in 0..g {
             b = b.predict(&DMatrix::identity(1, 1), &DVector::zeros(1), &DMatrix::from_element(1, 1, q)).unwrap();
         }
-        assert!((b.p[(0, 0)] - after_gap(persistence_variance(0.09, 0.0144, n), q, g)).abs() < 1e-12);
+        assert!((b.p[(0, 0)] - after_gap(persistence_variance(0.09, 0.0144, n).unwrap(), q, g).unwrap()).abs() < 1e-12);
         assert!(b.p[(0, 0)] >= g as f64 * q);
     }
 }
@@ -488,11 +492,8 @@ fn eq21_update_interval_minimises_the_age_cost() {
     let mut rng = SceneRng::new("tests/belief/eq21", Stream::Labels);
     for _ in 0..50 {
         let (w, q, p0) = (random_spd(&mut rng, 3), random_spd(&mut rng, 3) * 0.01, random_spd(&mut rng, 3));
-        let rule = UpdateInterval {
-            cost: rng.range(0.1, 5.0),
-            lambda: rng.range(0.1, 3.0),
-            alpha: UpdateInterval::alpha(&w, &q),
-        };
+        let (refresh_cost, lambda) = (rng.range(0.1, 5.0), rng.range(0.1, 3.0));
+        let rule = UpdateInterval::new(refresh_cost, lambda, UpdateInterval::alpha(&w, &q)).unwrap();
         let star = rule.optimum().unwrap();
         let grid_best = (1..20_000)
             .map(|i| i as f64 * star * 4.0 / 20_000.0)
@@ -504,24 +505,24 @@ fn eq21_update_interval_minimises_the_age_cost() {
         let steps = 1000;
         let mut cost = 0.0;
         for _ in 0..200 {
-            cost += rule.cost;
+            cost += refresh_cost;
             for s in 0..steps {
                 let age = (s as f64 + 0.5) * delta / steps as f64;
-                cost += rule.lambda * (&w * (&p0 + &q * age)).trace() * delta / steps as f64;
+                cost += lambda * (&w * (&p0 + &q * age)).trace() * delta / steps as f64;
             }
         }
         let per_time = cost / (200.0 * delta);
-        let predicted = rule.objective(delta) + rule.lambda * (&w * &p0).trace();
+        let predicted = rule.objective(delta) + lambda * (&w * &p0).trace();
         assert!((per_time - predicted).abs() < 1e-9 * predicted.abs().max(1.0), "{per_time} vs {predicted}");
         let (tick, deadline) = (star / rng.range(1.5, 6.0), star * rng.range(0.5, 3.0));
-        let legal = rule.legal_optimum(tick, deadline).unwrap();
+        let legal = rule.legal_optimum(tick, deadline).unwrap().unwrap();
         let brute = (1..=((deadline / tick).floor().max(1.0) as usize))
             .map(|k| k as f64 * tick)
             .min_by(|a, b| rule.objective(*a).total_cmp(&rule.objective(*b)))
             .unwrap();
         assert!((rule.objective(legal) - rule.objective(brute)).abs() < 1e-12);
     }
-    assert_eq!(UpdateInterval { cost: 1.0, lambda: 1.0, alpha: 0.0 }.optimum(), None);
+    assert_eq!(UpdateInterval::new(1.0, 1.0, 0.0).unwrap().optimum(), None);
 }
 
 /// §15: updating with the decorrelated added channel after the base channel equals the joint
@@ -580,10 +581,10 @@ fn p9_transform_coding_optimum_is_the_trailing_spectrum() {
         .unwrap();
         for r in 0..=d {
             let u = src.optimal_basis(r);
-            assert!((src.distortion(&u) - src.optimal_distortion(r)).abs() < 1e-9, "trial {trial} r {r}");
+            assert!((src.distortion(&u).unwrap() - src.optimal_distortion(r)).abs() < 1e-9, "trial {trial} r {r}");
             for _ in 0..50 {
                 let g = DMatrix::from_fn(d, r.max(1), |_, _| rng.range(-1.0, 1.0)).qr().q().columns(0, r).into_owned();
-                assert!(src.distortion(&g) >= src.optimal_distortion(r) - 1e-9);
+                assert!(src.distortion(&g).unwrap() >= src.optimal_distortion(r) - 1e-9);
             }
         }
         assert!(src.optimal_distortion(d).abs() < 1e-9);
@@ -593,13 +594,13 @@ fn p9_transform_coding_optimum_is_the_trailing_spectrum() {
         let errs: Vec<f64> = (0..draws)
             .map(|_| {
                 let s = normal.gaussian(&src.m, &src.sigma_half);
-                let e = &s - src.reconstruct(&u, &s);
+                let e = &s - src.reconstruct(&u, &s).unwrap();
                 (e.transpose() * &src.w * &e)[(0, 0)]
             })
             .collect();
         let mean = errs.iter().sum::<f64>() / draws as f64;
         let sd = (errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (draws - 1) as f64).sqrt();
-        assert!((mean - src.distortion(&u)).abs() < 4.0 * sd / (draws as f64).sqrt(), "trial {trial}");
+        assert!((mean - src.distortion(&u).unwrap()).abs() < 4.0 * sd / (draws as f64).sqrt(), "trial {trial}");
     }
     let bad = DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 0.0]));
     assert!(Source::new(DVector::zeros(2), &bad, &DMatrix::identity(2, 2)).is_err(), "Σ must be positive definite");
@@ -805,4 +806,41 @@ fn double_counting_one_ray_understates_the_error() {
     assert!((mse - actual).abs() < 0.01 * actual, "{mse} vs {actual}");
     // Counting it once is exact.
     assert!((e.double_counting[0].1 - correct).abs() < 1e-15 && (e.double_counting[0].2 - correct).abs() < 1e-12);
+}
+
+/// Every belief-layer constructor and operation refuses bad input with a typed error.
+#[test]
+fn belief_layer_bad_inputs_are_typed_errors() {
+    use belief::evidence::{UpdateInterval, after_gap, decorrelate, persistence_variance, required_observations};
+    let model = p1_model([0.25; 4]);
+    assert!(matches!(model.condition(&model.prior, 7, 0), Err(BeliefError::Parameter(_))));
+    assert!(matches!(model.predict(&DVector::zeros(3), &[]), Err(BeliefError::Shape(_))));
+    assert!(model.posterior(&[(0, 5)]).is_err() && model.test_vector(&[(3, 0)]).is_err());
+    let id = DMatrix::identity(2, 2);
+    let fam =
+        belief::closure::LinearFamily::new(vec![id.clone()], vec![DVector::zeros(2)], vec![id.clone()], id.clone());
+    let quo = fam.unwrap().quotient();
+    assert!(quo.dynamics(&DMatrix::identity(3, 3), &DVector::zeros(2), &id).is_err());
+    assert!(quo.rows(&DMatrix::zeros(1, 3)).is_err());
+    let nan = DMatrix::from_element(2, 2, f64::NAN);
+    assert!(
+        belief::closure::LinearFamily::new(vec![nan], vec![DVector::zeros(2)], vec![id.clone()], id.clone()).is_err()
+    );
+    let src = belief::coding::Source::new(DVector::zeros(2), &id, &id).unwrap();
+    assert!(
+        matches!(src.distortion(&DMatrix::from_element(2, 1, 1.0)), Err(BeliefError::Parameter(_))),
+        "not orthonormal"
+    );
+    assert!(src.reconstruct(&DMatrix::identity(3, 1), &DVector::zeros(3)).is_err());
+    assert!(belief::coding::Source::new(DVector::zeros(2), &id, &(-&id)).is_err(), "W must be PSD");
+    assert!(persistence_variance(0.0, 1.0, 3).is_err() && persistence_variance(1.0, f64::INFINITY, 3).is_err());
+    assert!(required_observations(1.0, 1.0, -0.5).is_err() && after_gap(-1.0, 0.1, 3).is_err());
+    assert!(UpdateInterval::new(0.0, 1.0, 1.0).is_err() && UpdateInterval::new(1.0, 1.0, -1.0).is_err());
+    assert!(UpdateInterval::new(1.0, 1.0, 1.0).unwrap().legal_optimum(0.0, 1.0).is_err());
+    let one = DMatrix::identity(1, 1);
+    let v = DVector::zeros(1);
+    assert!(decorrelate(&v, &one, &id, &v, &one, &one, &one).is_err(), "R_oo of the wrong size");
+    assert!(belief::residual::future_metric(&[]).is_err());
+    assert!(belief::optics::area_mixture(&[]).is_err());
+    assert!(belief::contraction::state_bound(f64::NAN, 0.0, &[]).is_err());
 }

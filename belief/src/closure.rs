@@ -72,22 +72,38 @@ impl Quotient {
     pub fn dim(&self) -> usize {
         self.u.ncols()
     }
+    fn check(&self, what: &str, len: usize) -> Result<(), BeliefError> {
+        if len != self.u.nrows() {
+            return Err(BeliefError::Shape(format!(
+                "{what} acts on {len} coordinates, the family's state has {}",
+                self.u.nrows()
+            )));
+        }
+        Ok(())
+    }
     /// Eq. 6 for one action: `(Uᵀ A U, Uᵀ b, Uᵀ Q U)`.
     pub fn dynamics(
         &self,
         a: &DMatrix<f64>,
         b: &DVector<f64>,
         q: &DMatrix<f64>,
-    ) -> (DMatrix<f64>, DVector<f64>, DMatrix<f64>) {
+    ) -> Result<(DMatrix<f64>, DVector<f64>, DMatrix<f64>), BeliefError> {
+        for (what, rows, cols) in [("A", a.nrows(), a.ncols()), ("Q", q.nrows(), q.ncols())] {
+            self.check(what, rows)?;
+            self.check(what, cols)?;
+        }
+        self.check("b", b.len())?;
         let ut = self.u.transpose();
-        (&ut * a * &self.u, &ut * b, &ut * q * &self.u)
+        Ok((&ut * a * &self.u, &ut * b, &ut * q * &self.u))
     }
     /// A channel's rows in quotient coordinates: `C U`.
-    pub fn rows(&self, c: &DMatrix<f64>) -> DMatrix<f64> {
-        c * &self.u
+    pub fn rows(&self, c: &DMatrix<f64>) -> Result<DMatrix<f64>, BeliefError> {
+        self.check("the channel", c.ncols())?;
+        Ok(c * &self.u)
     }
     /// A belief over `x` as a belief over `z = Uᵀ x`.
     pub fn belief(&self, g: &Gaussian) -> Result<Gaussian, BeliefError> {
+        self.check("the belief", g.m.len())?;
         let ut = self.u.transpose();
         Gaussian::new(&ut * &g.m, &ut * &g.p * &self.u)
     }

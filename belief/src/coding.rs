@@ -66,14 +66,35 @@ impl Source {
         self.spectrum().0.iter().skip(r).sum()
     }
 
+    /// Refuses a basis of the wrong height or with non-orthonormal columns (eq. 25 and the
+    /// reconstruction both assume `Uᵀ U = I`).
+    fn check_basis(&self, u: &DMatrix<f64>) -> Result<(), BeliefError> {
+        if u.nrows() != self.m.len() {
+            return Err(BeliefError::Shape(format!(
+                "a basis of height {} for a {}-dimensional source",
+                u.nrows(),
+                self.m.len()
+            )));
+        }
+        if (u.transpose() * u - DMatrix::identity(u.ncols(), u.ncols())).amax() > 1e-9 {
+            return Err(BeliefError::Parameter("the basis columns are not orthonormal".into()));
+        }
+        Ok(())
+    }
+
     /// Expected weighted error of any orthonormal basis `U`: `tr K - tr(Uᵀ K U)`.
-    pub fn distortion(&self, u: &DMatrix<f64>) -> f64 {
-        self.k.trace() - (u.transpose() * &self.k * u).trace()
+    pub fn distortion(&self, u: &DMatrix<f64>) -> Result<f64, BeliefError> {
+        self.check_basis(u)?;
+        Ok(self.k.trace() - (u.transpose() * &self.k * u).trace())
     }
 
     /// Encode (`Uᵀ e`) and decode in one step: `ŝ = m + Σ^{1/2} U Uᵀ Σ^{-1/2} (s - m)`.
-    pub fn reconstruct(&self, u: &DMatrix<f64>, s: &DVector<f64>) -> DVector<f64> {
+    pub fn reconstruct(&self, u: &DMatrix<f64>, s: &DVector<f64>) -> Result<DVector<f64>, BeliefError> {
+        self.check_basis(u)?;
+        if s.len() != self.m.len() {
+            return Err(BeliefError::Shape(format!("a {}-vector for a {}-dimensional source", s.len(), self.m.len())));
+        }
         let e = &self.sigma_half_inv * (s - &self.m);
-        &self.m + &self.sigma_half * (u * (u.transpose() * e))
+        Ok(&self.m + &self.sigma_half * (u * (u.transpose() * e)))
     }
 }

@@ -25,23 +25,33 @@ pub fn pooled_covariance(lambda0: &DMatrix<f64>, groups: &[&DMatrix<f64>]) -> Re
     inverse_pd(&lambda, "prior plus evidence precision")
 }
 
+fn positive(values: &[(&str, f64)]) -> Result<(), BeliefError> {
+    match values.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        Some((name, v)) => Err(BeliefError::Parameter(format!("{name} = {v} must be positive and finite"))),
+        None => Ok(()),
+    }
+}
+
 /// P8, eq. 24: posterior variance of a static scalar after `n` independent observations,
 /// `(1/p₀ + n/σ²)⁻¹`.
-pub fn persistence_variance(p0: f64, sigma2: f64, n: u64) -> f64 {
+pub fn persistence_variance(p0: f64, sigma2: f64, n: u64) -> Result<f64, BeliefError> {
+    positive(&[("p0", p0), ("sigma2", sigma2)])?;
+    Ok(eq24(p0, sigma2, n))
+}
+
+fn eq24(p0: f64, sigma2: f64, n: u64) -> f64 {
     1.0 / (1.0 / p0 + n as f64 / sigma2)
 }
 
 /// P8: the fewest observations with `p_n ≤ ε`: `⌈σ² (1/ε - 1/p₀)⌉`, corrected against eq. 24
 /// itself so floating-point rounding at an exact integer can neither over- nor under-count.
 pub fn required_observations(p0: f64, sigma2: f64, eps: f64) -> Result<u64, BeliefError> {
-    if ![p0, sigma2, eps].iter().all(|v| v.is_finite() && *v > 0.0) {
-        return Err(BeliefError::Parameter(format!("p0 {p0}, sigma2 {sigma2}, eps {eps} must be positive and finite")));
-    }
+    positive(&[("p0", p0), ("sigma2", sigma2), ("eps", eps)])?;
     let mut n = (sigma2 * (1.0 / eps - 1.0 / p0)).ceil().max(0.0) as u64;
-    while persistence_variance(p0, sigma2, n) > eps {
+    while eq24(p0, sigma2, n) > eps {
         n += 1;
     }
-    while n > 0 && persistence_variance(p0, sigma2, n - 1) <= eps {
+    while n > 0 && eq24(p0, sigma2, n - 1) <= eps {
         n -= 1;
     }
     Ok(n)
@@ -53,21 +63,32 @@ pub fn still_required(p0: f64, sigma2: f64, eps: f64, remembered: u64) -> Result
 }
 
 /// P8's floor: a random walk with per-step process variance `q`, unobserved for `gap` steps.
-pub fn after_gap(p: f64, q: f64, gap: u64) -> f64 {
-    p + gap as f64 * q
+pub fn after_gap(p: f64, q: f64, gap: u64) -> Result<f64, BeliefError> {
+    if !(p.is_finite() && p >= 0.0 && q.is_finite() && q >= 0.0) {
+        return Err(BeliefError::Parameter(format!("variance {p} and process variance {q} must be non-negative")));
+    }
+    Ok(p + gap as f64 * q)
 }
 
 /// Eq. 21: a block whose stale risk grows as `tr(W P₀) + a α` with age `a`, refreshed every `Δ`
 /// at cost `c`, traded at rate `λ` against risk.
 #[derive(Clone, Copy, Debug)]
 pub struct UpdateInterval {
-    pub cost: f64,
-    pub lambda: f64,
+    cost: f64,
+    lambda: f64,
     /// `α = tr(W Q)`.
-    pub alpha: f64,
+    alpha: f64,
 }
 
 impl UpdateInterval {
+    /// Refuses non-positive cost or trade rate and negative `α`.
+    pub fn new(cost: f64, lambda: f64, alpha: f64) -> Result<Self, BeliefError> {
+        positive(&[("cost", cost), ("lambda", lambda)])?;
+        if !(alpha.is_finite() && alpha >= 0.0) {
+            return Err(BeliefError::Parameter(format!("alpha = tr(WQ) = {alpha} must be non-negative")));
+        }
+        Ok(UpdateInterval { cost, lambda, alpha })
+    }
     /// `α = tr(W Q)` of a task metric and a per-unit-time process covariance.
     pub fn alpha(w: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
         (w * q).trace()
@@ -79,17 +100,18 @@ impl UpdateInterval {
     /// `Δ* = √(2c / (λ α))`; `None` when `α = 0` (periodic refresh has no benefit: rely on
     /// events).
     pub fn optimum(&self) -> Option<f64> {
-        (self.alpha > 0.0 && self.lambda > 0.0).then(|| (2.0 * self.cost / (self.lambda * self.alpha)).sqrt())
+        (self.alpha > 0.0).then(|| (2.0 * self.cost / (self.lambda * self.alpha)).sqrt())
     }
     /// The legal interval: a whole number of `tick`s between one tick and `deadline`. `J` is
     /// convex, so the best legal interval is one of the ticks bracketing `Δ*` (or a bound).
-    pub fn legal_optimum(&self, tick: f64, deadline: f64) -> Option<f64> {
-        let star = self.optimum()?;
+    pub fn legal_optimum(&self, tick: f64, deadline: f64) -> Result<Option<f64>, BeliefError> {
+        positive(&[("tick", tick), ("deadline", deadline)])?;
+        let Some(star) = self.optimum() else { return Ok(None) };
         let max_ticks = (deadline / tick).floor().max(1.0);
         let lo = (star / tick).floor().clamp(1.0, max_ticks);
         let hi = (star / tick).ceil().clamp(1.0, max_ticks);
         let (a, b) = (lo * tick, hi * tick);
-        Some(if self.objective(a) <= self.objective(b) { a } else { b })
+        Ok(Some(if self.objective(a) <= self.objective(b) { a } else { b }))
     }
 }
 
@@ -113,9 +135,12 @@ pub fn decorrelate(
     r_ss: &DMatrix<f64>,
     r_so: &DMatrix<f64>,
 ) -> Result<Decorrelated, BeliefError> {
-    if r_so.shape() != (s.len(), o.len())
-        || h_o.nrows() != o.len()
-        || h_s.nrows() != s.len()
+    let (ko, ks) = (o.len(), s.len());
+    if r_so.shape() != (ks, ko)
+        || r_oo.shape() != (ko, ko)
+        || r_ss.shape() != (ks, ks)
+        || h_o.nrows() != ko
+        || h_s.nrows() != ks
         || h_o.ncols() != h_s.ncols()
     {
         return Err(BeliefError::Shape("base and added channel shapes disagree".into()));

@@ -74,6 +74,29 @@ impl Finite {
         self.emission[0].ncols()
     }
 
+    /// Refuses steps naming an action or outcome the model does not have.
+    fn check(&self, steps: &[(usize, usize)]) -> Result<(), BeliefError> {
+        match steps.iter().find(|&&(u, o)| u >= self.actions() || o >= self.outcomes()) {
+            Some((u, o)) => Err(BeliefError::Parameter(format!(
+                "step (action {u}, outcome {o}) outside the model's {} actions and {} outcomes",
+                self.actions(),
+                self.outcomes()
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    fn check_belief(&self, b: &DVector<f64>) -> Result<(), BeliefError> {
+        if b.len() != self.prior.len() {
+            return Err(BeliefError::Shape(format!(
+                "a belief over {} states for a {}-state model",
+                b.len(),
+                self.prior.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// `T_u diag(E_u[·, o])`: maps a test vector to the vector of the test prefixed by `(u, o)`.
     fn step(&self, u: usize, o: usize) -> DMatrix<f64> {
         &self.transition[u] * DMatrix::from_diagonal(&self.emission[u].column(o).into_owned())
@@ -81,25 +104,37 @@ impl Finite {
 
     /// Bayes conditioning of a posterior on one `(u, o)`: the new posterior and the
     /// probability of `o`; `None` when `o` is impossible.
-    pub fn condition(&self, b: &DVector<f64>, u: usize, o: usize) -> Option<(DVector<f64>, f64)> {
+    pub fn condition(&self, b: &DVector<f64>, u: usize, o: usize) -> Result<Option<(DVector<f64>, f64)>, BeliefError> {
+        self.check(&[(u, o)])?;
+        self.check_belief(b)?;
         let joint = (self.transition[u].transpose() * b).component_mul(&self.emission[u].column(o));
         let p = joint.sum();
-        (p > 0.0).then(|| (joint / p, p))
+        Ok((p > 0.0).then(|| (joint / p, p)))
     }
 
     /// The posterior after a history; `None` if the history has probability zero.
-    pub fn posterior(&self, history: &[(usize, usize)]) -> Option<DVector<f64>> {
-        history.iter().try_fold(self.prior.clone(), |b, &(u, o)| self.condition(&b, u, o).map(|(b, _)| b))
+    pub fn posterior(&self, history: &[(usize, usize)]) -> Result<Option<DVector<f64>>, BeliefError> {
+        self.check(history)?;
+        let mut b = self.prior.clone();
+        for &(u, o) in history {
+            match self.condition(&b, u, o)? {
+                Some((next, _)) => b = next,
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(b))
     }
 
     /// The test vector `v_τ(s) = P(o₁ … o_k | s, do u₁ … u_k)`.
-    pub fn test_vector(&self, test: &[(usize, usize)]) -> DVector<f64> {
-        test.iter().rev().fold(DVector::from_element(self.prior.len(), 1.0), |v, &(u, o)| self.step(u, o) * v)
+    pub fn test_vector(&self, test: &[(usize, usize)]) -> Result<DVector<f64>, BeliefError> {
+        self.check(test)?;
+        Ok(test.iter().rev().fold(DVector::from_element(self.prior.len(), 1.0), |v, &(u, o)| self.step(u, o) * v))
     }
 
     /// `K(h, τ)` from a posterior.
-    pub fn predict(&self, b: &DVector<f64>, test: &[(usize, usize)]) -> f64 {
-        b.dot(&self.test_vector(test))
+    pub fn predict(&self, b: &DVector<f64>, test: &[(usize, usize)]) -> Result<f64, BeliefError> {
+        self.check_belief(b)?;
+        Ok(b.dot(&self.test_vector(test)?))
     }
 
     /// Orthonormal basis of the span of every test vector (all lengths).
@@ -113,8 +148,16 @@ impl Finite {
 
     /// The quotient statistic of a posterior: its coordinates in the test span. Two
     /// histories are predictively equivalent iff these agree.
-    pub fn class(&self, span: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
-        span.transpose() * b
+    pub fn class(&self, span: &DMatrix<f64>, b: &DVector<f64>) -> Result<DVector<f64>, BeliefError> {
+        self.check_belief(b)?;
+        if span.nrows() != b.len() {
+            return Err(BeliefError::Shape(format!(
+                "a span over {} states for a {}-state belief",
+                span.nrows(),
+                b.len()
+            )));
+        }
+        Ok(span.transpose() * b)
     }
 }
 
@@ -129,7 +172,7 @@ pub fn histories(model: &Finite, len: usize) -> Vec<Vec<(usize, usize)>> {
                     .flat_map(|u| (0..model.outcomes()).map(move |o| (u, o)))
                     .map(move |step| [h.clone(), vec![step]].concat())
             })
-            .filter(|h| model.posterior(h).is_some())
+            .filter(|h| matches!(model.posterior(h), Ok(Some(_))))
             .collect();
     }
     out

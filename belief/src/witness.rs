@@ -244,12 +244,12 @@ pub fn e4(draws: usize, transforms: usize) -> E4 {
     for _ in 0..draws {
         let s = normal.gaussian(&src.m, &src.sigma_half);
         for (u, acc) in [(&opt, &mut e_opt), (&unw, &mut e_unw)] {
-            let err = &s - src.reconstruct(u, &s);
+            let err = &s - src.reconstruct(u, &s).expect("orthonormal basis of the source's size");
             *acc += (err.transpose() * &w * &err)[(0, 0)];
         }
     }
     let random_at = |normal: &mut crate::Normal, r: usize| -> Vec<f64> {
-        (0..transforms).map(|_| src.distortion(&random_basis(normal, d, r))).collect()
+        (0..transforms).map(|_| src.distortion(&random_basis(normal, d, r)).expect("orthonormal")).collect()
     };
     let rand4 = random_at(&mut normal, rank);
     let by_rank = (0..=d)
@@ -258,7 +258,7 @@ pub fn e4(draws: usize, transforms: usize) -> E4 {
             RankDistortion {
                 rank: r,
                 optimal: src.optimal_distortion(r),
-                unweighted: src.distortion(&blind(r)),
+                unweighted: src.distortion(&blind(r)).expect("orthonormal"),
                 random_mean: rs.iter().sum::<f64>() / rs.len() as f64,
             }
         })
@@ -268,7 +268,7 @@ pub fn e4(draws: usize, transforms: usize) -> E4 {
         draws,
         predicted: src.optimal_distortion(rank),
         measured: e_opt / draws as f64,
-        unweighted_predicted: src.distortion(&unw),
+        unweighted_predicted: src.distortion(&unw).expect("orthonormal"),
         unweighted_measured: e_unw / draws as f64,
         random: (
             rand4.iter().cloned().fold(f64::INFINITY, f64::min),
