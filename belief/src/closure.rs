@@ -24,6 +24,9 @@ pub struct LinearFamily {
     pub rows: DMatrix<f64>,
 }
 
+/// One action's dynamics in quotient coordinates: `(Uᵀ A U, Uᵀ b, Uᵀ Q U)`.
+pub type Dynamics = (DMatrix<f64>, DVector<f64>, DMatrix<f64>);
+
 /// The quotient: `U` (orthonormal columns spanning `𝒩^⊥`) and the projected family of eq. 6.
 #[derive(Clone, Debug)]
 pub struct Quotient {
@@ -82,12 +85,7 @@ impl Quotient {
         Ok(())
     }
     /// Eq. 6 for one action: `(Uᵀ A U, Uᵀ b, Uᵀ Q U)`.
-    pub fn dynamics(
-        &self,
-        a: &DMatrix<f64>,
-        b: &DVector<f64>,
-        q: &DMatrix<f64>,
-    ) -> Result<(DMatrix<f64>, DVector<f64>, DMatrix<f64>), BeliefError> {
+    pub fn dynamics(&self, a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<Dynamics, BeliefError> {
         for (what, rows, cols) in [("A", a.nrows(), a.ncols()), ("Q", q.nrows(), q.ncols())] {
             self.check(what, rows)?;
             self.check(what, cols)?;
