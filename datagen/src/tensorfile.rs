@@ -103,7 +103,7 @@ pub fn encode(tensors: &[Tensor<'_>], metadata: &BTreeMap<String, String>) -> Ve
         body.extend_from_slice(&bytes);
     }
     let mut head = serde_json::to_vec(&header).expect("header serialises");
-    while head.len() % 8 != 0 {
+    while !head.len().is_multiple_of(8) {
         head.push(b' ');
     }
     let mut out = Vec::with_capacity(8 + head.len() + body.len());

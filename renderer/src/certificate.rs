@@ -13,6 +13,7 @@
 //! - [`Rule::Snapshot`]: C3 bounds the change by the *distance* between the record's geometry
 //!   and the current one, not by the path travelled, so each fact is checked against the
 //!   geometry snapshot of its frame: motion that returns restores the certificate.
+//!
 //! Identical geometry and endpoints (zero motion, same receiver) allow direct reuse even with
 //! zero margin: then the stored bit *is* the current answer.
 

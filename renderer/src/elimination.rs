@@ -62,8 +62,8 @@ impl Certified {
     /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
     fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
         let mut y = [0.0; 3];
-        for j in 0..self.b.len() {
-            add(&mut y, self.b[j], known[j].map_or(self.vhat[j], |v| v as u8 as f64));
+        for ((b, k), vhat) in self.b.iter().zip(known).zip(&self.vhat) {
+            add(&mut y, *b, k.map_or(*vhat, |v| v as u8 as f64));
         }
         y
     }

@@ -81,7 +81,7 @@ impl Frozen {
         assert_eq!(b.len(), h.len(), "one control per term");
         assert_eq!(b.len(), weights.len(), "one proposal weight per term");
         let total: f64 = weights.iter().sum();
-        if !(total > 0.0) || !total.is_finite() {
+        if !total.is_finite() || total <= 0.0 {
             return Err(EstimatorError::Empty);
         }
         let mut cdf = Vec::with_capacity(weights.len());

@@ -133,7 +133,7 @@ pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoi
         ));
         done.push((run.checkpoint, run.selected_epoch, run.train_seconds));
     }
-    Ok(done.try_into().map_err(|_| anyhow::anyhow!("three runs"))?)
+    done.try_into().map_err(|_| anyhow::anyhow!("three runs"))
 }
 
 /// Renderer use: controls for frame t + tau prepared at t, corrected by 2 fresh rays per
