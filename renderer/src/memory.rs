@@ -29,53 +29,83 @@ pub struct Record {
     pub epoch: u32,
 }
 
-/// Slots of the receivers touched so far: one block of 36 per receiver, allocated on first use.
+/// One boxed block per receiver touched so far and the number of terms stored in them: the
+/// bookkeeping both memories share.
 #[derive(Clone, Debug)]
-pub struct Blocks<T: Copy> {
-    blocks: HashMap<u32, Box<[Option<T>; EMITTERS]>>,
+struct Receivers<B> {
+    blocks: HashMap<u32, Box<B>>,
     len: usize,
 }
 
+impl<B> Default for Receivers<B> {
+    fn default() -> Self {
+        Receivers { blocks: HashMap::default(), len: 0 }
+    }
+}
+
+/// `(receiver, emitter)` of a term key.
+fn split(k: TermKey) -> (u32, usize) {
+    (k / EMITTERS as u32, k as usize % EMITTERS)
+}
+
+impl<B> Receivers<B> {
+    fn receiver(&self, receiver: usize) -> Option<&B> {
+        self.blocks.get(&(receiver as u32)).map(|b| &**b)
+    }
+    /// The block of receiver `r`, made by `empty` on first use.
+    fn block_mut(&mut self, r: u32, empty: impl FnOnce() -> B) -> &mut B {
+        self.blocks.entry(r).or_insert_with(|| Box::new(empty()))
+    }
+    fn clear(&mut self) {
+        self.blocks.clear();
+        self.len = 0;
+    }
+}
+
+/// Slots of the receivers touched so far: one block of 36 per receiver, allocated on first use.
+#[derive(Clone, Debug)]
+pub struct Blocks<T: Copy>(Receivers<[Option<T>; EMITTERS]>);
+
 impl<T: Copy> Default for Blocks<T> {
     fn default() -> Self {
-        Blocks { blocks: HashMap::default(), len: 0 }
+        Blocks(Receivers::default())
     }
 }
 
 impl<T: Copy> Blocks<T> {
-    fn split(k: TermKey) -> (u32, usize) {
-        (k / EMITTERS as u32, k as usize % EMITTERS)
-    }
     pub fn get(&self, k: TermKey) -> Option<&T> {
-        let (r, j) = Self::split(k);
-        self.blocks.get(&r)?[j].as_ref()
+        let (r, j) = split(k);
+        self.0.receiver(r as usize)?[j].as_ref()
     }
     /// The 36 slots of one receiver (None if it was never touched).
     pub fn receiver(&self, receiver: usize) -> Option<&[Option<T>; EMITTERS]> {
-        self.blocks.get(&(receiver as u32)).map(|b| &**b)
+        self.0.receiver(receiver)
     }
     /// Insert `fresh` or update the slot in place.
     pub fn upsert(&mut self, k: TermKey, fresh: T, update: impl FnOnce(&mut T)) {
-        let (r, j) = Self::split(k);
-        let slot = &mut self.blocks.entry(r).or_insert_with(|| Box::new([None; EMITTERS]))[j];
-        match slot {
-            Some(v) => update(v),
+        let (r, j) = split(k);
+        let slot = &mut self.0.block_mut(r, || [None; EMITTERS])[j];
+        let added = match slot {
+            Some(v) => {
+                update(v);
+                false
+            }
             None => {
                 *slot = Some(fresh);
-                self.len += 1;
+                true
             }
-        }
+        };
+        self.0.len += added as usize;
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
-        self.len
+        self.0.len
     }
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.0.len == 0
     }
     pub fn clear(&mut self) {
-        self.blocks.clear();
-        self.len = 0;
+        self.0.clear();
     }
 }
 
@@ -214,8 +244,7 @@ impl FactBlock {
 /// for nothing. Per-sphere clearances are kept only for the rules that read them.
 #[derive(Clone, Debug, Default)]
 pub struct FactStore {
-    blocks: HashMap<u32, Box<FactBlock>>,
-    len: usize,
+    terms: Receivers<FactBlock>,
     rule: Option<Rule>,
     margins: bool,
 }
@@ -230,35 +259,32 @@ impl FactStore {
         FactStore { rule, margins: true, ..FactStore::default() }
     }
     pub fn receiver(&self, receiver: usize) -> Option<&FactBlock> {
-        self.blocks.get(&(receiver as u32)).map(|b| &**b)
+        self.terms.receiver(receiver)
     }
     /// Record a new fact for term `k` (superseding as [`FactSlot::push`] does).
     pub fn commit(&mut self, k: TermKey, f: Fact) {
-        let (r, j) = (k / EMITTERS as u32, k as usize % EMITTERS);
+        let (r, j) = split(k);
         let (rule, margins) = (self.rule, self.margins);
-        let block = self.blocks.entry(r).or_insert_with(|| Box::new(FactBlock::empty(rule, margins)));
-        let slot = match block.slot(j) {
+        let block = self.terms.block_mut(r, || FactBlock::empty(rule, margins));
+        let (slot, fresh) = match block.slot(j) {
             Some(mut s) => {
                 s.push(f);
-                s
+                (s, false)
             }
-            None => {
-                self.len += 1;
-                FactSlot::new(f)
-            }
+            None => (FactSlot::new(f), true),
         };
         block.set(j, slot);
+        self.terms.len += fresh as usize;
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
-        self.len
+        self.terms.len
     }
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.terms.len == 0
     }
     pub fn clear(&mut self) {
-        self.blocks.clear();
-        self.len = 0;
+        self.terms.clear();
     }
 }
 
