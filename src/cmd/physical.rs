@@ -468,6 +468,24 @@ fn per_frame(records: &[&FrameRecord], m: Method, f: impl Fn(&FrameRecord) -> f6
     by_frame.iter().map(|(&k, &(s, n))| (k as f64, s / n as f64)).collect()
 }
 
+/// One series per method: `f` averaged per frame, frames placed by `x` (None: left out) and
+/// values shown as `y`.
+fn per_frame_series<'a>(
+    records: &[&FrameRecord],
+    methods: impl Iterator<Item = (&'a Method, plotters::style::RGBColor)>,
+    f: impl Fn(&FrameRecord) -> f64 + Copy,
+    x: impl Fn(f64) -> Option<f64> + Copy,
+    y: impl Fn(f64) -> f64 + Copy,
+) -> Vec<Series<'a>> {
+    methods
+        .map(|(&m, color)| Series {
+            name: m.name(),
+            points: per_frame(records, m, f).into_iter().filter_map(|(k, v)| Some((x(k)?, y(v)))).collect(),
+            color,
+        })
+        .collect()
+}
+
 fn figures_for(
     out: &Path,
     records: &[&FrameRecord],
@@ -503,17 +521,14 @@ fn figures_for(
     if plan.schedule == Schedule::E8 {
         // Per-frame response around the unannounced change (Figure 10).
         let first = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);
-        let series: Vec<Series> = ray_methods()
-            .map(|(&m, color)| Series {
-                name: m.name(),
-                points: per_frame(records, m, |r| r.expected_mse)
-                    .into_iter()
-                    .filter(|p| p.0 + 4.0 >= first as f64)
-                    .map(|(f, v)| (f - first as f64, v))
-                    .collect(),
-                color,
-            })
-            .collect();
+        let first = first as f64;
+        let series = per_frame_series(
+            records,
+            ray_methods(),
+            |r| r.expected_mse,
+            |f| (f + 4.0 >= first).then_some(f - first),
+            |v| v,
+        );
         return figures::line_chart(
             &out.join("hidden-change.png"),
             "Response to the unannounced geometry change (frame 0 = change)",
@@ -545,20 +560,8 @@ fn figures_for(
         ),
     ];
     for (file, title, y_label, log, f) in panels {
-        let series: Vec<Series> = plan
-            .methods
-            .iter()
-            .zip(PALETTE)
-            .map(|(&m, color)| Series {
-                name: m.name(),
-                points: per_frame(records, m, f)
-                    .into_iter()
-                    .filter(|p| p.0 >= first)
-                    .map(|(x, v)| (x, if log { v.max(1e-300).log10() } else { v }))
-                    .collect(),
-                color,
-            })
-            .collect();
+        let y = |v: f64| if log { v.max(1e-300).log10() } else { v };
+        let series = per_frame_series(records, plan.methods.iter().zip(PALETTE), f, |x| (x >= first).then_some(x), y);
         figures::line_chart(&out.join(file), title, "frame", y_label, &series, None, true)?;
     }
     Ok(())
