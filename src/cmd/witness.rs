@@ -308,6 +308,10 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         "First-return viewport cells never observed before the return: {:.2}% (mean over seeds).\n",
         100.0 * never
     );
+    md += &format!(
+        "\nFigures: return-mse.png (output MSE per return frame, mean over seeds); revisit.png (seed 0, first return frame, left to right: truth, {}).\n",
+        METHODS.map(|m| m.name()).join(", ")
+    );
     write(&out, "table.md", md.as_bytes())?;
     let colors = [figures::GREY, figures::ORANGE, figures::BLUE, figures::GREEN];
     let curves: Vec<Vec<(f64, f64)>> = (0..METHODS.len())
@@ -342,7 +346,6 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         std::iter::once(tile(&revisit.truth)).chain(revisit.estimates.iter().map(|e| tile(e))).collect();
     write(&out, "revisit.png", &datagen::image::contact_sheet(&tiles, tiles.len(), 4).to_png()?)?;
     print!("{md}");
-    println!("revisit.png: truth, {} (seed 0, first return frame)", METHODS.map(|m| m.name()).join(", "));
     Ok(())
 }
 
