@@ -230,22 +230,19 @@ pub fn e4(draws: usize, transforms: usize) -> E4 {
     let d = src.m.len();
     let rank = 4;
     let mut normal = crate::Normal::new("aureole/e4/monte-carlo");
-    let w = src.w.clone();
-    // The W-blind code keeps the leading eigenvectors of Σ, expressed as a basis for the
-    // whitened innovation: the principal directions of Σ^{1/2}.
-    let blind = |r: usize| {
-        let plain =
-            crate::coding::Source::new(src.m.clone(), &(&src.sigma_half * &src.sigma_half), &DMatrix::identity(d, d))
-                .expect("valid");
-        plain.optimal_basis(r)
-    };
+    // The W-blind code keeps the leading eigenvectors of Σ (the optimum for W = I), used as a
+    // basis for the whitened innovation (Σ^{1/2} has the same eigenvectors).
+    let plain =
+        crate::coding::Source::new(src.m.clone(), &(&src.sigma_half * &src.sigma_half), &DMatrix::identity(d, d))
+            .expect("valid");
+    let blind = |r: usize| plain.optimal_basis(r);
     let (opt, unw) = (src.optimal_basis(rank), blind(rank));
     let (mut e_opt, mut e_unw) = (0.0, 0.0);
     for _ in 0..draws {
         let s = normal.gaussian(&src.m, &src.sigma_half);
         for (u, acc) in [(&opt, &mut e_opt), (&unw, &mut e_unw)] {
             let err = &s - src.reconstruct(u, &s).expect("orthonormal basis of the source's size");
-            *acc += (err.transpose() * &w * &err)[(0, 0)];
+            *acc += (err.transpose() * &src.w * &err)[(0, 0)];
         }
     }
     let random_at = |normal: &mut crate::Normal, r: usize| -> Vec<f64> {
