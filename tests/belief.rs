@@ -751,8 +751,10 @@ fn e1_e2_persistence_helps_and_stale_memory_hurts() {
         assert!(e1.return_mse[at(Method::World)][0] < e1.return_mse[at(Method::Screen)][0]);
         assert_eq!(e2.return_mse[at(Method::Versioned)], e2.return_mse[at(Method::Screen)]);
         assert!(e2.return_mse[at(Method::World)][0] > 2.0 * e2.return_mse[at(Method::Screen)][0]);
-        // Masks and noise are shared: before the change E1 and E2 agree on the screen method.
-        assert_eq!(e1.return_mse[at(Method::Frame)].len(), belief::atlas::RETURN);
+        assert!(
+            METHODS.iter().all(|&m| e1.return_mse[at(m)].len() == belief::atlas::RETURN),
+            "one error per return frame"
+        );
     }
 }
 
