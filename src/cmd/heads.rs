@@ -175,15 +175,12 @@ fn ahead_ablation(
         for (name, _) in &sources {
             md += &format!(" {:.6} |", mean(&per_scene(name, tau)));
         }
-        for other in ["stale prior", "constant", "hard student"] {
-            let (p, lo, hi) = renderer::stats::reduction_interval(
-                &per_scene("distilled student", tau),
-                &per_scene(other, tau),
-                10_000,
-                &format!("aureole/ft/ahead/{tau}/{other}"),
-            );
-            md += &format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi);
-        }
+        md += &reduction_cells(
+            &|c| per_scene(c, tau),
+            "distilled student",
+            &["stale prior", "constant", "hard student"],
+            &format!("aureole/ft/ahead/{tau}"),
+        );
         md += "\n";
     }
     Ok(md)
@@ -366,15 +363,12 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
         for (c, _) in &sources {
             md += &format!(" {:.3e} |", mean(&per_scene(c, n)));
         }
-        for other in ["plain prior", "constant"] {
-            let (p, lo, hi) = renderer::stats::reduction_interval(
-                &per_scene("counterfactual head", n),
-                &per_scene(other, n),
-                10_000,
-                &format!("aureole/cf/budgeted/{n}/{other}"),
-            );
-            md += &format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi);
-        }
+        md += &reduction_cells(
+            &|c| per_scene(c, n),
+            "counterfactual head",
+            &["plain prior", "constant"],
+            &format!("aureole/cf/budgeted/{n}"),
+        );
         md += "\n";
     }
     let colours = [figures::GREY, figures::PURPLE, figures::BLUE];
@@ -410,4 +404,21 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
         out.display()
     );
     Ok(())
+}
+
+/// Table cells `| x% [lo, hi] |`: the scene-bootstrap reduction of `of` against each of
+/// `others` (per-scene values from `per_scene`), the bootstrap seeded by `tag/other`.
+fn reduction_cells(per_scene: &dyn Fn(&str) -> Vec<f64>, of: &str, others: &[&str], tag: &str) -> String {
+    others
+        .iter()
+        .map(|other| {
+            let (p, lo, hi) = renderer::stats::reduction_interval(
+                &per_scene(of),
+                &per_scene(other),
+                10_000,
+                &format!("{tag}/{other}"),
+            );
+            format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi)
+        })
+        .collect()
 }
