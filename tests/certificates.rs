@@ -34,7 +34,7 @@ fn no_rule_ever_accepts_a_false_fact() {
             .map(|_| Sphere { center: v3(&mut rng, -2.0, 2.0) * scale, radius: rng.range(0.3, 1.2) * scale })
             .collect();
         let start = spheres.clone();
-        let mut ledger = Ledger::new(&spheres, scale);
+        let mut ledger = Ledger::new(&spheres).unwrap().with_guard(1e-9 * scale);
         let mut facts = Vec::new();
         for frame in 0..24 {
             // Motion: mostly small steps, sometimes a jump, and at frame 16 a return to the start.
@@ -49,7 +49,7 @@ fn no_rule_ever_accepts_a_false_fact() {
                         s.radius = (s.radius + scale * rng.range(-0.005, 0.005)).max(0.05 * scale);
                     }
                 }
-                ledger.advance(&spheres);
+                ledger.advance(&spheres).unwrap();
             }
             for _ in 0..10 {
                 let p = v3(&mut rng, -4.0, 4.0) * scale;
@@ -94,12 +94,12 @@ fn grazing_facts_are_never_certified_after_motion_but_identical_geometry_reuses_
         let s = Sphere { center: DVec3::new(1.0, 0.0, 2.0) * scale, radius: scale };
         let (p, l) = (DVec3::ZERO, DVec3::new(0.0, 0.0, 4.0) * scale);
         let near = Sphere { center: s.center + DVec3::new(1e-13, 0.0, 0.0) * scale, ..s };
-        let mut ledger = Ledger::new(&[near], scale);
+        let mut ledger = Ledger::new(&[near]).unwrap().with_guard(1e-9 * scale);
         let f = ledger.record(p, l);
         assert!(ledger.valid(&f, 0.0, Rule::GlobalLedger), "same geometry and endpoints: direct reuse");
         assert!(!ledger.valid(&f, 1e-15 * scale, Rule::GlobalLedger), "moved endpoints, margin below the guard");
         let moved = Sphere { center: near.center + DVec3::new(0.0, 1e-14, 0.0) * scale, ..near };
-        ledger.advance(&[moved]);
+        ledger.advance(&[moved]).unwrap();
         for rule in RULES {
             assert!(!ledger.valid(&f, 0.0, rule), "{rule:?} certified a grazing fact after motion at scale {scale:e}");
         }
@@ -112,12 +112,12 @@ fn the_snapshot_rule_restores_certificates_after_a_return() {
         Sphere { center: DVec3::new(0.0, 1.5, 2.0), radius: 0.8 },
         Sphere { center: DVec3::new(0.5, -2.0, 1.5), radius: 0.7 },
     ];
-    let mut ledger = Ledger::new(&a, 1.0);
+    let mut ledger = Ledger::new(&a).unwrap();
     let fact = ledger.record(DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
     assert!(fact.visible && fact.clearance > 0.1);
     let jumped: Vec<Sphere> = a.iter().map(|s| Sphere { center: s.center + DVec3::new(0.9, 0.0, 0.0), ..*s }).collect();
-    ledger.advance(&jumped);
-    ledger.advance(&a); // return
+    ledger.advance(&jumped).unwrap();
+    ledger.advance(&a).unwrap(); // return
     assert!(ledger.valid(&fact, 0.0, Rule::Snapshot), "back at the recorded geometry");
     assert!(!ledger.valid(&fact, 0.0, Rule::GlobalLedger), "the path ledger remembers the 1.8 travelled");
     assert!(!ledger.valid(&fact, 0.0, Rule::PerSphere));
@@ -376,7 +376,7 @@ fn c4_queries_are_bounded_by_domain_plus_invalidations() {
     let scene = Scene::generate(401);
     let motion = KnownMotion::of(&scene);
     let receivers: Vec<usize> = (0..48).map(|k| 8 * 64 + 3 * k % 64 + (k / 22) * 64).collect();
-    let mut ledger = Ledger::new(&scene.spheres, 8.0);
+    let mut ledger = Ledger::new(&scene.spheres).unwrap().with_guard(renderer::certificate::FLOOR36_GUARD);
     let mut slots: Vec<Vec<Option<FactSlot>>> = vec![vec![None; 36]; receivers.len()];
     let mut was_certified = vec![vec![false; 36]; receivers.len()];
     let (mut queries, mut invalidations) = (0usize, 0usize);
@@ -384,7 +384,7 @@ fn c4_queries_are_bounded_by_domain_plus_invalidations() {
     let mut frames = 0;
     for f in e10_schedule() {
         let spheres = motion.spheres(&scene.spheres, &f);
-        ledger.advance(&spheres);
+        ledger.advance(&spheres).unwrap();
         frames += 1;
         for (r, &i) in receivers.iter().enumerate() {
             let p = datagen::scene::receiver_position(i);
@@ -430,15 +430,15 @@ fn c4_queries_are_bounded_by_domain_plus_invalidations() {
 fn identical_geometry_adds_no_ledger_entry_and_a_revived_fact_needs_a_return() {
     use renderer::certificate::FactSlot;
     let a = vec![Sphere { center: DVec3::new(0.0, 1.5, 2.0), radius: 0.8 }];
-    let mut ledger = Ledger::new(&a, 1.0);
-    assert!(!ledger.advance(&a), "no motion, no entry");
+    let mut ledger = Ledger::new(&a).unwrap();
+    assert!(!ledger.advance(&a).unwrap(), "no motion, no entry");
     let (p, l) = (DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
     let mut slot = FactSlot::new(ledger.record(p, l));
     let moved = vec![Sphere { center: DVec3::new(0.9, 1.5, 2.0), radius: 0.8 }];
-    assert!(ledger.advance(&moved));
+    assert!(ledger.advance(&moved).unwrap());
     slot.push(ledger.record(p, l)); // re-traced after the jump
     assert!(slot.previous.is_some(), "the pre-jump fact is kept");
-    ledger.advance(&a);
+    ledger.advance(&a).unwrap();
     assert_eq!(slot.certified(&ledger, 0.0, Rule::Snapshot), Some(slot.previous.unwrap().visible));
     assert!(!ledger.valid(&slot.previous.unwrap(), 0.0, Rule::GlobalLedger), "the path ledger cannot revive it");
 }

@@ -175,3 +175,94 @@ fn the_shipped_prior_loads_and_is_sane() {
     let p = ck.predict(&[0.0; 32]);
     assert!(p.iter().all(|v| (0.0..=1.0).contains(v)));
 }
+
+/// Issue 12: hostile files get a clear error, never a panic, hang or unbounded read.
+#[test]
+fn hostile_checkpoints_are_refused_quickly() {
+    // ~750k zero-width layers used to pass the header cap and take O(n²) name checks.
+    let many = edited(|t, _| {
+        for k in 2..10_000 {
+            t.push((format!("net.{}.weight", 2 * k), vec![0, 0], vec![]));
+        }
+    });
+    let t0 = std::time::Instant::now();
+    assert!(err_of(&many).contains("a checkpoint has at most"), "{}", err_of(&many));
+    assert!(t0.elapsed().as_secs_f64() < 5.0, "refused without a quadratic scan");
+    // A zero-width (0-input) network.
+    let zero = edited(|t, m| {
+        for (n, s, v) in t.iter_mut() {
+            match n.as_str() {
+                "net.0.weight" => (*s, *v) = (vec![4, 0], vec![]),
+                "input.mean" | "input.std" => (*s, *v) = (vec![0], vec![]),
+                _ => {}
+            }
+        }
+        m.insert("architecture".into(), "0-4-1".into());
+        m.insert("feature_names".into(), "[]".into());
+    });
+    assert!(err_of(&zero).contains("every width must be 1..="), "{}", err_of(&zero));
+    // Mean and std of different shapes; 2-D standardisation.
+    let odd = edited(|t, _| {
+        for (n, s, _) in t.iter_mut() {
+            if n == "input.std" {
+                *s = vec![16, 1];
+            }
+        }
+    });
+    assert!(err_of(&odd).contains("standardisation tensors are 1-D"), "{}", err_of(&odd));
+    // A header length far past the cap is refused before parsing.
+    let mut huge = good().to_bytes();
+    huge[..8].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    assert!(err_of(&huge).contains("header of"), "{}", err_of(&huge));
+    for short in [&[][..], &[1, 2, 3][..], &[0u8; 8][..]] {
+        let _ = err_of(short); // refused, not a panic
+    }
+}
+
+#[test]
+fn only_regular_files_of_bounded_size_are_read() {
+    for p in ["/dev/zero", "/", "checkpoints"] {
+        let e = Checkpoint::load(Path::new(p)).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{p}: {e}");
+    }
+    let d = tempfile::tempdir().unwrap();
+    let big = d.path().join("big.safetensors");
+    std::fs::File::create(&big).unwrap().set_len(infer::MAX_FILE_BYTES + 1).unwrap();
+    let e = Checkpoint::load(&big).unwrap_err().to_string();
+    assert!(e.contains("more than the"), "{e}");
+}
+
+#[test]
+fn a_head_handed_to_a_command_that_needs_a_prior_is_named() {
+    let p = Path::new("checkpoints/heads/counterfactual.safetensors");
+    let cf = Checkpoint::load(p).unwrap();
+    assert_eq!(cf.head(), Some(infer::Head::Counterfactual));
+    let e = cf.expect_head(p, infer::Head::VisibilityPrior, 16).unwrap_err().to_string();
+    assert!(e.contains("this is a 'counterfactual' checkpoint") && e.contains("needs a visibility prior"), "{e}");
+    let prior = Checkpoint::load(Path::new("checkpoints/prior.safetensors")).unwrap();
+    assert_eq!(prior.selected_epoch(), Some(38));
+    let e = prior.clone().expect_head(p, infer::Head::VisibilityPrior, 17).unwrap_err().to_string();
+    assert!(e.contains("takes 16 inputs"), "{e}");
+    assert!(prior.expect_head(p, infer::Head::VisibilityPrior, 16).is_ok());
+}
+
+#[test]
+fn writes_never_clobber_and_never_follow_a_planted_link() {
+    use datagen::tensorfile::write_atomic;
+    let d = tempfile::tempdir().unwrap();
+    let target = d.path().join("user-file");
+    std::fs::write(&target, b"mine").unwrap();
+    let out = d.path().join("out.bin");
+    std::os::unix::fs::symlink(&target, &out).unwrap();
+    let e = write_atomic(&out, b"new", false).unwrap_err().to_string();
+    assert!(e.contains("already exists"), "{e}");
+    assert_eq!(std::fs::read(&target).unwrap(), b"mine", "the link's target is untouched");
+    // With overwrite the link itself is replaced (rename), never written through.
+    write_atomic(&out, b"new", true).unwrap();
+    assert_eq!(std::fs::read(&target).unwrap(), b"mine");
+    assert_eq!(std::fs::read(&out).unwrap(), b"new");
+    assert!(!std::fs::symlink_metadata(&out).unwrap().file_type().is_symlink());
+    // No temporary file is left behind.
+    let names: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}

@@ -240,3 +240,24 @@ fn shipped_witness_studies_reproduce_byte_for_byte() {
         assert!(!again.status.success() && stderr(&again).contains("--force"), "{name} must not overwrite silently");
     }
 }
+
+/// Issue 12: hostile arguments are refused with a clear error, quickly, never a panic or an
+/// allocation abort.
+#[test]
+fn hostile_arguments_are_refused_clearly() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().to_str().unwrap();
+    let cf = "checkpoints/heads/counterfactual.safetensors";
+    assert_refused(&aureole(&["demo", "--checkpoint", cf]), "this is a 'counterfactual' checkpoint");
+    assert_refused(&aureole(&["demo", "--checkpoint", "/dev/zero"]), "not a regular file");
+    assert_refused(&aureole(&["eval", "--checkpoint", "/", "--split", "test"]), "not a regular file");
+    assert_refused(
+        &aureole(&["datagen", "--split", "train", "--out", out, "--train-ids", "1000-4294967295"]),
+        "rows a dataset may have",
+    );
+    let run = d.path().join("run");
+    assert_refused(
+        &aureole(&["train", "--out", run.to_str().unwrap(), "--rays-per-scene", "100000"]),
+        "rays per scene must be 1..=",
+    );
+}

@@ -265,3 +265,20 @@ fn overlapping_splits_are_refused() {
     assert!("9-3".parse::<SceneRange>().is_err());
     assert!("x-3".parse::<SceneRange>().is_err());
 }
+
+/// Issue 12: sizes from flags or headers are checked before anything is allocated.
+#[test]
+fn absurd_dataset_sizes_are_refused_before_allocation() {
+    let all = SceneRange::new(1000, u32::MAX).unwrap();
+    let e = RayDataset::generate("train", all, 512, || {}).unwrap_err().to_string();
+    assert!(e.contains("rows a dataset may have"), "{e}");
+    let one = SceneRange::new(0, 0).unwrap();
+    for rays in [0, 100_000] {
+        let e = RayDataset::generate("train", one, rays, || {}).unwrap_err().to_string();
+        assert!(e.contains("rays per scene must be 1..="), "{e}");
+    }
+    for p in ["/dev/zero", "/"] {
+        let e = RayDataset::load(std::path::Path::new(p), None).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{p}: {e}");
+    }
+}

@@ -148,10 +148,13 @@ fn burn_and_infer_agree_on_the_whole_test_split() {
     // The paper-protocol prior (logits within about ±12): agreement to 1e-6, as the issue asks
     // and as the paper reports for NumPy vs PyTorch (1.19e-7).
     let (worst, ..) = burn_vs_infer("prior-paper.safetensors");
+    // docs/RESULTS.md "Inference agreement" quotes these lines (`-- --nocapture`).
+    eprintln!("paper prior: max |burn - infer| = {worst:e}");
     assert!(worst <= 1e-6, "paper prior: max |burn - infer| = {worst:e}");
     // The improved prior is sharper (logits up to ~50), so f32 rounding alone moves
     // probabilities by several 1e-6 on either path; both stay inside the rigorous bound.
-    let (_, ratio, _) = burn_vs_infer("prior.safetensors");
+    let (worst, ratio, _) = burn_vs_infer("prior.safetensors");
+    eprintln!("improved prior: max |burn - infer| = {worst:e}, largest share of the f32 bound used = {ratio:e}");
     assert!(ratio <= 1.0);
 }
 
@@ -280,4 +283,61 @@ fn p3_distillation_learns_the_teacher_average_and_not_the_hidden_bit() {
     // Soft targets outside [0, 1] or NaN features are refused, not trained on.
     let bad = vec![1.5f32; soft.len()];
     assert!(fit_head(&spec, &HeadData { x_train: &xt, y_train: &bad, x_val: &xv, y_val: &yv }).is_err());
+}
+
+/// Issue 12: resume state is validated (shapes, dtypes, epoch counts, the recorded best), never
+/// trusted: each damage is a typed `ResumeCorrupt`, not a panic.
+#[test]
+fn damaged_resume_state_is_refused() {
+    use datagen::tensorfile::{Tensor, Values, encode, parse_verified};
+    let (cfg, data) = tiny(Augment::None);
+    let dir = tempfile::tempdir().unwrap();
+    assert!(run(&cfg, &data, Some(dir.path()), Some(2)).is_none());
+    let state = dir.path().join("state.safetensors");
+    let good = std::fs::read(&state).unwrap();
+    // Rewrite the state with `edit` applied to its tensors and metadata (fresh checksum).
+    let rewrite =
+        |edit: &dyn Fn(&mut Vec<(String, Vec<usize>, Vec<f32>)>, &mut std::collections::BTreeMap<String, String>)| {
+            let (st, mut meta) = parse_verified(&state, &good).unwrap();
+            let mut t: Vec<(String, Vec<usize>, Vec<f32>)> = st
+                .names()
+                .iter()
+                .map(|n| {
+                    let v = st.tensor(n).unwrap();
+                    let f = v.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+                    (n.to_string(), v.shape().to_vec(), f)
+                })
+                .collect();
+            meta.remove("content_sha256");
+            edit(&mut t, &mut meta);
+            let tensors: Vec<Tensor> =
+                t.iter().map(|(n, s, v)| Tensor { name: n, shape: s.clone(), data: Values::F32(v) }).collect();
+            std::fs::write(&state, encode(&tensors, &meta)).unwrap();
+            train::train(&cfg, &data, Some(dir.path()), None, |_, _| {}).unwrap_err().to_string()
+        };
+    let flat = |t: &mut Vec<(String, Vec<usize>, Vec<f32>)>, _: &mut std::collections::BTreeMap<String, String>| {
+        let w = t.iter_mut().find(|x| x.0 == "current.0.weight").unwrap();
+        w.1 = vec![w.2.len()];
+    };
+    for (what, e) in [
+        ("1-D weights", rewrite(&flat)),
+        ("best epoch past the curve", rewrite(&|_, m| drop(m.insert("best_epoch".into(), "9".into())))),
+        ("epochs past the run", rewrite(&|_, m| drop(m.insert("epochs_done".into(), "99".into())))),
+        ("zero epochs", rewrite(&|_, m| drop(m.insert("epochs_done".into(), "0".into())))),
+        ("a best that is not its curve entry", rewrite(&|_, m| drop(m.insert("best_val_bce_bits".into(), "0".into())))),
+        (
+            "NaN weights",
+            rewrite(&|t, _| {
+                t.iter_mut().for_each(|x| {
+                    if x.0 == "best.1.bias" {
+                        x.2[0] = f32::NAN
+                    }
+                })
+            }),
+        ),
+    ] {
+        assert!(e.contains("resume state") && e.contains("unusable"), "{what}: {e}");
+    }
+    std::fs::write(&state, &good).unwrap();
+    assert!(run(&cfg, &data, Some(dir.path()), None).is_some(), "the undamaged state still resumes");
 }

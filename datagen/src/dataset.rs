@@ -44,6 +44,28 @@ pub fn dataset_path(dir: &Path, split: Split) -> std::path::PathBuf {
     dir.join(format!("{FAMILY}-{split}.safetensors"))
 }
 
+/// Most rows a dataset may have (about 5 GB in memory at 149 bytes a row): larger requests
+/// are refused before anything is allocated.
+pub const MAX_ROWS: usize = 1 << 25;
+/// Largest dataset file read: `MAX_ROWS` rows plus header room.
+pub const MAX_FILE_BYTES: u64 = (MAX_ROWS as u64) * 160 + (1 << 20);
+
+/// Rows of `scenes` x `rays_per_scene`, or why that is not a dataset this build makes.
+pub fn checked_rows(scenes: SceneRange, rays_per_scene: usize) -> std::result::Result<usize, String> {
+    if rays_per_scene == 0 || rays_per_scene > TERMS {
+        return Err(format!(
+            "rays per scene must be 1..={TERMS} (a scene has {TERMS} distinct terms), got {rays_per_scene}"
+        ));
+    }
+    match scenes.len().checked_mul(rays_per_scene) {
+        Some(rows) if rows <= MAX_ROWS => Ok(rows),
+        _ => Err(format!(
+            "{} scenes x {rays_per_scene} rays is more than the {MAX_ROWS} rows a dataset may have",
+            scenes.len()
+        )),
+    }
+}
+
 /// The pairs labelled in one scene: `n` distinct term indices `i * 36 + j` in draw order
 /// (a partial Fisher-Yates shuffle over all 73,728 terms).
 pub fn labelled_terms(scene_id: u32, n: usize) -> Vec<u32> {
@@ -70,7 +92,7 @@ impl RayDataset {
 
     /// Generate the dataset of `scenes`; `tick` is called once per finished scene.
     pub fn generate(split: &str, scenes: SceneRange, rays_per_scene: usize, mut tick: impl FnMut()) -> Result<Self> {
-        let rows = scenes.len() * rays_per_scene;
+        let rows = checked_rows(scenes, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
         let mut d = RayDataset {
             split: split.into(),
             scenes,
@@ -149,7 +171,7 @@ impl RayDataset {
 
     /// Load and verify a dataset file. With `expect_split`, the file must be of that split.
     pub fn load(path: &Path, expect_split: Option<Split>) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|source| DatagenError::Io { path: path.into(), source })?;
+        let bytes = tensorfile::read_bounded(path, MAX_FILE_BYTES)?;
         Self::from_bytes(path, &bytes, expect_split)
     }
 
@@ -182,7 +204,8 @@ impl RayDataset {
         let rays_per_scene: usize = get("rays_per_scene")
             .and_then(|s| s.parse().ok())
             .ok_or_else(|| meta_err("rays_per_scene", "a positive integer"))?;
-        let rows = scenes.len() * rays_per_scene;
+        let rows =
+            checked_rows(scenes, rays_per_scene).map_err(|why| DatagenError::Content { path: path.into(), why })?;
         require("rows", &rows.to_string())?;
 
         let expected: [(&str, Dtype, Vec<usize>); 6] = [

@@ -27,9 +27,15 @@ pub enum DatagenError {
     /// Two uses of scene ids overlap: training on evaluation scenes would leak.
     #[error("scene ids {a} ({a_use}) and {b} ({b_use}) overlap; splits must be disjoint")]
     Overlap { a: String, a_use: String, b: String, b_use: String },
+    /// A requested dataset size out of range (rays per scene, rows).
+    #[error("{why}")]
+    BadSize { why: String },
     /// An unknown split name.
     #[error("unknown split '{0}' (expected train, val, test or all)")]
     UnknownSplit(String),
+    /// Not a regular file, or larger than the loader reads (checked before reading).
+    #[error("{path}: {why}")]
+    Refused { path: PathBuf, why: String },
     /// The file is not a well-formed safetensors file.
     #[error("{path}: not a valid safetensors file: {why}")]
     Malformed { path: PathBuf, why: String },

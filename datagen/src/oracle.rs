@@ -38,8 +38,18 @@ impl Segment {
     pub fn new(p: DVec3, l: DVec3) -> Self {
         let dir = l - p;
         let len2 = dir.length_squared();
-        // A degenerate segment is its own endpoint; the trim interval still applies.
-        Segment { p, dir, inv_len2: if len2 > 0.0 { 1.0 / len2 } else { 0.0 } }
+        // A degenerate segment (|l - p|² zero or subnormal, so |l - p| < 1.5e-154) is its own
+        // endpoint: every u lands on p, which is within |l - p| of the segment, an error
+        // [`clearance_error_bound`]'s absolute floor covers. An overflowing |l - p|² is NaN:
+        // blocked and never certified, never "visible at distance 0".
+        let inv_len2 = if len2 < f64::MIN_POSITIVE {
+            0.0
+        } else if len2 < f64::INFINITY {
+            1.0 / len2
+        } else {
+            f64::NAN
+        };
+        Segment { p, dir, inv_len2 }
     }
 
     /// Distance from `c` to the trimmed segment.
@@ -51,14 +61,69 @@ impl Segment {
 
     /// Signed clearance against `spheres`: positive means visible, by at least that margin (C3).
     /// With no spheres the segment is unobstructed: `+∞`. A NaN anywhere propagates (`f64::min`
-    /// would silently drop it and call broken geometry visible).
+    /// would silently drop it and call broken geometry visible). A non-finite per-sphere
+    /// clearance (an overflowing intermediate, an infinite radius) is NaN too: blocked, never
+    /// certified.
     #[inline]
     pub fn clearance(&self, spheres: &[Sphere]) -> f64 {
-        spheres
-            .iter()
-            .map(|s| self.distance(s.center) - s.radius)
-            .fold(f64::INFINITY, |acc, d| if d < acc || d.is_nan() { d } else { acc })
+        spheres.iter().map(|s| self.distance(s.center) - s.radius).fold(f64::INFINITY, |acc, d| {
+            if !(d.abs() < f64::INFINITY) {
+                f64::NAN
+            } else if d < acc {
+                d
+            } else {
+                acc
+            }
+        })
     }
+}
+
+/// The largest coordinate magnitude geometry may have for [`clearance_error_bound`] to hold:
+/// `2^500` (≈ 3.3e150). Below it no product or square in the clearance overflows.
+pub const MAX_MAGNITUDE: f64 = f64::from_bits((1023u64 + 500) << 52);
+
+/// The largest coordinate magnitude of a point (NaN if any coordinate is NaN).
+#[inline]
+pub fn max_abs(v: DVec3) -> f64 {
+    let a = v.abs();
+    if v.is_nan() { f64::NAN } else { a.x.max(a.y).max(a.z) }
+}
+
+/// Relative coefficient of [`clearance_error_bound`]: `2^-46 = 128 u` (the derivation needs `66.5 u`).
+const CLEARANCE_REL: f64 = 1.0 / (1u64 << 46) as f64;
+/// Absolute floor of [`clearance_error_bound`]: `2^-500`.
+const CLEARANCE_FLOOR: f64 = f64::from_bits((1023u64 - 500) << 52);
+
+/// A rigorous bound on `|d̂ - d|`, the error of one sphere's computed clearance
+/// `d̂ = Segment::new(p, l).distance(c) - r` against the exact clearance `d` of the same f64
+/// inputs, where `x` is the largest coordinate magnitude of `p`, `l` and `c` and all
+/// magnitudes are at most [`MAX_MAGNITUDE`]: `E = 2^-46 (x + |r|) + 2^-500`.
+///
+/// Derivation (`u = 2^-53`, `fl(a ∘ b) = (a ∘ b)(1 + δ)`, `|δ| <= u`; `A = √3 x` bounds every
+/// point's norm; `y = p + û (l - p)` is the exact point at the computed, clamped parameter `û`,
+/// which lies in the f64 trim interval, so `|y_i| <= x`):
+/// 1. The computed point `x̂ = fl(p + fl(û · fl(l - p)))` is within `5u x (1 + 2u)` of `y` per
+///    component, so `|x̂ - y| <= 5 u A (1 + 2u)`.
+/// 2. `ê = fl(x̂ - c)` is within `u |x̂ - c|` of `x̂ - c`; the norm `D̂ = fl(√fl(ê·ê))` is within
+///    `2.51 u |ê|` of `|ê|` (γ₃ for the dot product, one rounding for the root), and
+///    `|x̂ - c| <= 2A (1 + 5u)`. Together `|D̂ - |y - c|| <= 12.1 u A`.
+/// 3. Upper side: `d <= |y - c| - r` because `y` is on the trimmed segment.
+/// 4. Lower side: `d = g(u*) - r` with `g(t) = |p + t (l - p) - c|` convex and `L`-Lipschitz
+///    (`L = |l - p|`) and `u* = clamp(t*)`, `t* = (c - p)·(l - p) / L²`. Clamping is
+///    1-Lipschitz, so `g(û) - g(u*) <= L |t̂ - t*|`; the dot product is within `5.01 u S L`
+///    (`S = |c - p| <= 2A`), `1/fl(|l - p|²)` within `6.03 u` relative and the product one more
+///    rounding, so `L |t̂ - t*| <= 12.1 u S <= 24.2 u A`. When `|l - p|²` is subnormal the
+///    segment is treated as its endpoint (`inv_len2 = 0`) and `L |t̂ - t*| <= L < 1.5e-154`.
+/// 5. The final `fl(D̂ - r)` adds `u (2A + |r|)(1 + 13u)`.
+///
+/// Sum: `|d̂ - d| <= 38.4 u A + u |r| + O(u²) <= 66.5 u x + u |r|` plus, for underflow in the
+/// squares and products (absolute error `2^-1075` each), less than `1e-150`; the constants
+/// used (`128 u`, `2^-500 ≈ 3e-151`) cover both with a factor of almost 2 to spare, which also
+/// covers the rounding of the bound's own evaluation (rounded up once more). A margin below
+/// `E` certifies nothing; at floor36's scale (`x + r ≈ 12`) `E ≈ 1.7e-13`.
+#[inline]
+pub fn clearance_error_bound(x: f64, r: f64) -> f64 {
+    (CLEARANCE_REL * (x + r.abs())).next_up() + CLEARANCE_FLOOR
 }
 
 /// Distance from `c` to the trimmed segment `p → l`.

@@ -17,19 +17,24 @@ pub fn blocked_by(p: DVec3, l: DVec3, s: &Sphere) -> bool {
     let d = l - p;
     let f = p - s.center;
     let a = d.dot(d);
+    if !(a >= f64::MIN_POSITIVE) {
+        // A degenerate (or NaN) segment is its endpoint p; NaN anywhere is blocked.
+        return !(f.dot(f) > s.radius * s.radius);
+    }
     let b = f.dot(d);
     let cc = f.dot(f) - s.radius * s.radius;
     let perp = f - (b / a) * d;
     let disc = a * (s.radius * s.radius - perp.dot(perp));
     if disc < 0.0 {
-        return false;
+        return false; // a NaN discriminant falls through to NaN roots: blocked
     }
     let q = -(b + b.signum() * disc.sqrt());
     let (mut u0, mut u1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, cc / q) };
     if u0 > u1 {
         std::mem::swap(&mut u0, &mut u1);
     }
-    u0 <= 1.0 - SEGMENT_TRIM && u1 >= SEGMENT_TRIM
+    // Written as "not clearly outside" so a NaN root (overflow) counts as blocked.
+    !(u0 > 1.0 - SEGMENT_TRIM || u1 < SEGMENT_TRIM)
 }
 
 /// Visibility of the segment against all spheres, by the quadratic.

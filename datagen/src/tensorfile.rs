@@ -149,27 +149,68 @@ pub fn parse_verified<'a>(path: &Path, bytes: &'a [u8]) -> Result<(SafeTensors<'
     Ok((st, meta))
 }
 
-/// Write `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
-/// With `overwrite == false` an existing file is an error and is left untouched.
+/// Read a regular file of at most `max` bytes. A directory, a device (`/dev/zero`), a FIFO or
+/// an oversized file is refused before anything is read, and the read itself stops at
+/// `max + 1` bytes, so a file that grows meanwhile cannot exhaust memory either.
+pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let io = |source| DatagenError::Io { path: path.into(), source };
+    let refuse = |why: String| DatagenError::Refused { path: path.into(), why };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file".into()));
+    }
+    if meta.len() > max {
+        return Err(refuse(format!("{} bytes, more than the {max} this loader reads", meta.len())));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(max + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > max {
+        return Err(refuse(format!("grew past {max} bytes while being read")));
+    }
+    Ok(bytes)
+}
+
+/// Write `bytes` to `path` atomically and durably: a fresh temporary file in the same
+/// directory (random name, created exclusively, so no symlink or stale file is followed),
+/// fsync, rename, fsync of the directory. With `overwrite == false` an existing file is an
+/// error and is left untouched, also one created between the check and the rename (the final
+/// step is a no-clobber link, not a rename).
 pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()> {
     let io = |source| DatagenError::Io { path: path.into(), source };
-    if !overwrite && path.exists() {
+    if !overwrite && std::fs::symlink_metadata(path).is_ok() {
         return Err(DatagenError::Exists { path: path.into() });
     }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let name = path.file_name().ok_or_else(|| io(std::io::Error::other("path has no file name")))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    if path.file_name().is_none() {
+        return Err(io(std::io::Error::other("path has no file name")));
     }
-    result.map_err(io)
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".aureole-").suffix(".tmp");
+    // tempfile creates 0600 files; outputs are ordinary files (0644, less the umask).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644));
+    let mut tmp = builder.tempfile_in(dir).map_err(io)?;
+    tmp.write_all(bytes).map_err(io)?;
+    tmp.as_file().sync_all().map_err(io)?;
+    if overwrite {
+        tmp.persist(path).map_err(|e| io(e.error))?;
+    } else {
+        tmp.persist_noclobber(path).map_err(|e| {
+            if e.error.kind() == std::io::ErrorKind::AlreadyExists {
+                DatagenError::Exists { path: path.into() }
+            } else {
+                io(e.error)
+            }
+        })?;
+    }
+    // The rename is durable only once the directory entry is on disk.
+    if let Ok(d) = std::fs::File::open(dir) {
+        d.sync_all().map_err(io)?;
+    }
+    Ok(())
 }

@@ -13,6 +13,14 @@ use safetensors::Dtype;
 
 pub const FORMAT: &str = "aureole-prior-checkpoint";
 pub const FORMAT_VERSION: &str = "1";
+/// Largest checkpoint file read (a 16-48-48-1 prior is 13 KB; a 4096-wide one ~70 MB).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+/// Largest JSON header read (checked before parsing: a hostile header is not parsed at all).
+pub const MAX_HEADER_BYTES: u64 = 1 << 20;
+/// Most dense layers a checkpoint may have (bounds the tensor count and the name checks).
+pub const MAX_LAYERS: usize = 64;
+/// Widest layer accepted (inputs or outputs).
+pub const MAX_WIDTH: usize = 1 << 16;
 /// Metadata a checkpoint must carry to be trusted.
 const REQUIRED_META: [&str; 6] =
     ["format", "format_version", "architecture", "head", "feature_names", "generator_version"];
@@ -35,6 +43,54 @@ pub enum CheckpointError {
     /// Metadata is missing or inconsistent with the tensors.
     #[error("{path}: metadata '{key}': {why}")]
     Metadata { path: PathBuf, key: String, why: String },
+    /// Not a regular file, larger than [`MAX_FILE_BYTES`], or a header over [`MAX_HEADER_BYTES`].
+    #[error("{path}: {why}")]
+    Refused { path: PathBuf, why: String },
+    /// A valid checkpoint of another head than the command needs.
+    #[error("{path}: this is a {found} checkpoint, but {needed}")]
+    WrongHead { path: PathBuf, found: String, needed: String },
+}
+
+/// What a checkpoint's network predicts: its `head` metadata.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Head {
+    /// The 16-input visibility prior of the renderer (PROTOCOL §2).
+    VisibilityPrior,
+    /// The privileged future teacher (§11).
+    FutureTeacher,
+    /// The causal future students.
+    FutureStudentDistilled,
+    FutureStudentHard,
+    /// The counterfactual head (PROTOCOL §5.1).
+    Counterfactual,
+}
+
+impl Head {
+    pub const ALL: [Head; 5] = [
+        Head::VisibilityPrior,
+        Head::FutureTeacher,
+        Head::FutureStudentDistilled,
+        Head::FutureStudentHard,
+        Head::Counterfactual,
+    ];
+    /// The `head` metadata value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Head::VisibilityPrior => "visibility-prior",
+            Head::FutureTeacher => "future-teacher",
+            Head::FutureStudentDistilled => "future-student-distilled",
+            Head::FutureStudentHard => "future-student-hard",
+            Head::Counterfactual => "counterfactual",
+        }
+    }
+    fn describe(self) -> &'static str {
+        match self {
+            Head::VisibilityPrior => "the command needs a visibility prior (a checkpoint from `aureole train`)",
+            Head::FutureTeacher => "the command needs a future-teacher head",
+            Head::FutureStudentDistilled | Head::FutureStudentHard => "the command needs a future-student head",
+            Head::Counterfactual => "the command needs a counterfactual head (`aureole train --head counterfactual`)",
+        }
+    }
 }
 
 /// One dense layer: `y = W x + b`, `W` row-major `[out, in]`.
@@ -94,9 +150,19 @@ impl Checkpoint {
         if layers.is_empty() {
             return Err(t_err(path, "net.0.weight", "missing".into()));
         }
+        if layers.len() > MAX_LAYERS {
+            return Err(t_err(path, "net.0.weight", format!("{} layers, at most {MAX_LAYERS} are read", layers.len())));
+        }
         let inputs = layers[0].inputs;
         for (k, l) in layers.iter().enumerate() {
             let (w, b) = (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k));
+            if l.inputs == 0 || l.outputs == 0 || l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
+                return Err(t_err(
+                    path,
+                    &w,
+                    format!("shape [{}, {}]: every width must be 1..={MAX_WIDTH}", l.outputs, l.inputs),
+                ));
+            }
             if l.weight.len() != l.inputs * l.outputs {
                 return Err(t_err(
                     path,
@@ -190,6 +256,33 @@ impl Checkpoint {
     pub fn metadata(&self) -> &BTreeMap<String, String> {
         &self.metadata
     }
+    /// The head this checkpoint declares, if it is one this build knows.
+    pub fn head(&self) -> Option<Head> {
+        Head::ALL.into_iter().find(|h| h.name() == self.metadata["head"])
+    }
+    /// This checkpoint if it is a `needed` head with `inputs` inputs, else a typed error that
+    /// says what it is (e.g. a counterfactual head handed to a command that needs a prior).
+    pub fn expect_head(self, path: &Path, needed: Head, inputs: usize) -> Result<Self, CheckpointError> {
+        if self.head() != Some(needed) {
+            return Err(CheckpointError::WrongHead {
+                path: path.into(),
+                found: format!("'{}'", self.metadata["head"]),
+                needed: needed.describe().into(),
+            });
+        }
+        if self.inputs() != inputs {
+            return Err(t_err(
+                path,
+                "net.0.weight",
+                format!("takes {} inputs, a {} takes {inputs}", self.inputs(), needed.name()),
+            ));
+        }
+        Ok(self)
+    }
+    /// The epoch validation chose (`selected_epoch` metadata), if recorded.
+    pub fn selected_epoch(&self) -> Option<usize> {
+        self.metadata.get("selected_epoch").and_then(|v| v.parse().ok())
+    }
     /// Number of trainable parameters (3,217 for 16-48-48-1).
     pub fn parameters(&self) -> usize {
         self.layers.iter().map(|l| l.weight.len() + l.bias.len()).sum()
@@ -215,14 +308,34 @@ impl Checkpoint {
         Ok(tensorfile::write_atomic(path, &self.to_bytes(), overwrite)?)
     }
 
+    /// Read and validate a checkpoint file. Only a regular file of at most [`MAX_FILE_BYTES`] is
+    /// read (`/dev/zero`, a directory or a FIFO is refused before reading).
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
-        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.into(), source })?;
+        let bytes = datagen::tensorfile::read_bounded(path, MAX_FILE_BYTES).map_err(|e| match e {
+            datagen::DatagenError::Io { path, source } => CheckpointError::Io { path, source },
+            datagen::DatagenError::Refused { path, why } => CheckpointError::Refused { path, why },
+            other => CheckpointError::File(other),
+        })?;
         Self::from_bytes(path, &bytes)
     }
 
     /// Parse and validate checkpoint bytes; `path` labels errors.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, CheckpointError> {
+        let refuse = |why: String| CheckpointError::Refused { path: path.into(), why };
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(refuse(format!("{} bytes, a checkpoint is at most {MAX_FILE_BYTES}", bytes.len())));
+        }
+        if bytes.len() >= 8 {
+            let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
+            if n > MAX_HEADER_BYTES {
+                return Err(refuse(format!("header of {n} bytes, a checkpoint's is at most {MAX_HEADER_BYTES}")));
+            }
+        }
         let (st, metadata) = tensorfile::parse_verified(path, bytes)?;
+        // At most MAX_LAYERS layers plus the standardisation: refuse more before any name check.
+        if st.len() > 2 * MAX_LAYERS + 2 {
+            return Err(refuse(format!("{} tensors, a checkpoint has at most {}", st.len(), 2 * MAX_LAYERS + 2)));
+        }
         let read = |name: &str| -> Result<(Vec<usize>, Vec<f32>), CheckpointError> {
             let v = st.tensor(name).map_err(|_| t_err(path, name, "missing".into()))?;
             if v.dtype() != Dtype::F32 {
@@ -233,7 +346,7 @@ impl Checkpoint {
         };
         let mut layers = Vec::new();
         let mut expected = vec!["input.mean".to_string(), "input.std".to_string()];
-        while st.tensor(&format!("net.{}.weight", 2 * layers.len())).is_ok() {
+        while layers.len() < MAX_LAYERS && st.tensor(&format!("net.{}.weight", 2 * layers.len())).is_ok() {
             let k = layers.len();
             let (wn, bn) = (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k));
             let (ws, weight) = read(&wn)?;
@@ -258,7 +371,7 @@ impl Checkpoint {
         }
         let (ms, mean) = read("input.mean")?;
         let (ss, std) = read("input.std")?;
-        if ms.len() != 1 || ss.len() != 1 {
+        if ms.len() != 1 || ss.len() != 1 || ms != ss {
             return Err(t_err(path, "input.mean", "standardisation tensors are 1-D".into()));
         }
         Self::validated(path, layers, mean, std, metadata)

@@ -23,5 +23,7 @@ mod checkpoint;
 mod forward;
 pub mod metrics;
 
-pub use checkpoint::{Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION};
+pub use checkpoint::{
+    Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION, Head, MAX_FILE_BYTES, MAX_LAYERS, MAX_WIDTH,
+};
 pub use forward::standardize_into;

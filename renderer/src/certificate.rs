@@ -1,11 +1,11 @@
 //! Certificates (§19.9 C3): stored exact facts that stay valid while their clearance covers
 //! the motion since they were made.
 //!
-//! A fact records the term's visibility, its signed clearance (overall and per sphere) and
-//! where the motion ledger stood. At a later frame it is valid iff its clearance magnitude,
-//! **rounded down**, exceeds the motion bound, **rounded up**, plus the endpoint displacement
-//! `eta` plus a scale-relative guard. C3 (`|d' - d| <= rho + eta`) then guarantees the stored
-//! visibility is still the true one. Three rules bound `rho`:
+//! A fact records the term's visibility, its signed clearance and, per sphere, a *certified
+//! margin*, and where the motion ledger stood. At a later frame it is valid iff its margin
+//! exceeds the motion bound, **rounded up**, plus the endpoint displacement `eta`. C3
+//! (`|d' - d| <= rho + eta`) then guarantees the stored visibility is still the true one. Three
+//! rules bound `rho`:
 //! - [`Rule::GlobalLedger`]: the paper's path ledger `B_t = Σ_frames max_s (|Δc_s| + |Δr_s|)`;
 //! - [`Rule::PerSphere`]: a dependency ledger per sphere. A visible fact needs every sphere to
 //!   stay clear (each sphere's own clearance covers that sphere's path length); a blocked fact
@@ -14,10 +14,39 @@
 //!   and the current one, not by the path travelled, so each fact is checked against the
 //!   geometry snapshot of its frame: motion that returns restores the certificate.
 //!
-//! Identical geometry and endpoints (zero motion, same receiver) allow direct reuse even with
-//! zero margin: then the stored bit *is* the current answer.
+//! Identical geometry and endpoints (the fact was made at the current ledger entry, `eta == 0`)
+//! allow direct reuse even with zero margin: then the stored bit *is* the current answer.
+//! "Unmoved" is entry identity (the path rules) or snapshot equality (the snapshot rule), never
+//! equality of two ledger values.
+//!
+//! # Soundness at every finite input (no caller-chosen scale)
+//!
+//! The computed clearance `d̂_s` of sphere `s` differs from the exact clearance `d_s` of the
+//! f64 inputs by at most [`datagen::oracle::clearance_error_bound`]
+//! `E_s = 2^-46 (X_s + r_s) + 2^-500`, with `X_s` the largest coordinate magnitude of
+//! `p`, `l` and `c_s` (the derivation is in that function's documentation). So a fact keeps,
+//! per sphere, the certified margin `m_s = sign(d̂_s) (|d̂_s|↓ - max(E_s, guard))↓`, or 0 where
+//! the error bound covers the clearance (0 certifies nothing: both `> 0` and `< 0` fail). Every
+//! exact `d_s` lies on the same side of 0 as `m_s` and at least `|m_s|` from it, so a visible
+//! fact needs every `m_s > 0` and the fact's margin is `min_s m_s`; a blocked fact needs one
+//! witness `m_s < 0` and its margin is the largest such `|m_s|`.
+//!
+//! The motion bound is rigorous too: [`motion_bound`] and [`displacement_bound`] return an
+//! upper bound of the exact `|Δc| + |Δr|` and `|Δp|` of the f64 values (norm rounding, the
+//! subtraction's rounding and underflow all covered); ledger sums are rounded up.
+//!
+//! `guard` (default 0, [`Ledger::with_guard`]) can only enlarge the per-sphere error bound;
+//! the studies set PROTOCOL §4's policy margin `1e-9 * 8`. Geometry outside the domain where
+//! the bound is proven (non-finite, a negative radius, a magnitude above [`MAX_MAGNITUDE`]) is
+//! a typed [`GeometryError`] at [`Ledger::new`]/[`Ledger::advance`]; a segment endpoint outside
+//! it records a fact that never certifies (NaN margins), and so does a NaN clearance; `eta`
+//! must be finite and `>= 0` or no fact is valid.
+//!
+//! `tests/certificates.rs` checks all of this against exact rational arithmetic on adversarial
+//! geometry (sizes 1e-6..1e6, offsets up to 1e8 sizes, motion using up to 1 - 1e-12 of the
+//! margin): zero false accepts.
 
-use datagen::oracle::{Segment, Sphere};
+use datagen::oracle::{MAX_MAGNITUDE, Segment, Sphere, clearance_error_bound, max_abs};
 use glam::DVec3;
 
 /// Which bound on geometry motion a fact is checked against.
@@ -27,6 +56,31 @@ pub enum Rule {
     GlobalLedger,
     PerSphere,
     Snapshot,
+}
+
+/// Geometry a ledger refuses: outside the domain where the certificate's error bound is proven.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GeometryError {
+    /// A sphere's centre or radius is NaN or infinite.
+    #[error("sphere {sphere}: {field} is not finite ({value})")]
+    NonFinite { sphere: usize, field: &'static str, value: f64 },
+    /// A coordinate or radius magnitude above [`MAX_MAGNITUDE`] (2^500): products would overflow.
+    #[error(
+        "sphere {sphere}: {field} = {value:e} exceeds the largest magnitude a certificate covers ({MAX_MAGNITUDE:e})"
+    )]
+    TooLarge { sphere: usize, field: &'static str, value: f64 },
+    /// A negative radius.
+    #[error("sphere {sphere}: radius {value} is negative")]
+    NegativeRadius { sphere: usize, value: f64 },
+    /// More spheres than a fact keeps inline.
+    #[error("{found} spheres; a ledger tracks at most {MAX_SPHERES}")]
+    TooManySpheres { found: usize },
+    /// A frame with a different sphere count: births and removals need invalidation, not a ledger.
+    #[error("{found} spheres after {expected}: births and removals need invalidation, not a ledger")]
+    SphereCount { expected: usize, found: usize },
+    /// The ledger would overflow (its sum or its entry counter).
+    #[error("the motion ledger overflowed after {entries} entries")]
+    Overflow { entries: usize },
 }
 
 /// The motion record of a scene: one entry per distinct geometry it has seen (a frame whose
@@ -43,52 +97,50 @@ pub struct Ledger {
     per_sphere: Vec<f64>,
     /// Geometry at each entry (entries x spheres).
     snapshots: Vec<Sphere>,
-    /// `sphere_motion(snapshot_k[s], current[s])` (entries x spheres), for the snapshot rule.
+    /// `motion_bound(snapshot_k[s], current[s])` (entries x spheres), for the snapshot rule.
     since_snapshot: Vec<f64>,
     /// Entry k's geometry is identical to the current one.
     identical: Vec<bool>,
-    /// Derived from the current entry on every advance (see [`AtRest`]).
-    at_rest: AtRest,
-    /// Guard relative to the scene scale (PROTOCOL §4: a small positive margin).
+    /// Per current sphere: the largest coordinate magnitude of its centre (for the error bound).
+    center_extent: Vec<f64>,
+    /// The current entry's ledgers, read by every check.
+    global_now: f64,
+    path_now: [f64; MAX_SPHERES],
+    /// A policy margin that can only enlarge each sphere's error bound (PROTOCOL §4).
     guard: f64,
 }
 
-/// What the checks need from the current entry, refreshed on advance: identity flags per past
-/// entry (direct reuse), the current ledgers, and the snapshot rule's thresholds
-/// `rho.next_up() + guard` per past entry and sphere.
-#[derive(Clone, Debug, Default)]
-struct AtRest {
-    global_unmoved: Vec<bool>,
-    path_unmoved: Vec<bool>,
-    global_now: f64,
-    path_now: [f64; MAX_SPHERES],
-    snapshot: Vec<f64>,
-}
+/// PROTOCOL §4's policy margin for floor36 studies: `1e-9` of the scene scale 8. It only
+/// enlarges the rigorous bound (about `1.7e-13` there), as [`Ledger::with_guard`] allows.
+pub const FLOOR36_GUARD: f64 = 1e-9 * 8.0;
 
-/// Most spheres a ledger tracks: facts keep per-sphere clearances inline (no allocation per
+/// Most spheres a ledger tracks: facts keep per-sphere margins inline (no allocation per
 /// fact; floor36 has 3).
 pub const MAX_SPHERES: usize = 4;
 
 /// A stored exact fact about one segment (`Copy`, no allocation).
 ///
 /// The path-ledger rules are stored as *expiries*: C3 keeps the fact true while the motion
-/// charged since it was made, plus the endpoint displacement, stays below its margin minus the
-/// guard, i.e. while `B_t + eta < B_k + |m| - guard`. The right side is fixed at record time
-/// (rounded down), so a check is one comparison against the current ledger (rounded up): the
-/// same C3 condition as `|m| > (B_t - B_k) + eta + guard`, evaluated without a subtraction.
+/// charged since it was made, plus the endpoint displacement, stays below its certified margin,
+/// i.e. while `B_t + eta < B_k + m`. The right side is fixed at record time (rounded down), so
+/// a check is one comparison against the current ledger (rounded up): the same C3 condition as
+/// `m > (B_t - B_k) + eta`, evaluated without a subtraction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fact {
     pub visible: bool,
+    /// The computed clearance at record time (evidence; certification reads `margins`).
     pub clearance: f64,
-    /// Each sphere's own clearance `dist(c_s, S) - r_s` at record time (first `spheres` used).
-    pub per_sphere: [f64; MAX_SPHERES],
+    /// Each sphere's certified margin (module docs): its computed clearance moved toward zero by
+    /// the rigorous error bound (and the guard); 0 where they cover it, NaN for broken input.
+    /// Slots past the sphere count are `+inf`.
+    pub margins: [f64; MAX_SPHERES],
     /// The ledger entry (geometry) the fact was made at.
     pub geometry: u32,
-    /// Global ledger value the fact holds below: `B_k + |m| - guard`, rounded down (NaN for
-    /// broken geometry, which never certifies).
+    /// Global ledger value the fact holds below: `B_k + m`, rounded down (NaN for broken
+    /// geometry, which never certifies).
     pub expiry: f64,
     /// Per-sphere ledger expiries: for a clear segment every sphere must stay below its own;
-    /// for a blocked one any witness sphere (negative clearance) may; `-inf` where a sphere
+    /// for a blocked one any witness sphere (negative margin) may; `-inf` where a sphere
     /// cannot carry the fact, `+inf` for unused slots of a clear one.
     pub sphere_expiry: [f64; MAX_SPHERES],
 }
@@ -123,68 +175,143 @@ impl FactSlot {
     }
 }
 
-/// `|Δc| + |Δr|` of one sphere, rounded up.
-fn sphere_motion(a: &Sphere, b: &Sphere) -> f64 {
-    ((a.center - b.center).length().next_up() + (a.radius - b.radius).abs()).next_up()
+/// `1 + 2^-50`: covers the relative rounding of a computed norm (at most `3.6 u`, `u = 2^-53`)
+/// plus the sum and the radius difference.
+const NORM_UP: f64 = 1.0 + 1.0 / (1u64 << 50) as f64;
+/// `2^-500`: covers underflow in the squares of a norm (absolute error at most `sqrt(3 * 2^-1075)`).
+const NORM_FLOOR: f64 = f64::from_bits(523u64 << 52);
+
+/// A rigorous upper bound of the exact Euclidean distance between two f64 points. The computed
+/// difference is exact to `u` per component (exact when it underflows), the computed norm to
+/// `2.51 u` relative plus `sqrt(3 * 2^-1075)` absolute; `NORM_UP` and `NORM_FLOOR` cover both.
+pub fn displacement_bound(a: DVec3, b: DVec3) -> f64 {
+    if a == b {
+        return 0.0;
+    }
+    ((a - b).length() * NORM_UP).next_up() + NORM_FLOOR
+}
+
+/// A rigorous upper bound of the exact `|Δc| + |Δr|` of one sphere (0 when nothing changed).
+pub fn motion_bound(a: &Sphere, b: &Sphere) -> f64 {
+    if a == b {
+        return 0.0;
+    }
+    let dc = if a.center == b.center { 0.0 } else { (a.center - b.center).length() + NORM_FLOOR };
+    ((dc + (a.radius - b.radius).abs()) * NORM_UP).next_up().next_up()
+}
+
+/// A certified margin: `d` moved toward zero by `bound`, rounded toward zero; 0 when the bound
+/// covers it, NaN for NaN.
+#[inline]
+fn certified_margin(d: f64, bound: f64) -> f64 {
+    let m = (d.abs().next_down() - bound).next_down();
+    if d.is_nan() {
+        f64::NAN
+    } else if m > 0.0 {
+        m.copysign(d)
+    } else {
+        0.0
+    }
+}
+
+/// Check geometry against the domain where the certificate's error bound is proven.
+pub fn check_geometry(spheres: &[Sphere]) -> Result<(), GeometryError> {
+    if spheres.len() > MAX_SPHERES {
+        return Err(GeometryError::TooManySpheres { found: spheres.len() });
+    }
+    for (sphere, s) in spheres.iter().enumerate() {
+        for (field, value) in
+            [("centre.x", s.center.x), ("centre.y", s.center.y), ("centre.z", s.center.z), ("radius", s.radius)]
+        {
+            if !value.is_finite() {
+                return Err(GeometryError::NonFinite { sphere, field, value });
+            }
+            if value.abs() > MAX_MAGNITUDE {
+                return Err(GeometryError::TooLarge { sphere, field, value });
+            }
+        }
+        if s.radius < 0.0 {
+            return Err(GeometryError::NegativeRadius { sphere, value: s.radius });
+        }
+    }
+    Ok(())
 }
 
 impl Ledger {
-    /// A ledger at the initial geometry; `scale` sets the guard (`1e-9 * scale`, C3 numerics).
-    pub fn new(spheres: &[Sphere], scale: f64) -> Self {
+    /// A ledger at the initial geometry. Its only margin is the rigorous error bound of each
+    /// clearance (module docs); [`Ledger::with_guard`] adds a policy margin.
+    pub fn new(spheres: &[Sphere]) -> Result<Self, GeometryError> {
+        check_geometry(spheres)?;
         let n = spheres.len();
-        assert!(n <= MAX_SPHERES, "a ledger tracks at most {MAX_SPHERES} spheres, got {n}");
-        Ledger {
+        let mut ledger = Ledger {
             spheres: n,
             global: vec![0.0],
             per_sphere: vec![0.0; n],
             snapshots: spheres.to_vec(),
             since_snapshot: vec![0.0; n],
             identical: vec![true],
-            at_rest: AtRest::default(),
-            guard: 1e-9 * scale,
-        }
-        .refreshed()
+            center_extent: Vec::new(),
+            global_now: 0.0,
+            path_now: [0.0; MAX_SPHERES],
+            guard: 0.0,
+        };
+        ledger.refresh();
+        Ok(ledger)
     }
 
-    /// Recompute the same-endpoint thresholds against the current entry.
-    fn refreshed(mut self) -> Self {
-        self.refresh();
+    /// Enlarge every clearance's error bound to at least `guard` (a policy margin, e.g.
+    /// PROTOCOL §4's `1e-9 * scene scale`). It cannot shrink the rigorous bound. A negative or
+    /// non-finite guard is ignored (treated as 0), so no value weakens soundness.
+    pub fn with_guard(mut self, guard: f64) -> Self {
+        self.guard = if guard.is_finite() && guard > 0.0 { guard } else { 0.0 };
         self
     }
+
     fn refresh(&mut self) {
-        let (entries, now, g) = (self.entries(), self.entries() - 1, self.guard);
-        self.at_rest = AtRest {
-            global_unmoved: (0..entries).map(|k| self.global[now] == self.global[k]).collect(),
-            path_unmoved: (0..entries).map(|k| self.path(now) == self.path(k)).collect(),
-            global_now: self.global[now],
-            path_now: std::array::from_fn(|s| if s < self.spheres { self.path(now)[s] } else { 0.0 }),
-            snapshot: self.since_snapshot.iter().map(|&rho| rho.next_up() + g).collect(),
-        };
+        let now = self.entries() - 1;
+        self.global_now = self.global[now];
+        self.path_now = std::array::from_fn(|s| if s < self.spheres { self.path(now)[s] } else { 0.0 });
+        self.center_extent = self.current().iter().map(|s| max_abs(s.center)).collect();
     }
 
     /// Advance to the next frame's announced geometry (same sphere identities). Returns
-    /// whether anything moved; identical geometry leaves the ledger as it was.
-    pub fn advance(&mut self, spheres: &[Sphere]) -> bool {
-        assert_eq!(spheres.len(), self.spheres, "births and removals need invalidation, not a ledger");
-        if spheres == self.current() {
-            return false;
+    /// whether anything moved; identical geometry leaves the ledger as it was. Geometry outside
+    /// the certified domain, a changed sphere count or an overflowing ledger is an error and
+    /// leaves the ledger unchanged.
+    pub fn advance(&mut self, spheres: &[Sphere]) -> Result<bool, GeometryError> {
+        if spheres.len() != self.spheres {
+            return Err(GeometryError::SphereCount { expected: self.spheres, found: spheres.len() });
         }
-        let last = self.entries() - 1;
+        check_geometry(spheres)?;
+        if spheres == self.current() {
+            return Ok(false);
+        }
+        let (last, entries) = (self.entries() - 1, self.entries());
+        let overflow = GeometryError::Overflow { entries };
+        if entries >= u32::MAX as usize {
+            return Err(overflow);
+        }
         let mut step = 0.0f64;
-        for (k, (a, b)) in self.current().to_vec().iter().zip(spheres).enumerate() {
-            let d = sphere_motion(a, b);
-            self.per_sphere.push((self.per_sphere[last * self.spheres + k] + d).next_up());
+        let mut paths = Vec::with_capacity(self.spheres);
+        for (k, (a, b)) in self.current().iter().zip(spheres).enumerate() {
+            let d = motion_bound(a, b);
+            paths.push((self.per_sphere[last * self.spheres + k] + d).next_up());
             step = step.max(d);
         }
-        self.global.push((self.global[last] + step).next_up());
+        let global = (self.global[last] + step).next_up();
+        if !global.is_finite() || paths.iter().any(|p| !p.is_finite()) {
+            return Err(overflow);
+        }
+        self.per_sphere.extend(paths);
+        self.global.push(global);
         self.snapshots.extend_from_slice(spheres);
         let entries = self.entries();
         self.identical = (0..entries).map(|e| self.snapshot(e) == spheres).collect();
         self.since_snapshot = (0..entries)
-            .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| sphere_motion(a, b)).collect::<Vec<_>>())
+            .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| motion_bound(a, b)).collect::<Vec<_>>())
             .collect();
         self.refresh();
-        true
+        Ok(true)
     }
 
     fn entries(&self) -> usize {
@@ -198,7 +325,7 @@ impl Ledger {
     }
 
     pub fn global(&self) -> f64 {
-        self.global[self.entries() - 1]
+        self.global_now
     }
     /// The global ledger at entry `geometry` (a fact's stamp `B_k`).
     pub fn global_at(&self, geometry: u32) -> f64 {
@@ -215,65 +342,81 @@ impl Ledger {
     /// Trace the segment at the current geometry and record the fact.
     pub fn record(&self, p: DVec3, l: DVec3) -> Fact {
         let seg = Segment::new(p, l);
-        let mut per_sphere = [f64::INFINITY; MAX_SPHERES];
-        for (d, s) in per_sphere.iter_mut().zip(self.current()) {
-            *d = seg.distance(s.center) - s.radius;
+        let endpoints = max_abs(p).max(max_abs(l));
+        // Endpoints outside the proven domain (or NaN) leave every margin NaN: never certified.
+        let in_domain = endpoints <= MAX_MAGNITUDE;
+        let mut margins = [f64::INFINITY; MAX_SPHERES];
+        for ((m, s), &extent) in margins.iter_mut().zip(self.current()).zip(&self.center_extent) {
+            let d = seg.distance(s.center) - s.radius;
+            let bound = clearance_error_bound(endpoints.max(extent), s.radius).max(self.guard);
+            *m = if in_domain { certified_margin(d, bound) } else { f64::NAN };
         }
         let clearance = seg.clearance(self.current());
         let visible = datagen::oracle::visible_from_clearance(clearance);
+        let ms = &margins[..self.spheres];
+        let broken = clearance.is_nan() || ms.iter().any(|m| m.is_nan());
+        // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
+        // its deepest certified witness (0 when none is certified).
+        let margin = if visible {
+            ms.iter().fold(f64::INFINITY, |a, &m| a.min(m))
+        } else {
+            ms.iter().filter(|&&m| m < 0.0).fold(0.0f64, |a, &m| a.max(-m))
+        };
         let now = self.entries() - 1;
-        let expiry =
-            |margin: f64, ledger: f64| (ledger + (margin.abs().next_down() - self.guard).next_down()).next_down();
+        let expiry = |margin: f64, ledger: f64| (ledger + margin).next_down();
         let sphere_expiry = std::array::from_fn(|s| match s < self.spheres {
             false if visible => f64::INFINITY,
             false => f64::NEG_INFINITY,
-            true if (visible && per_sphere[s] > 0.0) || (!visible && per_sphere[s] < 0.0) => {
-                expiry(per_sphere[s], self.path(now)[s])
+            true if broken => f64::NAN,
+            true if (visible && margins[s] > 0.0) || (!visible && margins[s] < 0.0) => {
+                expiry(margins[s].abs(), self.path(now)[s])
             }
             true => f64::NEG_INFINITY,
         });
         Fact {
             visible,
             clearance,
-            per_sphere,
+            margins,
             geometry: self.geometry(),
-            expiry: if clearance.is_nan() { f64::NAN } else { expiry(clearance, self.global[now]) },
+            expiry: if broken { f64::NAN } else { expiry(margin, self.global[now]) },
             sphere_expiry,
         }
     }
 
     /// Is `fact` still the true answer for its segment moved by at most `eta` (0 for the same
-    /// endpoints)? Conservative: margins rounded down, motion rounded up, plus the guard.
-    /// Identical geometry and endpoints allow direct reuse even with zero margin, but each rule
-    /// can only see identity through its own bookkeeping: the path ledgers know that nothing
-    /// moved since the record, the snapshot rule compares the geometries themselves.
+    /// endpoints)? Conservative: margins rounded down, motion rounded up. Identical geometry
+    /// and endpoints allow direct reuse even with zero margin, but each rule can only see
+    /// identity through its own bookkeeping: the path ledgers know whether the fact was made at
+    /// the current entry, the snapshot rule compares the geometries themselves.
     pub fn valid(&self, fact: &Fact, eta: f64, rule: Rule) -> bool {
         match rule {
             Rule::GlobalLedger => self.global_valid(fact.expiry, fact.geometry, eta),
             Rule::PerSphere => self.per_sphere_valid(fact.visible, &fact.sphere_expiry, fact.geometry, eta),
-            Rule::Snapshot => self.snapshot_valid(fact.visible, fact.clearance, &fact.per_sphere, fact.geometry, eta),
+            Rule::Snapshot => self.snapshot_valid(fact.visible, fact.clearance, &fact.margins, fact.geometry, eta),
         }
     }
 
-    /// The global path ledger on a fact's expiry: `(B_t + eta)↑ < B_k + |m|↓ - guard`.
+    /// The global path ledger on a fact's expiry: `(B_t + eta)↑ < B_k + m↓`.
     #[inline]
     pub fn global_valid(&self, expiry: f64, geometry: u32, eta: f64) -> bool {
-        (self.at_rest.global_now + eta).next_up() < expiry
-            || (eta == 0.0 && self.at_rest.global_unmoved[geometry as usize] && !expiry.is_nan())
+        if !eta_in_domain(eta) {
+            return false;
+        }
+        (self.global_now + eta).next_up() < expiry || (eta == 0.0 && geometry == self.geometry() && !expiry.is_nan())
     }
 
     /// The per-sphere dependency ledger on a fact's sphere expiries: a clear segment needs every
     /// sphere below its own expiry, a blocked one any witness.
     #[inline]
     pub fn per_sphere_valid(&self, visible: bool, sphere_expiry: &[f64; MAX_SPHERES], geometry: u32, eta: f64) -> bool {
-        let holds = |s: usize| (self.at_rest.path_now[s] + eta).next_up() < sphere_expiry[s];
+        if !eta_in_domain(eta) {
+            return false;
+        }
+        let holds = |s: usize| (self.path_now[s] + eta).next_up() < sphere_expiry[s];
         let n = self.spheres;
         let by_margin = if visible { (0..n).all(holds) } else { (0..n).any(holds) };
         // NaN expiries (broken geometry) fail every comparison, so they never certify.
-        by_margin
-            || (eta == 0.0
-                && self.at_rest.path_unmoved[geometry as usize]
-                && !sphere_expiry[..n].iter().any(|e| e.is_nan()))
+        by_margin || (eta == 0.0 && geometry == self.geometry() && !sphere_expiry[..n].iter().any(|e| e.is_nan()))
     }
 
     /// The snapshot-distance rule: each sphere's distance from the record's geometry, not its
@@ -282,32 +425,35 @@ impl Ledger {
         &self,
         visible: bool,
         clearance: f64,
-        per_sphere: &[f64; MAX_SPHERES],
+        margins: &[f64; MAX_SPHERES],
         geometry: u32,
         eta: f64,
     ) -> bool {
-        if clearance.is_nan() {
+        let (k, n) = (geometry as usize, self.spheres);
+        if !eta_in_domain(eta) || clearance.is_nan() || k >= self.entries() || margins[..n].iter().any(|m| m.is_nan()) {
             return false; // broken geometry is never certified
         }
-        let (k, n) = (geometry as usize, self.spheres);
         if eta == 0.0 && self.identical[k] {
             return true;
         }
         let need = |s: usize| {
-            if eta == 0.0 {
-                self.at_rest.snapshot[k * n + s]
-            } else {
-                (self.since_snapshot[k * n + s] + eta).next_up() + self.guard
-            }
+            let rho = self.since_snapshot[k * n + s];
+            if eta == 0.0 { rho } else { (rho + eta).next_up() }
         };
-        let covers = |s: usize| per_sphere[s].abs().next_down() > need(s);
+        let covers = |s: usize| margins[s].abs() > need(s);
         // A clear segment constrains every sphere; a blocked one needs one continuing witness.
         if visible {
-            (0..n).all(|s| per_sphere[s] > 0.0 && covers(s))
+            (0..n).all(|s| margins[s] > 0.0 && covers(s))
         } else {
-            (0..n).any(|s| per_sphere[s] < 0.0 && covers(s))
+            (0..n).any(|s| margins[s] < 0.0 && covers(s))
         }
     }
+}
+
+/// An endpoint displacement a check can use: finite and `>= 0` (NaN fails).
+#[inline]
+fn eta_in_domain(eta: f64) -> bool {
+    eta >= 0.0 && eta < f64::INFINITY
 }
 
 /// Known-path lifetime (C3): a fact of margin `m` stays valid for `tau < m / v` under a speed

@@ -129,7 +129,7 @@ pub struct FactBlock {
     expiry: [f64; EMITTERS],
     /// Per-sphere rule only.
     sphere_expiry: Option<Box<[[f64; MAX_SPHERES]; EMITTERS]>>,
-    /// Snapshot rule only: overall and per-sphere clearances.
+    /// Snapshot rule only: the overall clearance and the per-sphere certified margins.
     margins: Option<Box<[(f64, [f64; MAX_SPHERES]); EMITTERS]>>,
     /// Snapshot rule only: the fact before the newest, made at another geometry.
     previous: Option<Box<[Option<Fact>; EMITTERS]>>,
@@ -159,12 +159,12 @@ impl FactBlock {
     }
     /// The term's facts as a [`FactSlot`] (fields this store does not keep are NaN).
     pub fn slot(&self, j: usize) -> Option<FactSlot> {
-        let (clearance, per_sphere) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
+        let (clearance, margins) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
         self.has(j).then(|| FactSlot {
             newest: Fact {
                 visible: self.bit(j),
                 clearance,
-                per_sphere,
+                margins,
                 geometry: self.geometry[j],
                 expiry: self.expiry[j],
                 sphere_expiry: self.sphere_expiry.as_ref().map_or(UNKNOWN, |e| e[j]),
@@ -221,7 +221,7 @@ impl FactBlock {
             e[j] = f.sphere_expiry;
         }
         if let Some(m) = &mut self.margins {
-            m[j] = (f.clearance, f.per_sphere);
+            m[j] = (f.clearance, f.margins);
         }
         let keep = match &mut self.previous {
             Some(p) => {

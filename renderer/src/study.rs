@@ -241,10 +241,6 @@ fn frame_priors(prior: &infer::Checkpoint, world: &World, schedule: &[Frame]) ->
         .collect()
 }
 
-/// The declared scene scale of floor36 (its floor is 4 x 8): the certificate guard is
-/// `1e-9 * SCENE_SCALE` (§19.9 C3 numerics).
-const SCENE_SCALE: f64 = 8.0;
-
 /// Everything one method carries from frame to frame.
 #[derive(Clone)]
 struct MethodState {
@@ -267,7 +263,9 @@ impl MethodState {
                 };
                 if m == Method::CertificateEliminationCf { FactStore::with_margins(rule) } else { FactStore::new(rule) }
             },
-            ledger: Ledger::new(&scene.spheres, SCENE_SCALE),
+            ledger: Ledger::new(&scene.spheres)
+                .expect("floor36 geometry is finite and small")
+                .with_guard(crate::certificate::FLOOR36_GUARD),
         }
     }
 }
@@ -473,7 +471,8 @@ fn certified_frame(
     let receivers = viewport(input.frame.column);
     let t0 = Instant::now();
     // The announced geometry reaches the ledger before any fact is read.
-    if state.ledger.advance(&scene.spheres) && support == Support::Reset {
+    let moved = state.ledger.advance(&scene.spheres).expect("announced floor36 motion stays finite and small");
+    if moved && support == Support::Reset {
         state.facts.clear();
     }
     let us_all = uniforms(input, receivers.len());

@@ -15,7 +15,7 @@ use datagen::scene::{EMITTERS, RECEIVERS, receiver_position, unoccluded_at};
 use rayon::prelude::*;
 
 use crate::Rgb;
-use crate::certificate::{Fact, Ledger, Rule};
+use crate::certificate::{FLOOR36_GUARD, Fact, Ledger, Rule, displacement_bound};
 
 /// The prescribed query times.
 pub use datagen::counterfactual::TIMES;
@@ -111,7 +111,8 @@ fn run_scene(id: u32, rules: &[Rule], preview_times: &[f64], keep_preview: bool)
     let mut previews = Vec::new();
     for (ri, &rule) in rules.iter().enumerate() {
         // Initialisation: every anchor term traced at t = 0, then frozen.
-        let mut ledger = Ledger::new(&scene.spheres, 8.0);
+        let mut ledger =
+            Ledger::new(&scene.spheres).expect("floor36 geometry is finite and small").with_guard(FLOOR36_GUARD);
         let mut frozen: Vec<Option<Fact>> = vec![None; RECEIVERS * EMITTERS];
         let anchor_ids = anchors();
         for &a in &anchor_ids {
@@ -122,12 +123,12 @@ fn run_scene(id: u32, rules: &[Rule], preview_times: &[f64], keep_preview: bool)
         let init = (anchor_ids.len() * EMITTERS) as u64;
         for (k, &t) in TIMES.iter().enumerate() {
             let g = geometry_at(&scene, &w, t);
-            ledger.advance(&g);
+            ledger.advance(&g).expect("announced floor36 motion stays finite and small");
             let (mut residual, mut transferred, mut fa, mut fe, mut max_diff) = (0u64, 0u64, 0u64, 0u64, 0.0f64);
             let mut fields: Vec<Vec<bool>> = Vec::with_capacity(RECEIVERS);
             for i in 0..RECEIVERS {
                 let (p, a) = (receiver_position(i), anchor_of(i));
-                let eta = if a == i { 0.0 } else { (p - receiver_position(a)).length().next_up() };
+                let eta = if a == i { 0.0 } else { displacement_bound(p, receiver_position(a)) };
                 let v: Vec<bool> = (0..EMITTERS)
                     .map(|j| {
                         let fact = frozen[a * EMITTERS + j].as_ref().expect("anchors are complete");
@@ -146,7 +147,7 @@ fn run_scene(id: u32, rules: &[Rule], preview_times: &[f64], keep_preview: bool)
             for (i, v) in fields.iter().enumerate() {
                 let p = receiver_position(i);
                 let a = anchor_of(i);
-                let eta = if a == i { 0.0 } else { (p - receiver_position(a)).length().next_up() };
+                let eta = if a == i { 0.0 } else { displacement_bound(p, receiver_position(a)) };
                 let reference: Vec<bool> =
                     scene.emitters.iter().map(|e| datagen::quadratic::visible(p, e.position, &g)).collect();
                 for j in 0..EMITTERS {
@@ -247,7 +248,8 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
         .map(|&id| {
             let scene = Scene::generate(id);
             let w = velocities(&scene, "e11-path");
-            let mut ledger = Ledger::new(&scene.spheres, 8.0);
+            let mut ledger =
+                Ledger::new(&scene.spheres).expect("floor36 geometry is finite and small").with_guard(FLOOR36_GUARD);
             let facts: Vec<Fact> = (0..RECEIVERS * EMITTERS)
                 .map(|k| {
                     ledger.record(receiver_position(anchor_of(k / EMITTERS)), scene.emitters[k % EMITTERS].position)
@@ -256,7 +258,7 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
             let mut out = Vec::new();
             for &t in TIMES.iter() {
                 let g = geometry_at(&scene, &w, t);
-                ledger.advance(&g);
+                ledger.advance(&g).expect("announced floor36 motion stays finite and small");
                 let motion = motion_since_snapshot(&w, t);
                 for (name, src) in sources {
                     // Control guesses for every term of the grid at this time.
@@ -293,7 +295,7 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
                             let eta = if anchor_of(i) == i {
                                 0.0
                             } else {
-                                (pi - receiver_position(anchor_of(i))).length().next_up()
+                                displacement_bound(pi, receiver_position(anchor_of(i)))
                             };
                             let truth: Vec<bool> = (0..EMITTERS)
                                 .map(|j| datagen::oracle::visible(pi, scene.emitters[j].position, &g))

@@ -66,9 +66,12 @@ fn spec(head: &str, names: Vec<String>, seed: u64, targets: &str) -> HeadSpec {
 pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoint, usize, f64); 3]> {
     let paths = [TEACHER, DISTILLED, HARD].map(|f| out.join(f));
     if paths.iter().all(|p| p.exists()) && !retrain {
-        let load = |p: &Path| -> Result<(Checkpoint, usize, f64)> {
-            let ck = Checkpoint::load(p)?;
-            let e = ck.metadata().get("selected_epoch").and_then(|v| v.parse().ok()).unwrap_or(0);
+        let heads = [infer::Head::FutureTeacher, infer::Head::FutureStudentDistilled, infer::Head::FutureStudentHard];
+        let widths = [teacher_names().len(), causal_names().len(), causal_names().len()];
+        let load = |k: usize| -> Result<(Checkpoint, usize, f64)> {
+            let p = paths[k].as_path();
+            let ck = Checkpoint::load(p)?.expect_head(p, heads[k], widths[k])?;
+            let e = ck.selected_epoch().with_context(|| format!("{}: no selected_epoch", p.display()))?;
             // Training time is not part of the checkpoint bytes; it is in the curve beside it.
             let mut secs = 0.0;
             for r in csv::Reader::from_path(p.with_extension("curve.csv"))?.deserialize::<train::EpochRecord>() {
@@ -76,7 +79,7 @@ pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoi
             }
             Ok((ck, e, secs))
         };
-        return Ok([load(&paths[0])?, load(&paths[1])?, load(&paths[2])?]);
+        return Ok([load(0)?, load(1)?, load(2)?]);
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let say = |m: &str| {
@@ -273,8 +276,8 @@ pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(C
     use datagen::counterfactual::{BRANCHES, CF_FEATURES, CfRows, cf_names};
     let path = out.join(COUNTERFACTUAL);
     if path.exists() && !retrain {
-        let ck = Checkpoint::load(&path)?;
-        let e = ck.metadata().get("selected_epoch").and_then(|v| v.parse().ok()).unwrap_or(0);
+        let ck = Checkpoint::load(&path)?.expect_head(&path, infer::Head::Counterfactual, cf_names().len())?;
+        let e = ck.selected_epoch().with_context(|| format!("{}: no selected_epoch", path.display()))?;
         return Ok((ck, e));
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;

@@ -56,7 +56,12 @@ pub fn dataset(
 /// The prior at `path`, or the default embedded in the binary.
 pub fn checkpoint(path: Option<&std::path::Path>) -> anyhow::Result<infer::Checkpoint> {
     Ok(match path {
-        Some(p) => infer::Checkpoint::load(p)?,
+        // A head checkpoint (future-teacher, counterfactual) is refused with what it is.
+        Some(p) => infer::Checkpoint::load(p)?.expect_head(
+            p,
+            infer::Head::VisibilityPrior,
+            ::datagen::scene::FEATURE_NAMES.len(),
+        )?,
         None => crate::embedded::prior()?,
     })
 }

@@ -271,7 +271,7 @@ fn read_curve(dir: &Path) -> Result<Vec<(f64, f64, bool)>> {
 
 fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDataset) -> Result<Row> {
     let run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json"))?)?;
-    let ck = infer::Checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    let ck = super::checkpoint(Some(&dir.join("checkpoint.safetensors")))?;
     let recipe = match cfg.augment {
         Augment::None => "paper (no augmentation)",
         Augment::Reflections => "reflections",

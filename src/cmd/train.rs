@@ -178,7 +178,8 @@ pub fn run_into(
     let constant = vec![data.train_mean_visibility as f32; test_ds.rows()];
     let test_constant = infer::metrics::score(&constant, &test_ds.label);
 
-    ck.save(&ck_path, true)?;
+    // The checkpoint is written last: it is the commit marker of a finished run. An
+    // interruption before it leaves the resume state, and the next run finishes from there.
     write_curve(out, &outcome)?;
     let summary = serde_json::json!({
         "config": c,
@@ -197,6 +198,7 @@ pub fn run_into(
         "checkpoint_sha256": ck.metadata().get("content_sha256"),
     });
     datagen::tensorfile::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&summary)?.as_bytes(), true)?;
+    ck.save(&ck_path, true)?;
     std::fs::remove_dir_all(&state).ok();
     Ok(Some(Finished { outcome, test, test_constant }))
 }

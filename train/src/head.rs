@@ -189,6 +189,9 @@ pub fn fit_head(spec: &HeadSpec, data: &HeadData<'_>) -> Result<RunOutcome, Trai
         }
         let valid = model.valid();
         let (val_bce, val_brier) = scores(&logits_of(&valid, &xv, width, &base), data.y_val);
+        if !val_bce.is_finite() {
+            return Err(TrainError::Diverged { epoch });
+        }
         if val_bce < best_bce {
             (best, best_epoch, best_bce) = (valid.to_dense(), epoch, val_bce);
         }

@@ -32,7 +32,7 @@ pub enum TrainError {
     /// Resume state is unreadable or inconsistent.
     #[error("resume state in {dir} is unusable: {why}")]
     ResumeCorrupt { dir: PathBuf, why: String },
-    /// Training diverged (a non-finite loss).
+    /// Training diverged (a non-finite training or validation loss).
     #[error("training diverged: non-finite loss at epoch {epoch}")]
     Diverged { epoch: usize },
     #[error(transparent)]
@@ -164,37 +164,75 @@ impl ResumeState {
         Ok(())
     }
 
-    fn load(dir: &Path, config_json: &str) -> Result<Option<Self>, TrainError> {
+    /// The state in `dir`, validated against the run that resumes it: same configuration, every
+    /// layer of the configured shape and dtype, `1 <= best_epoch <= epochs_done <= epochs`, one
+    /// curve record per finished epoch and the recorded best equal to its curve entry. Anything
+    /// else is [`TrainError::ResumeCorrupt`], never a panic.
+    fn load(
+        dir: &Path,
+        config_json: &str,
+        shapes: &[(usize, usize)],
+        epochs: usize,
+    ) -> Result<Option<Self>, TrainError> {
         let path = dir.join(STATE_FILE);
         if !path.exists() {
             return Ok(None);
         }
         let corrupt = |why: String| TrainError::ResumeCorrupt { dir: dir.into(), why };
-        let bytes = std::fs::read(&path).map_err(|source| TrainError::Io { path: path.clone(), source })?;
+        let bytes = tensorfile::read_bounded(&path, 64 << 20)?;
         let (st, meta) = tensorfile::parse_verified(&path, &bytes)?;
         if meta.get("config").map(String::as_str) != Some(config_json) {
             return Err(TrainError::ResumeMismatch { dir: dir.into() });
+        }
+        if st.len() != 4 * shapes.len() {
+            return Err(corrupt(format!("{} tensors, expected {}", st.len(), 4 * shapes.len())));
         }
         let num =
             |k: &str| meta.get(k).and_then(|v| v.parse::<u64>().ok()).ok_or_else(|| corrupt(format!("bad '{k}'")));
         let read_layers = |prefix: &str| -> Result<Vec<Dense>, TrainError> {
             let mut out = Vec::new();
-            while let Ok(w) = st.tensor(&format!("{prefix}.{}.weight", out.len())) {
-                let b =
-                    st.tensor(&format!("{prefix}.{}.bias", out.len())).map_err(|_| corrupt("missing bias".into()))?;
-                let f = |d: &[u8]| {
-                    d.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect::<Vec<f32>>()
+            for (k, &(outputs, inputs)) in shapes.iter().enumerate() {
+                let get = |name: String, shape: &[usize]| -> Result<Vec<f32>, TrainError> {
+                    let t = st.tensor(&name).map_err(|_| corrupt(format!("missing {name}")))?;
+                    if t.dtype() != safetensors::Dtype::F32 || t.shape() != shape {
+                        return Err(corrupt(format!(
+                            "{name}: {:?} {:?}, expected F32 {shape:?}",
+                            t.dtype(),
+                            t.shape()
+                        )));
+                    }
+                    Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
                 };
-                out.push(Dense { outputs: w.shape()[0], inputs: w.shape()[1], weight: f(w.data()), bias: f(b.data()) });
+                let weight = get(format!("{prefix}.{k}.weight"), &[outputs, inputs])?;
+                let bias = get(format!("{prefix}.{k}.bias"), &[outputs])?;
+                if weight.iter().chain(&bias).any(|x| !x.is_finite()) {
+                    return Err(corrupt(format!("{prefix}.{k}: non-finite parameters")));
+                }
+                out.push(Dense { outputs, inputs, weight, bias });
             }
             Ok(out)
         };
+        let epochs_done = num("epochs_done")? as usize;
+        let best_epoch = num("best_epoch")? as usize;
+        let best_val_bce = f64::from_bits(num("best_val_bce_bits")?);
+        let curve: Vec<EpochRecord> = serde_json::from_str(meta.get("curve").map(String::as_str).unwrap_or(""))
+            .map_err(|e| corrupt(format!("curve: {e}")))?;
+        if !(1..=epochs).contains(&epochs_done) || !(1..=epochs_done).contains(&best_epoch) {
+            return Err(corrupt(format!(
+                "epochs_done {epochs_done}, best_epoch {best_epoch} for a run of {epochs} epochs"
+            )));
+        }
+        if curve.len() != epochs_done || curve.iter().enumerate().any(|(k, r)| r.epoch != k + 1) {
+            return Err(corrupt(format!("the curve has {} records for {epochs_done} epochs", curve.len())));
+        }
+        if curve[best_epoch - 1].val_bce.to_bits() != best_val_bce.to_bits() || !best_val_bce.is_finite() {
+            return Err(corrupt("the recorded best does not match its curve entry".into()));
+        }
         Ok(Some(ResumeState {
-            epochs_done: num("epochs_done")? as usize,
-            best_epoch: num("best_epoch")? as usize,
-            best_val_bce: f64::from_bits(num("best_val_bce_bits")?),
-            curve: serde_json::from_str(meta.get("curve").map(String::as_str).unwrap_or(""))
-                .map_err(|e| corrupt(format!("curve: {e}")))?,
+            epochs_done,
+            best_epoch,
+            best_val_bce,
+            curve,
             current: read_layers("current")?,
             best: read_layers("best")?,
         }))
@@ -261,8 +299,9 @@ pub fn train(
     let config_json = serde_json::to_string(cfg).expect("config serialises");
     let prior_cfg = PriorConfig { inputs: 16, hidden: cfg.hidden.clone() };
 
+    let shapes: Vec<(usize, usize)> = prior_cfg.init_dense(cfg.seed).iter().map(|d| (d.outputs, d.inputs)).collect();
     let resumed = match state_dir {
-        Some(d) => ResumeState::load(d, &config_json)?,
+        Some(d) => ResumeState::load(d, &config_json, &shapes, cfg.epochs)?,
         None => None,
     };
     let mut optim: ModuleOptimizer = AdamConfig::new().with_epsilon(cfg.adam_epsilon).init();
@@ -270,7 +309,7 @@ pub fn train(
         Some(s) => {
             let dir = state_dir.expect("resume implies a directory");
             let p = dir.join(optimizer_file(s.epochs_done));
-            let bytes = std::fs::read(&p).map_err(|source| TrainError::Io { path: p.clone(), source })?;
+            let bytes = tensorfile::read_bounded(&p, 64 << 20)?;
             optim = optim
                 .from_bytes(Bytes::from_bytes_vec(bytes))
                 .map_err(|e| TrainError::ResumeCorrupt { dir: dir.into(), why: format!("optimizer state: {e:?}") })?;
@@ -325,6 +364,10 @@ pub fn train(
         }
         let valid = model.valid();
         let (val_bce, val_brier) = scores(&logits(&valid, &data.val, &base), &data.val.y);
+        if !val_bce.is_finite() {
+            // A NaN would never be "lower", leave no selected epoch, and serialise as null.
+            return Err(TrainError::Diverged { epoch });
+        }
         let rec = EpochRecord { epoch, train_bce, val_bce, val_brier, seconds: t0.elapsed().as_secs_f64() };
         state.current = valid.to_dense();
         if val_bce < state.best_val_bce {
