@@ -15,7 +15,7 @@
 //! use), all three rules. Any accepted fact whose stored bit differs from the exact answer
 //! fails the test.
 
-use datagen::oracle::{SEGMENT_TRIM, Sphere};
+use datagen::oracle::{SEGMENT_TRIM, Sphere, segment_distance};
 use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 use num_bigint::BigInt;
@@ -118,9 +118,13 @@ struct Tally {
     /// the fact true under exact arithmetic: how many such facts, and how many each rule kept.
     ordinary_keepable: u64,
     ordinary_kept: [u64; 3],
-    /// The f64 oracle's bit against exact arithmetic at record time (issue 12, part 3).
+    /// The oracle's bit against exact arithmetic at record time (issue 12, part 3): the
+    /// oracle as shipped (exact near tangency) and the plain f64 formula without that step, by
+    /// decade of offset / size (index 0: no offset).
     label_checked: u64,
     label_disagreements: u64,
+    plain_checked: [u64; 9],
+    plain_disagreements: [u64; 9],
 }
 
 impl Tally {
@@ -129,6 +133,10 @@ impl Tally {
         self.ordinary_keepable += o.ordinary_keepable;
         self.label_checked += o.label_checked;
         self.label_disagreements += o.label_disagreements;
+        for k in 0..9 {
+            self.plain_checked[k] += o.plain_checked[k];
+            self.plain_disagreements[k] += o.plain_disagreements[k];
+        }
         for k in 0..3 {
             self.accepted[k] += o.accepted[k];
             self.false_accepts[k] += o.false_accepts[k];
@@ -152,11 +160,8 @@ fn trial(rng: &mut SceneRng, t: &mut Tally) {
     t.trials += 1;
     let ordinary = rng.uniform() < 0.2;
     let size = if ordinary { 1.0 } else { 10f64.powf(rng.range(-6.0, 6.0)) };
-    let offset = if ordinary || rng.uniform() < 0.1 {
-        DVec3::ZERO
-    } else {
-        rng.unit_vector() * size * 10f64.powf(rng.range(0.0, 8.0))
-    };
+    let decades = if ordinary || rng.uniform() < 0.1 { None } else { Some(rng.range(0.0, 8.0)) };
+    let offset = decades.map_or(DVec3::ZERO, |e| rng.unit_vector() * size * 10f64.powf(e));
     let p = offset + cube(rng) * size;
     let l = p + rng.unit_vector() * size * rng.range(0.2, 2.0);
     let dir = (l - p).normalize();
@@ -177,6 +182,10 @@ fn trial(rng: &mut SceneRng, t: &mut Tally) {
     let truth0 = exact_visible(p, l, &spheres);
     t.label_checked += 1;
     t.label_disagreements += (truth0 != fact.visible) as u64;
+    let plain = spheres.iter().map(|s| segment_distance(p, l, s.center) - s.radius).fold(f64::INFINITY, f64::min) > 0.0;
+    let bucket = decades.map_or(0, |e| 1 + e as usize);
+    t.plain_checked[bucket] += 1;
+    t.plain_disagreements[bucket] += (plain != truth0) as u64;
     let margin = global_margin(&ledger, &fact);
     if !(margin > 0.0) {
         return; // nothing any rule could certify after motion
@@ -257,7 +266,16 @@ fn report(t: &Tally) {
             t.ordinary_kept[k] as f64 / t.ordinary_keepable.max(1) as f64
         );
     }
-    eprintln!("  f64 oracle vs exact at record time: {} of {} differ", t.label_disagreements, t.label_checked);
+    eprintln!("  oracle vs exact at record time: {} of {} differ", t.label_disagreements, t.label_checked);
+    for k in 0..9 {
+        let what = if k == 0 { "no offset".to_string() } else { format!("offset 1e{}..1e{} sizes", k - 1, k) };
+        eprintln!(
+            "  plain f64 formula vs exact, {what}: {} of {} differ ({:.2e})",
+            t.plain_disagreements[k],
+            t.plain_checked[k],
+            t.plain_disagreements[k] as f64 / t.plain_checked[k].max(1) as f64
+        );
+    }
 }
 
 /// The normal run: what fits the CI budget (see docs/RELIABILITY.md for the long run).
@@ -266,6 +284,8 @@ fn certificates_never_accept_a_false_fact_on_adversarial_geometry() {
     let t = run(1_000_000, "normal");
     report(&t);
     assert_eq!(t.false_accepts, [0; 3], "false accepts against exact arithmetic");
+    assert_eq!(t.label_disagreements, 0, "the oracle's labels are exact");
+    assert!(t.plain_disagreements.iter().sum::<u64>() > 0, "the adversarial set does reach the f64 formula's limits");
     // Not vacuous: every rule accepts most of what it could, at ordinary scale nearly all.
     for k in 0..3 {
         assert!(t.accepted[k] > t.trials / 10, "rule {k} accepts real work: {t:?}");
@@ -285,6 +305,7 @@ fn long_run_certificates_never_accept_a_false_fact() {
     let t = run(trials, "long");
     report(&t);
     assert_eq!(t.false_accepts, [0; 3]);
+    assert_eq!(t.label_disagreements, 0);
 }
 
 /// The exact ground truth itself, on cases decided by hand.

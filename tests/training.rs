@@ -341,3 +341,42 @@ fn damaged_resume_state_is_refused() {
     std::fs::write(&state, &good).unwrap();
     assert!(run(&cfg, &data, Some(dir.path()), None).is_some(), "the undamaged state still resumes");
 }
+
+#[path = "common/mutate.rs"]
+mod mutate;
+
+/// Issue 12, part 5: the resume-state reader under raw and structure-aware mutations of a real
+/// state file: never a panic (the long campaign: `-- --ignored`, figures in RELIABILITY.md).
+fn fuzz_resume_state(executions: u64, tag: &str) -> mutate::Campaign {
+    let (cfg, data) = tiny(Augment::None);
+    let dir = tempfile::tempdir().unwrap();
+    assert!(run(&cfg, &data, Some(dir.path()), Some(2)).is_none());
+    let seed = std::fs::read(dir.path().join(train::RESUME_STATE_FILE)).unwrap();
+    assert_eq!(train::check_resume_state(&seed, &cfg).unwrap(), 2);
+    mutate::campaign(tag, &[seed], executions, |b| train::check_resume_state(b, &cfg).is_ok())
+}
+
+#[test]
+fn fuzz_the_resume_state_reader() {
+    let c = fuzz_resume_state(20_000, "resume-state");
+    eprintln!(
+        "fuzz resume-state: {} executions, {} accepted, slowest {:.3} ms, 0 panics",
+        c.executions,
+        c.accepted,
+        c.slowest_seconds * 1e3
+    );
+}
+
+#[test]
+#[ignore]
+fn long_fuzz_the_resume_state_reader() {
+    let n = std::env::var("AUREOLE_FUZZ_EXECUTIONS").ok().and_then(|s| s.parse().ok()).unwrap_or(3_400_000);
+    let c = fuzz_resume_state(n, "resume-state-long");
+    eprintln!(
+        "fuzz resume-state: {} executions, {} accepted, slowest {:.3} ms, 0 panics",
+        c.executions,
+        c.accepted,
+        c.slowest_seconds * 1e3
+    );
+    assert!(c.slowest_seconds < 1.0);
+}

@@ -26,6 +26,7 @@
 pub mod counterfactual;
 pub mod dataset;
 pub mod error;
+pub mod exact;
 pub mod image;
 pub mod motion;
 pub mod oracle;

@@ -29,9 +29,17 @@ pub struct Sphere {
 #[derive(Clone, Copy, Debug)]
 pub struct Segment {
     p: DVec3,
+    l: DVec3,
     dir: DVec3,
     inv_len2: f64,
+    /// `2^-45 x + 2^-499` with `x` the endpoints' largest coordinate magnitude: with
+    /// `NEAR_REL * r` added, a clearance at most this far from 0 may have the wrong sign
+    /// (see [`Segment::clearance`]); -1 (never) outside [`MAX_MAGNITUDE`].
+    near_zero: f64,
 }
+
+/// `2^-44`: the radius part of the near-tangency trigger.
+const NEAR_REL: f64 = 1.0 / (1u64 << 44) as f64;
 
 impl Segment {
     #[inline]
@@ -49,7 +57,9 @@ impl Segment {
         } else {
             f64::NAN
         };
-        Segment { p, dir, inv_len2 }
+        let x = max_abs(p).max(max_abs(l));
+        let near_zero = if x <= MAX_MAGNITUDE { 2.0 * CLEARANCE_REL * x + 2.0 * CLEARANCE_FLOOR } else { -1.0 };
+        Segment { p, l, dir, inv_len2, near_zero }
     }
 
     /// Distance from `c` to the trimmed segment.
@@ -61,20 +71,65 @@ impl Segment {
 
     /// Signed clearance against `spheres`: positive means visible, by at least that margin (C3).
     /// With no spheres the segment is unobstructed: `+∞`. A NaN anywhere propagates (`f64::min`
-    /// would silently drop it and call broken geometry visible). A non-finite per-sphere
-    /// clearance (an overflowing intermediate, an infinite radius) is NaN too: blocked, never
-    /// certified.
+    /// would silently drop it and call broken geometry visible), and so does an infinite radius
+    /// or a clearance of `-∞`: blocked, never certified. (A sphere whose distance overflows to
+    /// `+∞` is farther than 1e154 and reads as clear; the certificate ledger never sees one,
+    /// since it refuses magnitudes above [`MAX_MAGNITUDE`].)
+    ///
+    /// **The sign is exact** for inputs within [`MAX_MAGNITUDE`]: a sphere's computed clearance
+    /// `d̂` can have the wrong sign only if `|d̂| <= E` ([`clearance_error_bound`]). Since the
+    /// centre of a sphere that nearly touches the segment is within `r + |d|` of it,
+    /// `E <= 2^-46 (x + 2r + |d̂| + E) + 2^-500`, so `|d̂| > 2^-45 (x + 2r) + 2^-499` implies
+    /// `|d̂| > E`. Below that threshold (near tangency, almost never) the sign is decided by
+    /// [`crate::exact::blocked`] in integer arithmetic: a sign that was wrong becomes `0.0`
+    /// (blocked, no margin) or `f64::MIN_POSITIVE` (visible, no usable margin).
     #[inline]
     pub fn clearance(&self, spheres: &[Sphere]) -> f64 {
-        spheres.iter().map(|s| self.distance(s.center) - s.radius).fold(f64::INFINITY, |acc, d| {
+        // The f64 clearance, branch-free over the spheres, and the largest radius: the sign of
+        // the minimum can be wrong only if |min| <= 2^-45 (x + 2 r_max) + 2^-499 (see above), so
+        // one test after the loop decides whether the exact refinement runs (almost never).
+        let (mut acc, mut r_max) = (f64::INFINITY, 0.0f64);
+        for s in spheres {
+            let d = self.distance(s.center) - s.radius;
+            acc = if d < acc || d.is_nan() { d } else { acc };
+            r_max = if s.radius.abs() > r_max { s.radius.abs() } else { r_max };
+        }
+        if acc.abs() <= self.near_zero + NEAR_REL * r_max || (acc == f64::NEG_INFINITY) || r_max == f64::INFINITY {
+            // Near tangency, or an overflowing clearance: the careful path.
+            return Segment::refined(self.p, self.l, spheres);
+        }
+        acc
+    }
+
+    /// [`Segment::clearance`] with every near-tangent sphere's sign decided exactly. Takes the
+    /// endpoints, not `&self`, so the hot path's segment never has its address taken (with
+    /// `&self` the compiler kept the segment in memory and halved the oracle's throughput).
+    #[cold]
+    #[inline(never)]
+    fn refined(p: DVec3, l: DVec3, spheres: &[Sphere]) -> f64 {
+        let seg = Segment::new(p, l);
+        spheres.iter().fold(f64::INFINITY, |acc, s| {
+            let mut d = seg.distance(s.center) - s.radius;
             if !(d.abs() < f64::INFINITY) {
-                f64::NAN
-            } else if d < acc {
-                d
-            } else {
-                acc
+                return f64::NAN;
             }
+            if d.abs() <= seg.near_zero + NEAR_REL * s.radius.abs() {
+                d = exact_sign(p, l, d, s);
+            }
+            if acc.is_nan() || d >= acc { acc } else { d }
         })
+    }
+}
+
+/// `d` with the exact sign of the clearance of `p → l` against `s` (see [`Segment::clearance`]).
+fn exact_sign(p: DVec3, l: DVec3, d: f64, s: &Sphere) -> f64 {
+    if !(s.center.is_finite() && s.radius.is_finite()) {
+        return f64::NAN;
+    }
+    match crate::exact::blocked(p, l, s) {
+        true if d > 0.0 => 0.0,
+        false if d <= 0.0 => f64::MIN_POSITIVE,
+        _ => d,
     }
 }
 

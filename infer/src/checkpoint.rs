@@ -21,6 +21,14 @@ pub const MAX_HEADER_BYTES: u64 = 1 << 20;
 pub const MAX_LAYERS: usize = 64;
 /// Widest layer accepted (inputs or outputs).
 pub const MAX_WIDTH: usize = 1 << 16;
+/// Largest weight or bias magnitude accepted (shipped networks stay below 10).
+pub const MAX_PARAMETER: f32 = 1e4;
+/// Standardisation must keep `|input.mean| <= 1e3` and `input.std` in `[1e-3, 1e3]`.
+const MAX_MEAN: f32 = 1e3;
+const STD_RANGE: (f32, f32) = (1e-3, 1e3);
+/// The standardised-input magnitude within which a loaded network provably cannot overflow
+/// f32 (see [`Checkpoint::new`]'s activation bound).
+pub const MAX_STANDARDIZED_INPUT: f64 = 1e6;
 /// Metadata a checkpoint must carry to be trusted.
 const REQUIRED_META: [&str; 6] =
     ["format", "format_version", "architecture", "head", "feature_names", "generator_version"];
@@ -200,6 +208,36 @@ impl Checkpoint {
         }
         check_finite(path, "input.mean", &input_mean, false)?;
         check_finite(path, "input.std", &input_std, true)?;
+        // Absurd magnitudes: finite values that would overflow f32 in the forward pass.
+        let out_of = |name: &str, v: &[f32], ok: &dyn Fn(f32) -> bool| match v.iter().position(|&x| !ok(x)) {
+            Some(index) => Err(CheckpointError::Value { path: path.into(), name: name.into(), index, value: v[index] }),
+            None => Ok(()),
+        };
+        for (k, l) in layers.iter().enumerate() {
+            out_of(&format!("net.{}.weight", 2 * k), &l.weight, &|x| x.abs() <= MAX_PARAMETER)?;
+            out_of(&format!("net.{}.bias", 2 * k), &l.bias, &|x| x.abs() <= MAX_PARAMETER)?;
+        }
+        out_of("input.mean", &input_mean, &|x| x.abs() <= MAX_MEAN)?;
+        out_of("input.std", &input_std, &|x| (STD_RANGE.0..=STD_RANGE.1).contains(&x))?;
+        // A rigorous bound on every activation for standardised inputs within
+        // MAX_STANDARDIZED_INPUT: |a_{k+1}| <= max_o (Σ_i |W_oi| |a_k| + |b_o|). Below 1e30 no
+        // f32 sum or product of the forward pass can overflow (f32::MAX is 3.4e38).
+        let mut bound = MAX_STANDARDIZED_INPUT;
+        for (k, l) in layers.iter().enumerate() {
+            bound = (0..l.outputs)
+                .map(|o| {
+                    let row = &l.weight[o * l.inputs..(o + 1) * l.inputs];
+                    row.iter().map(|w| w.abs() as f64).sum::<f64>() * bound + l.bias[o].abs() as f64
+                })
+                .fold(0.0, f64::max);
+            if !(bound <= 1e30) {
+                return Err(t_err(
+                    path,
+                    &format!("net.{}.weight", 2 * k),
+                    format!("activations can reach {bound:e}, past what f32 evaluates safely (1e30)"),
+                ));
+            }
+        }
         let meta_err = |key: &str, why: String| CheckpointError::Metadata { path: path.into(), key: key.into(), why };
         for key in REQUIRED_META {
             if !metadata.contains_key(key) {

@@ -19,4 +19,4 @@ pub mod run;
 
 pub use config::{Augment, Backend, TrainConfig};
 pub use data::{PreparedSplit, TrainingData};
-pub use run::{EpochRecord, RunOutcome, TrainError, train};
+pub use run::{EpochRecord, RESUME_STATE_FILE, RunOutcome, TrainError, check_resume_state, train};

@@ -178,9 +178,21 @@ impl ResumeState {
         if !path.exists() {
             return Ok(None);
         }
-        let corrupt = |why: String| TrainError::ResumeCorrupt { dir: dir.into(), why };
         let bytes = tensorfile::read_bounded(&path, 64 << 20)?;
-        let (st, meta) = tensorfile::parse_verified(&path, &bytes)?;
+        Self::from_bytes(dir, &bytes, config_json, shapes, epochs).map(Some)
+    }
+
+    /// [`ResumeState::load`] on bytes already read (`dir` labels errors).
+    fn from_bytes(
+        dir: &Path,
+        bytes: &[u8],
+        config_json: &str,
+        shapes: &[(usize, usize)],
+        epochs: usize,
+    ) -> Result<Self, TrainError> {
+        let path = dir.join(STATE_FILE);
+        let corrupt = |why: String| TrainError::ResumeCorrupt { dir: dir.into(), why };
+        let (st, meta) = tensorfile::parse_verified(&path, bytes)?;
         if meta.get("config").map(String::as_str) != Some(config_json) {
             return Err(TrainError::ResumeMismatch { dir: dir.into() });
         }
@@ -228,15 +240,31 @@ impl ResumeState {
         if curve[best_epoch - 1].val_bce.to_bits() != best_val_bce.to_bits() || !best_val_bce.is_finite() {
             return Err(corrupt("the recorded best does not match its curve entry".into()));
         }
-        Ok(Some(ResumeState {
+        Ok(ResumeState {
             epochs_done,
             best_epoch,
             best_val_bce,
             curve,
             current: read_layers("current")?,
             best: read_layers("best")?,
-        }))
+        })
     }
+}
+
+/// The resume-state file of a run directory (`state.safetensors`).
+pub const RESUME_STATE_FILE: &str = STATE_FILE;
+
+/// Validate resume-state bytes as `cfg`'s run would before resuming: the number of finished
+/// epochs, or the typed reason it would refuse. Never panics (fuzzed in `tests/fuzz.rs`).
+pub fn check_resume_state(bytes: &[u8], cfg: &TrainConfig) -> Result<usize, TrainError> {
+    let config_json = serde_json::to_string(cfg).expect("config serialises");
+    let shapes: Vec<(usize, usize)> = PriorConfig { inputs: 16, hidden: cfg.hidden.clone() }
+        .init_dense(cfg.seed)
+        .iter()
+        .map(|d| (d.outputs, d.inputs))
+        .collect();
+    ResumeState::from_bytes(Path::new("<resume state>"), bytes, &config_json, &shapes, cfg.epochs)
+        .map(|s| s.epochs_done)
 }
 
 /// The checkpoint of the selected epoch, with the metadata a user needs to trust it.
