@@ -442,3 +442,69 @@ fn identical_geometry_adds_no_ledger_entry_and_a_revived_fact_needs_a_return() {
     assert_eq!(slot.certified(&ledger, 0.0, Rule::Snapshot), Some(slot.previous.unwrap().visible));
     assert!(!ledger.valid(&slot.previous.unwrap(), 0.0, Rule::GlobalLedger), "the path ledger cannot revive it");
 }
+
+/// Issue 12: geometry outside the proven domain is a typed error, a broken endpoint or `eta`
+/// never certifies, and "unmoved" is entry identity, not equal ledger values.
+#[test]
+fn the_ledger_refuses_geometry_outside_its_domain() {
+    use renderer::certificate::GeometryError;
+    let ok = Sphere { center: DVec3::new(0.0, 1.5, 2.0), radius: 0.8 };
+    let bad = [
+        (Sphere { center: DVec3::new(f64::NAN, 0.0, 0.0), ..ok }, "not finite"),
+        (Sphere { radius: f64::INFINITY, ..ok }, "not finite"),
+        (Sphere { center: DVec3::new(1e200, 0.0, 0.0), ..ok }, "exceeds the largest magnitude"),
+        (Sphere { radius: -0.5, ..ok }, "negative"),
+    ];
+    for (s, want) in bad {
+        let e = Ledger::new(&[s]).unwrap_err().to_string();
+        assert!(e.contains(want), "{e}");
+        let mut ledger = Ledger::new(&[ok]).unwrap();
+        let f = ledger.record(DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
+        let e = ledger.advance(&[s]).unwrap_err().to_string();
+        assert!(e.contains(want), "{e}");
+        assert_eq!(ledger.current(), &[ok], "a refused advance leaves the ledger as it was");
+        assert!(ledger.valid(&f, 0.0, Rule::GlobalLedger));
+    }
+    let mut ledger = Ledger::new(&[ok]).unwrap();
+    assert_eq!(ledger.advance(&[ok, ok]).unwrap_err(), GeometryError::SphereCount { expected: 1, found: 2 });
+    let (p, l) = (DVec3::new(-1.0, 0.0, 0.0), DVec3::new(-1.0, 0.5, 4.0));
+    let f = ledger.record(p, l);
+    for eta in [-1e-9, f64::NAN, f64::INFINITY] {
+        for rule in RULES {
+            assert!(!ledger.valid(&f, eta, rule), "eta {eta} under {rule:?}");
+        }
+    }
+    for (p, l) in [(DVec3::new(f64::NAN, 0.0, 0.0), l), (p, DVec3::new(1e300, 0.0, 0.0))] {
+        let broken = ledger.record(p, l);
+        assert!(!broken.visible || broken.expiry.is_nan());
+        ledger.advance(&[Sphere { radius: 0.81, ..ok }]).unwrap();
+        for rule in RULES {
+            assert!(!ledger.valid(&broken, 0.0, rule), "a broken endpoint certified under {rule:?}");
+        }
+    }
+}
+
+/// A sphere's motion that overflows a naive ledger is refused, and equal ledger values after
+/// motion never read as "unmoved".
+#[test]
+fn motion_bounds_are_rigorous_and_unmoved_means_the_same_entry() {
+    use renderer::certificate::{displacement_bound, motion_bound};
+    let a = Sphere { center: DVec3::new(0.1, 0.2, 0.3), radius: 0.7 };
+    let b = Sphere { center: DVec3::new(0.1f64.next_up().next_up(), 0.2, 0.3), radius: 0.7 };
+    assert_eq!(motion_bound(&a, &a), 0.0);
+    // Two ulps of 0.1, exactly (Sterbenz: the subtraction is exact).
+    assert!(motion_bound(&a, &b) >= 0.1f64.next_up().next_up() - 0.1);
+    let tiny = DVec3::new(1e-200, 0.0, 0.0);
+    assert!(displacement_bound(DVec3::ZERO, tiny) >= 1e-200, "underflow in the norm is covered");
+    // Move away and back: the path rules must not reuse the old fact by identity.
+    let mut ledger = Ledger::new(&[a]).unwrap();
+    let (p, l) = (DVec3::new(0.1, 0.2 - 0.7, -2.0), DVec3::new(0.1, 0.2 - 0.7, 4.0)); // grazing
+    assert!(ledger.record(p, l).clearance.abs() < 1e-15);
+    let f = ledger.record(p, l);
+    ledger.advance(&[b]).unwrap();
+    ledger.advance(&[a]).unwrap();
+    for rule in [Rule::GlobalLedger, Rule::PerSphere] {
+        assert!(!ledger.valid(&f, 0.0, rule), "{rule:?} reused a grazing fact after motion");
+    }
+    assert!(ledger.valid(&f, 0.0, Rule::Snapshot), "the snapshot rule sees the identical geometry");
+}

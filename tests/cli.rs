@@ -132,6 +132,19 @@ fn train_resumes_after_interruption_and_eval_scores_it() {
         std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
         std::fs::read(b.join("checkpoint.safetensors")).unwrap()
     );
+    // An interrupted finish (run.json written, the checkpoint, its commit marker, not yet):
+    // the same command finishes the run from its state, to the same bytes.
+    let c = d.path().join("c");
+    let o = run(args(&c, &["--stop-after-epoch", "1"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::write(c.join("run.json"), b"{}").unwrap();
+    let o = run(args(&c, &[]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
+        std::fs::read(c.join("checkpoint.safetensors")).unwrap()
+    );
+    assert_ne!(std::fs::read(c.join("run.json")).unwrap(), b"{}", "run.json rewritten by the finish");
     // A finished run is not silently replaced.
     assert_refused(&run(args(&a, &[])), "already holds a finished run");
     assert_refused(&run(args(&a, &["--backend", "cuda"])), "unknown backend");

@@ -172,3 +172,47 @@ fn degenerate_and_non_finite_inputs_never_claim_visibility() {
     assert!(!visible(nan, DVec3::new(0.0, 0.0, 4.0), &[s]), "NaN geometry is blocked, never visible");
     assert_eq!(clearance(DVec3::ZERO, DVec3::ONE, &[]), f64::INFINITY);
 }
+
+/// Issue 12: degenerate and overflowing segments, and non-finite geometry, are blocked (NaN)
+/// in the oracle and handled without division by zero in the independent quadratic.
+#[test]
+fn degenerate_and_overflowing_segments_are_never_called_visible_by_accident() {
+    use datagen::oracle::{Sphere, clearance, visible};
+    let s = [Sphere { center: DVec3::new(0.0, 0.0, 1e-3), radius: 0.5 }];
+    let far = DVec3::new(1e300, 1e300, 1e300);
+    assert!(clearance(-far, far, &s).is_nan(), "an overflowing |l - p|² is NaN, not visible");
+    assert!(!visible(-far, far, &s));
+    // A zero-length segment is its endpoint, in both oracles.
+    let inside = DVec3::new(0.0, 0.0, 0.2);
+    assert!(!visible(inside, inside, &s));
+    assert!(datagen::quadratic::blocked_by(inside, inside, &s[0]));
+    let outside = DVec3::new(0.0, 3.0, 0.0);
+    assert!(visible(outside, outside, &s));
+    assert!(!datagen::quadratic::blocked_by(outside, outside, &s[0]));
+    // Non-finite geometry is blocked.
+    let nan = [Sphere { center: DVec3::new(f64::NAN, 0.0, 0.0), radius: 0.1 }];
+    assert!(!visible(outside, DVec3::new(0.0, -3.0, 0.0), &nan));
+    let inf = [Sphere { center: DVec3::ZERO, radius: f64::INFINITY }];
+    assert!(clearance(outside, DVec3::new(0.0, -3.0, 0.0), &inf).is_nan());
+}
+
+/// Issue 12, part 3: near tangency the sign is decided exactly (integer arithmetic), at every
+/// offset from the origin; the f64 formula alone gets some of these wrong.
+#[test]
+fn near_tangent_signs_are_exact_at_large_offsets() {
+    use datagen::oracle::{Sphere, visible};
+    for offset in [0.0, 1e4, 1e8, 1e12] {
+        let o = DVec3::new(offset, -offset, offset);
+        let (p, l) = (o, o + DVec3::new(0.0, 0.0, 4.0));
+        let c = o + DVec3::new(1.0, 0.0, 2.0);
+        // Radii one ulp either side of tangency (distance exactly 1 only when 1.0 is exact).
+        for (r, want_visible) in [(1.0f64.next_down(), true), (1.0, false), (1.0f64.next_up(), false)] {
+            let s = [Sphere { center: c, radius: r }];
+            let exact = datagen::exact::blocked(p, l, &s[0]);
+            assert_eq!(visible(p, l, &s), !exact, "offset {offset:e} radius {r}");
+            if offset == 0.0 {
+                assert_eq!(!exact, want_visible, "the tangent case itself at the origin");
+            }
+        }
+    }
+}
