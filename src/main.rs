@@ -9,9 +9,11 @@ mod figures;
 
 /// AUREOLE-R: certified innovation rendering.
 ///
-/// Generate labelled ray datasets from exact physical oracles, look at scenes, and (as the
-/// remaining crates land) train visibility priors and render with them behind the fixed
-/// correction boundary. Every subcommand has its own --help.
+/// Generate labelled ray datasets from exact physical oracles, look at scenes, train visibility
+/// priors and the future-teacher and counterfactual heads with burn, evaluate them, and run the
+/// paper's studies (E1-E11), where the networks serve only as fallible controls behind the
+/// fixed correction boundary and exact certificates delete terms. Every subcommand has its own
+/// --help.
 #[derive(Parser)]
 #[command(name = "aureole", version, about, long_about)]
 struct Cli {

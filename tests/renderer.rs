@@ -48,27 +48,35 @@ fn controls_follow_the_protocol_table() {
 
 /// P14: a stale trusted fact at term j of a queried receiver is hit by each active draw with
 /// probability at least 0.1/36, so P(no detection after N draws) <= (1 - 0.1/36)^N: checked
-/// exactly on the real active proposal with every other term trusted (the worst case).
+/// exactly on the real active proposal. The worst case for a trusted term is the main branch
+/// with open (untrusted) terms taking the 0.9 value mass, so every trusted term sits exactly at
+/// the exploration floor; the all-trusted fallback is checked too.
 #[test]
 fn p14_detection_delay_bound_holds_for_the_active_proposal() {
-    let mut memory = WorldMemory::default();
-    for j in 0..36 {
-        memory.commit(key(9, j), true);
-    }
     let screen = ScreenHistory::default();
     let prior = [0.5f32; 36];
     let b: Vec<renderer::Rgb> = (0..36).map(|j| [1.0 + j as f64, 2.0, 0.5]).collect();
-    let w = proposal(Method::ActiveWorldCv, 9, &b, &state(&memory, &screen, &prior));
-    let total: f64 = w.iter().sum();
     let alpha = 0.1 / 36.0;
-    for j in 0..36 {
-        let q = w[j] / total;
-        assert!(q >= alpha - 1e-15, "term {j}: q {q} below the exploration floor");
-        for n in [1usize, 10, 100, 1000] {
-            let miss = (1.0 - q).powi(n as i32);
-            assert!(miss <= (1.0 - alpha).powi(n as i32) + 1e-15);
+    for open in [1usize, 5, 35, 0] {
+        let mut memory = WorldMemory::default();
+        // Terms 0..open stay untrusted (unobserved); the rest are trusted records.
+        for j in open..36 {
+            memory.commit(key(9, j), true);
         }
-        assert!(1.0 / q <= 1.0 / alpha + 1e-9, "expected delay bound");
+        let w = proposal(Method::ActiveWorldCv, 9, &b, &state(&memory, &screen, &prior));
+        let total: f64 = w.iter().sum();
+        assert!((total - 1.0).abs() < 1e-12, "the proposal is normalised");
+        for j in 0..36 {
+            let q = w[j] / total;
+            assert!(q >= alpha - 1e-15, "{open} open, term {j}: q {q} below the exploration floor");
+            if j >= open && open > 0 {
+                assert!((q - alpha).abs() < 1e-15, "a trusted term gets exactly the floor (the bound is tight)");
+            }
+            for n in [1usize, 10, 100, 1000] {
+                assert!((1.0 - q).powi(n as i32) <= (1.0 - alpha).powi(n as i32) + 1e-15);
+            }
+            assert!(1.0 / q <= 1.0 / alpha + 1e-9, "expected delay bound");
+        }
     }
 }
 

@@ -196,7 +196,7 @@ fn bad_configurations_are_refused() {
 /// The shipped checkpoints are what `aureole train --preset …` makes, byte for byte (flex).
 /// The improved run takes about a minute on 2 cores.
 #[test]
-fn shipped_checkpoints_reproduce_byte_for_byte() {
+fn slow_shipped_checkpoints_reproduce_byte_for_byte() {
     for (file, cfg) in
         [("prior-paper.safetensors", TrainConfig::paper()), ("prior.safetensors", TrainConfig::improved())]
     {

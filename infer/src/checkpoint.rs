@@ -317,6 +317,22 @@ impl Checkpoint {
         }
         Ok(self)
     }
+    /// The training split's mean visibility (`train_mean_visibility` metadata): the constant
+    /// predictor every prior is compared with. A typed error if it is missing or not in [0, 1].
+    pub fn train_mean_visibility(&self) -> Result<f64, CheckpointError> {
+        let key = "train_mean_visibility";
+        match self.metadata.get(key).map(|v| v.parse::<f64>()) {
+            Some(Ok(p)) if (0.0..=1.0).contains(&p) => Ok(p),
+            found => Err(CheckpointError::Metadata {
+                path: "<checkpoint>".into(),
+                key: key.into(),
+                why: match found {
+                    None => "missing, so there is no constant predictor to compare with".into(),
+                    Some(_) => format!("'{}' is not a probability", self.metadata[key]),
+                },
+            }),
+        }
+    }
     /// The epoch validation chose (`selected_epoch` metadata), if recorded.
     pub fn selected_epoch(&self) -> Option<usize> {
         self.metadata.get("selected_epoch").and_then(|v| v.parse().ok())

@@ -38,7 +38,7 @@ fn add(acc: &mut Rgb, b: Rgb, w: f64) {
 pub fn run(a: Args) -> Result<()> {
     let t0 = Instant::now();
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
-    let p_const: f64 = ck.metadata().get("train_mean_visibility").and_then(|v| v.parse().ok()).unwrap_or(0.5);
+    let p_const = ck.train_mean_visibility()?;
     let scene = Scene::generate(a.scene);
     scene.validate()?;
     let canonical = scene.canonical_spheres();

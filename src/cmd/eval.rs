@@ -1,6 +1,6 @@
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use datagen::{SceneRange, Split, SplitPlan};
 use infer::metrics::{Scores, score};
 
@@ -43,9 +43,7 @@ pub fn run(a: Args) -> Result<()> {
         Split::Test => None,
     }
     .unwrap_or_else(|| SplitPlan::default().range(split));
-    let Some(p_const) = m.get("train_mean_visibility").and_then(|v| v.parse::<f64>().ok()) else {
-        bail!("checkpoint has no 'train_mean_visibility' metadata, so there is no constant predictor to compare with");
-    };
+    let p_const = ck.train_mean_visibility()?;
     let ds = super::dataset(a.data.as_deref(), split, range, datagen::dataset::RAYS_PER_SCENE)?;
     let prior = score(&ck.predict(&ds.features), &ds.label);
     let constant = score(&vec![p_const as f32; ds.rows()], &ds.label);

@@ -1,5 +1,6 @@
-//! The future-teacher head (paper §11, P3; PROTOCOL §5.1): `aureole train --head
-//! future-teacher` and `aureole study ft`.
+//! The extra heads of PROTOCOL §5.1: the future-teacher head and its causal students (paper
+//! §11, P3; `aureole train --head future-teacher`, `aureole study ft`) and the counterfactual
+//! head (eq. 13; `aureole train --head counterfactual`, `aureole study cf`).
 //!
 //! Three networks on the prior's disjoint scene splits (train 0-47, validation 48-55, test
 //! 56-63): a privileged *teacher* (causal inputs plus the sphere state at t + tau) trained on

@@ -125,11 +125,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         bail!("--budgets must include {MAIN_BUDGET} (the protocol's budget) and no 0, got {budgets:?}");
     }
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
-    let p_const: f64 = ck
-        .metadata()
-        .get("train_mean_visibility")
-        .and_then(|v| v.parse().ok())
-        .context("checkpoint lacks train_mean_visibility")?;
+    let p_const = ck.train_mean_visibility()?;
     let counterfactual = (w == Which::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
     let pb = super::progress((scenes.len() as u32 * a.replicates) as u64 * budgets.len() as u64, name);
     let t0 = Instant::now();

@@ -24,9 +24,9 @@ pub struct Args {
     /// Output directory for the run.
     #[arg(long)]
     out: PathBuf,
-    /// Recipe to start from: paper or improved.
-    #[arg(long, default_value = "improved")]
-    preset: String,
+    /// Recipe to start from.
+    #[arg(long, value_enum, default_value_t = Preset::Improved)]
+    preset: Preset,
     #[arg(long)]
     seed: Option<u64>,
     #[arg(long)]
@@ -39,11 +39,11 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     hidden: Option<Vec<usize>>,
     /// none, reflections (4 variants per row) or symmetries (reflections x 6 sphere-slot orders).
-    #[arg(long)]
-    augment: Option<String>,
+    #[arg(long, value_enum)]
+    augment: Option<Augment>,
     /// flex (default), ndarray, or wgpu (needs the `wgpu` cargo feature).
-    #[arg(long)]
-    backend: Option<String>,
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
     /// Training scene ids (inclusive a-b); must not overlap validation, test or study ranges.
     #[arg(long)]
     train_ids: Option<String>,
@@ -65,18 +65,35 @@ pub struct Args {
     /// teacher and the distilled and hard-label causal students of PROTOCOL §5.1 into --out
     /// (presets and overrides above do not apply); `counterfactual` trains the counterfactual
     /// head (prior features plus the frozen anchor's evidence, several branches per snapshot).
-    #[arg(long)]
-    head: Option<String>,
+    #[arg(long, value_enum)]
+    head: Option<ExtraHead>,
     /// Stop after this many epochs, keeping resume state (to test interruption).
     #[arg(long, hide = true)]
     stop_after_epoch: Option<usize>,
 }
 
+/// The recipes `--preset` starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// E7 as published: 48 scenes, the labelled rays as they are, 40 epochs.
+    Paper,
+    /// The shipped default: exact symmetry augmentation, batches of 1,024.
+    Improved,
+}
+
+/// The extra heads `--head` trains instead of the prior.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExtraHead {
+    /// The privileged future teacher and the distilled and hard-label causal students.
+    FutureTeacher,
+    /// The counterfactual head.
+    Counterfactual,
+}
+
 pub fn config_from(a: &Args) -> Result<TrainConfig> {
-    let mut c = match a.preset.as_str() {
-        "paper" => TrainConfig::paper(),
-        "improved" => TrainConfig::improved(),
-        other => bail!("unknown preset '{other}' (expected paper or improved)"),
+    let mut c = match a.preset {
+        Preset::Paper => TrainConfig::paper(),
+        Preset::Improved => TrainConfig::improved(),
     };
     if let Some(v) = a.seed {
         c.seed = v;
@@ -93,16 +110,11 @@ pub fn config_from(a: &Args) -> Result<TrainConfig> {
     if let Some(v) = &a.hidden {
         c.hidden = v.clone();
     }
-    if let Some(v) = &a.augment {
-        c.augment = match v.as_str() {
-            "none" => Augment::None,
-            "reflections" => Augment::Reflections,
-            "symmetries" => Augment::Symmetries,
-            o => bail!("unknown augmentation '{o}' (expected none, reflections or symmetries)"),
-        };
+    if let Some(v) = a.augment {
+        c.augment = v;
     }
-    if let Some(v) = &a.backend {
-        c.backend = parse_backend(v)?;
+    if let Some(v) = a.backend {
+        c.backend = v;
     }
     if let Some(v) = &a.train_ids {
         c.train_ids = v.parse()?;
@@ -114,15 +126,6 @@ pub fn config_from(a: &Args) -> Result<TrainConfig> {
         c.rays_per_scene = v;
     }
     Ok(c)
-}
-
-pub fn parse_backend(v: &str) -> Result<Backend> {
-    Ok(match v {
-        "flex" => Backend::Flex,
-        "ndarray" => Backend::Ndarray,
-        "wgpu" => Backend::Wgpu,
-        o => bail!("unknown backend '{o}' (expected flex, ndarray or wgpu)"),
-    })
 }
 
 /// Everything one training run leaves on disk, and its summary.
@@ -233,23 +236,22 @@ fn write_curve(out: &Path, o: &train::RunOutcome) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    match a.head.as_deref() {
+    match a.head {
         None => {}
-        Some("future-teacher") => {
+        Some(ExtraHead::FutureTeacher) => {
             if a.out.join(super::heads::TEACHER).exists() && !a.force {
                 bail!("{} already holds future-teacher heads (pass --force to train again)", a.out.display());
             }
             super::heads::train_future(&a.out, true, false)?;
             return Ok(());
         }
-        Some("counterfactual") => {
+        Some(ExtraHead::Counterfactual) => {
             if a.out.join(super::heads::COUNTERFACTUAL).exists() && !a.force {
                 bail!("{} already holds a counterfactual head (pass --force to train again)", a.out.display());
             }
             super::heads::train_counterfactual(&a.out, true, false)?;
             return Ok(());
         }
-        Some(o) => bail!("unknown head '{o}' (expected future-teacher or counterfactual)"),
     }
     let c = config_from(&a)?;
     let test_ids: SceneRange = a.test_ids.parse()?;

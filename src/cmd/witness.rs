@@ -1,4 +1,5 @@
-//! `aureole study e3|e5`: the belief layer's closed-form witnesses (paper §29.1-29.2).
+//! `aureole study e1|e2|e3|e4|e5|e6`: the belief layer's witnesses (paper §29.1-29.2): the
+//! atlas witnesses E1/E2, the closed forms E3/E5, and the Monte Carlo checks E4/E6.
 
 use std::path::{Path, PathBuf};
 

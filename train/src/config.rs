@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// Augmentation by exact symmetries of the oracle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Augment {
     /// The paper's protocol: the labelled rays as they are.
@@ -24,6 +25,7 @@ pub enum Augment {
 
 /// Which burn backend trains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Backend {
     /// burn's pure-Rust CPU backend; the default (2x faster than ndarray here).
