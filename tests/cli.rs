@@ -45,7 +45,7 @@ fn datagen_writes_three_identical_files_twice_and_summarises() {
 fn datagen_refuses_bad_input_without_partial_output() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().to_str().unwrap();
-    assert_refused(&aureole(&["datagen", "--split", "tran", "--out", out]), "unknown split 'tran'");
+    assert_refused(&aureole(&["datagen", "--split", "tran", "--out", out]), "invalid value 'tran'");
     assert_refused(&aureole(&["datagen", "--out", out, "--val-ids", "40-50"]), "overlap");
     assert_refused(&aureole(&["datagen", "--out", out, "--test-ids", "100-107"]), "E8 study");
     assert_refused(&aureole(&["datagen", "--out", out, "--train-ids", "9-3"]), "invalid scene-id range");
@@ -286,5 +286,33 @@ fn hostile_arguments_are_refused_clearly() {
     assert_refused(
         &aureole(&["train", "--out", run.to_str().unwrap(), "--rays-per-scene", "100000"]),
         "rays per scene must be 1..=",
+    );
+}
+
+/// Issue 16: `datagen --shard i/n` then `--merge` writes the single run's bytes.
+#[test]
+fn datagen_shards_merge_to_the_single_run_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    let (one, many) = (d.path().join("one"), d.path().join("many"));
+    assert!(aureole(&["datagen", "--split", "val", "--out", one.to_str().unwrap()]).status.success());
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let o = aureole(&["datagen", "--split", "val", "--shard", &shard, "--out", many.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        if i == 1 {
+            // Merging before every shard exists is refused.
+            assert_refused(
+                &aureole(&["datagen", "--split", "val", "--merge", "--out", many.to_str().unwrap()]),
+                "is missing",
+            );
+        }
+    }
+    let o = aureole(&["datagen", "--split", "val", "--merge", "--out", many.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f = "floor36-val.safetensors";
+    assert_eq!(std::fs::read(one.join(f)).unwrap(), std::fs::read(many.join(f)).unwrap());
+    assert_refused(
+        &aureole(&["datagen", "--split", "val", "--shard", "3/3", "--out", many.to_str().unwrap()]),
+        "invalid shard",
     );
 }

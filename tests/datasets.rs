@@ -282,3 +282,32 @@ fn absurd_dataset_sizes_are_refused_before_allocation() {
         assert!(e.contains("not a regular file"), "{p}: {e}");
     }
 }
+
+/// Issue 16: shards of any count partition a range exactly, and merging them gives the single
+/// run's bytes; gaps, overlaps and mixed splits are refused.
+#[test]
+fn shard_then_merge_equals_the_single_run() {
+    use datagen::Shard;
+    let range = SceneRange::new(48, 55).unwrap();
+    let whole = RayDataset::generate("val", range, 24, || {}).unwrap();
+    for count in [1u32, 2, 3, 8, 11] {
+        let parts: Vec<RayDataset> = (0..count)
+            .filter_map(|index| range.shard(Shard { index, count }))
+            .map(|r| RayDataset::generate("val", r, 24, || {}).unwrap())
+            .collect();
+        let covered: usize = parts.iter().map(|p| p.scenes.len()).sum();
+        assert_eq!(covered, range.len(), "{count} shards cover every scene once");
+        let mut reversed = parts;
+        reversed.reverse(); // the order shards arrive in does not matter
+        assert_eq!(RayDataset::merge(reversed).unwrap().to_bytes(), whole.to_bytes(), "{count} shards");
+    }
+    let a = RayDataset::generate("val", SceneRange::new(48, 50).unwrap(), 24, || {}).unwrap();
+    let c = RayDataset::generate("val", SceneRange::new(52, 55).unwrap(), 24, || {}).unwrap();
+    let e = RayDataset::merge(vec![a.clone(), c]).unwrap_err().to_string();
+    assert!(e.contains("not contiguous"), "{e}");
+    let t = RayDataset::generate("test", SceneRange::new(51, 51).unwrap(), 24, || {}).unwrap();
+    assert!(RayDataset::merge(vec![a.clone(), t]).unwrap_err().to_string().contains("differ"));
+    for bad in ["3/3", "1/0", "x/2", "2"] {
+        assert!(bad.parse::<Shard>().is_err(), "{bad}");
+    }
+}

@@ -123,6 +123,53 @@ impl RayDataset {
         Ok(d)
     }
 
+    /// Merge datasets of contiguous, disjoint scene ranges of one split (e.g. the shards of an
+    /// array job) into the dataset of their union. Rows are per scene and generated
+    /// independently, so the result is byte for byte the single run over the union.
+    pub fn merge(mut parts: Vec<RayDataset>) -> Result<Self> {
+        let merge_err = |why: String| DatagenError::Merge { why };
+        parts.sort_by_key(|d| d.scenes.first);
+        let Some(first) = parts.first() else { return Err(merge_err("no datasets given".into())) };
+        let (split, rays) = (first.split.clone(), first.rays_per_scene);
+        for w in parts.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            if b.split != split || b.rays_per_scene != rays {
+                return Err(merge_err(format!(
+                    "{} ({} rays per scene) and {} ({} rays per scene) differ",
+                    a.split, a.rays_per_scene, b.split, b.rays_per_scene
+                )));
+            }
+            if b.scenes.first != a.scenes.last + 1 {
+                return Err(merge_err(format!(
+                    "scenes {} and {} are not contiguous (a missing or overlapping shard)",
+                    a.scenes, b.scenes
+                )));
+            }
+        }
+        let scenes = SceneRange::new(first.scenes.first, parts.last().expect("non-empty").scenes.last)?;
+        checked_rows(scenes, rays).map_err(merge_err)?;
+        let mut out = RayDataset {
+            split,
+            scenes,
+            rays_per_scene: rays,
+            features: Vec::new(),
+            label: Vec::new(),
+            clearance: Vec::new(),
+            scene_id: Vec::new(),
+            receiver_id: Vec::new(),
+            emitter_id: Vec::new(),
+        };
+        for p in parts {
+            out.features.extend(p.features);
+            out.label.extend(p.label);
+            out.clearance.extend(p.clearance);
+            out.scene_id.extend(p.scene_id);
+            out.receiver_id.extend(p.receiver_id);
+            out.emitter_id.extend(p.emitter_id);
+        }
+        Ok(out)
+    }
+
     /// The metadata this dataset's file carries (without the checksum, which encoding adds).
     fn metadata(&self) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();

@@ -24,6 +24,12 @@ pub enum DatagenError {
     /// A scene-id range that cannot be parsed or is empty.
     #[error("invalid scene-id range '{text}': {why}")]
     BadRange { text: String, why: String },
+    /// A `--shard` that cannot be parsed or is out of range.
+    #[error("invalid shard '{text}': {why}")]
+    BadShard { text: String, why: String },
+    /// Shards that do not merge into one dataset (different splits or rays, gaps, overlaps).
+    #[error("cannot merge: {why}")]
+    Merge { why: String },
     /// Two uses of scene ids overlap: training on evaluation scenes would leak.
     #[error("scene ids {a} ({a_use}) and {b} ({b_use}) overlap; splits must be disjoint")]
     Overlap { a: String, a_use: String, b: String, b_use: String },

@@ -39,4 +39,4 @@ pub mod tensorfile;
 pub use dataset::{RayDataset, dataset_path};
 pub use error::{DatagenError, SceneError};
 pub use scene::Scene;
-pub use splits::{SceneRange, Split, SplitPlan};
+pub use splits::{SceneRange, Shard, Split, SplitPlan};

@@ -41,6 +41,46 @@ impl SceneRange {
     }
 }
 
+/// One part of a deterministic partition of a scene range into `count` contiguous shards
+/// (written `index/count`, 0-based, as Slurm array and Kubernetes Indexed Job indices are).
+/// Shard `k` covers the ids `first + ⌊k·len/count⌋ ..= first + ⌊(k+1)·len/count⌋ - 1`: every id in
+/// exactly one shard, in order, so merging the shards' rows in shard order is the single run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = DatagenError;
+    fn from_str(text: &str) -> Result<Self> {
+        let bad = |why: &str| DatagenError::BadShard { text: text.into(), why: why.into() };
+        let (i, n) = text.split_once('/').ok_or_else(|| bad("expected index/count, e.g. 0/8"))?;
+        let index: u32 = i.trim().parse().map_err(|_| bad("the index is not a number"))?;
+        let count: u32 = n.trim().parse().map_err(|_| bad("the count is not a number"))?;
+        if count == 0 || index >= count {
+            return Err(bad("need 0 <= index < count"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl SceneRange {
+    /// The ids of `shard`, or None when the shard is empty (more shards than scenes).
+    pub fn shard(&self, shard: Shard) -> Option<SceneRange> {
+        let len = self.len() as u64;
+        let at = |k: u64| self.first as u64 + k * len / shard.count as u64;
+        let (lo, hi) = (at(shard.index as u64), at(shard.index as u64 + 1));
+        (hi > lo).then(|| SceneRange { first: lo as u32, last: (hi - 1) as u32 })
+    }
+}
+
 impl fmt::Display for SceneRange {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}-{}", self.first, self.last)
