@@ -25,7 +25,8 @@ use renderer::certificate::{Fact, Ledger, Rule, displacement_bound};
 
 const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
 
-/// An exact dyadic rational `m · 2^e`.
+/// An exact dyadic rational `m · 2^e`. Written here again on purpose, not taken from
+/// `datagen::exact`: the oracle's exact near-tangency path must be checked by separate code.
 #[derive(Clone, Debug)]
 struct Dyadic {
     m: BigInt,

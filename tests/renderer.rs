@@ -73,7 +73,8 @@ fn p14_detection_delay_bound_holds_for_the_active_proposal() {
                 assert!((q - alpha).abs() < 1e-15, "a trusted term gets exactly the floor (the bound is tight)");
             }
             for n in [1usize, 10, 100, 1000] {
-                assert!((1.0 - q).powi(n as i32) <= (1.0 - alpha).powi(n as i32) + 1e-15);
+                // Relative slack: powi's own rounding grows with n, and q sits exactly at alpha.
+                assert!((1.0 - q).powi(n as i32) <= (1.0 - alpha).powi(n as i32) * (1.0 + 1e-12));
             }
             assert!(1.0 / q <= 1.0 / alpha + 1e-9, "expected delay bound");
         }
