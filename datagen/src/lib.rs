@@ -8,7 +8,10 @@
 //!   machine (ChaCha20 streams keyed by SHA-256 of a tag, our own float mapping).
 //! - [`oracle::clearance`] is the single source of truth for visibility: labels, references
 //!   and renderer queries all call it. Visible iff the signed clearance is `> 0`; tangency is
-//!   blocked.
+//!   blocked. The sign is exact for inputs within [`oracle::MAX_MAGNITUDE`] (near tangency it
+//!   is decided in integer arithmetic, [`exact`]); non-finite geometry is NaN, i.e. blocked.
+//! - Loaders read only regular files of bounded size and check every size from a header or a
+//!   flag before allocating.
 //! - Split scene-id ranges are disjoint by construction ([`SplitPlan::new`] refuses overlaps,
 //!   also with the study and reserved ranges).
 //! - Files are deterministic (same inputs, same bytes), written atomically, never replaced

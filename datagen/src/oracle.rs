@@ -32,9 +32,9 @@ pub struct Segment {
     l: DVec3,
     dir: DVec3,
     inv_len2: f64,
-    /// `2^-45 x + 2^-499` with `x` the endpoints' largest coordinate magnitude: with
+    /// `2^-45 x + 2^-499` with `x` (at least) the endpoints' largest coordinate magnitude: with
     /// `NEAR_REL * r` added, a clearance at most this far from 0 may have the wrong sign
-    /// (see [`Segment::clearance`]); -1 (never) outside [`MAX_MAGNITUDE`].
+    /// (see [`Segment::clearance`]); `x` is bounded by the sum of the coordinate magnitudes.
     near_zero: f64,
 }
 
@@ -57,8 +57,11 @@ impl Segment {
         } else {
             f64::NAN
         };
-        let x = max_abs(p).max(max_abs(l));
-        let near_zero = if x <= MAX_MAGNITUDE { 2.0 * CLEARANCE_REL * x + 2.0 * CLEARANCE_FLOOR } else { -1.0 };
+        // The sum of the endpoints' coordinate magnitudes bounds their largest one, costs no
+        // branch and no NaN fix-up (a NaN makes the clearance NaN anyway), and only enlarges
+        // the trigger, which is always safe.
+        let x = (p.abs() + l.abs()).element_sum();
+        let near_zero = 2.0 * CLEARANCE_REL * x + 2.0 * CLEARANCE_FLOOR;
         Segment { p, l, dir, inv_len2, near_zero }
     }
 
@@ -85,18 +88,19 @@ impl Segment {
     /// (blocked, no margin) or `f64::MIN_POSITIVE` (visible, no usable margin).
     #[inline]
     pub fn clearance(&self, spheres: &[Sphere]) -> f64 {
-        // The f64 clearance, branch-free over the spheres, and the largest radius: the sign of
-        // the minimum can be wrong only if |min| <= 2^-45 (x + 2 r_max) + 2^-499 (see above), so
-        // one test after the loop decides whether the exact refinement runs (almost never).
-        let (mut acc, mut r_max) = (f64::INFINITY, 0.0f64);
+        // The f64 clearance, branch-free over the spheres, and the sum of the radii (a bound on
+        // the largest): the sign of the minimum can be wrong only if
+        // |min| <= 2^-45 (x + 2 r_max) + 2^-499 (see above), so one test after the loop decides
+        // whether the exact refinement runs (almost never; an infinite radius also takes it).
+        let (mut acc, mut r_sum) = (f64::INFINITY, 0.0f64);
         for s in spheres {
             let d = self.distance(s.center) - s.radius;
             acc = if d < acc || d.is_nan() { d } else { acc };
-            r_max = if s.radius.abs() > r_max { s.radius.abs() } else { r_max };
+            r_sum += s.radius.abs();
         }
-        if acc.abs() <= self.near_zero + NEAR_REL * r_max || (acc == f64::NEG_INFINITY) || r_max == f64::INFINITY {
-            // Near tangency, or an overflowing clearance: the careful path.
-            return Segment::refined(self.p, self.l, spheres);
+        if acc.abs() <= self.near_zero + NEAR_REL * r_sum {
+            let (p, l) = (self.p, self.l);
+            return Segment::refined(p.x, p.y, p.z, l.x, l.y, l.z, spheres);
         }
         acc
     }
@@ -104,16 +108,20 @@ impl Segment {
     /// [`Segment::clearance`] with every near-tangent sphere's sign decided exactly. Takes the
     /// endpoints, not `&self`, so the hot path's segment never has its address taken (with
     /// `&self` the compiler kept the segment in memory and halved the oracle's throughput).
+    /// (Scalars, not two `DVec3`s: they travel in registers, so the hot path stores nothing.)
     #[cold]
     #[inline(never)]
-    fn refined(p: DVec3, l: DVec3, spheres: &[Sphere]) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn refined(px: f64, py: f64, pz: f64, lx: f64, ly: f64, lz: f64, spheres: &[Sphere]) -> f64 {
+        let (p, l) = (DVec3::new(px, py, pz), DVec3::new(lx, ly, lz));
         let seg = Segment::new(p, l);
+        let in_domain = max_abs(p).max(max_abs(l)) <= MAX_MAGNITUDE;
         spheres.iter().fold(f64::INFINITY, |acc, s| {
             let mut d = seg.distance(s.center) - s.radius;
             if !(d.abs() < f64::INFINITY) {
                 return f64::NAN;
             }
-            if d.abs() <= seg.near_zero + NEAR_REL * s.radius.abs() {
+            if in_domain && d.abs() <= seg.near_zero + NEAR_REL * s.radius.abs() {
                 d = exact_sign(p, l, d, s);
             }
             if acc.is_nan() || d >= acc { acc } else { d }
