@@ -183,3 +183,58 @@ fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8], overwrite: bool) -> Result
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// A grid of image tiles (all the same size) with a title, a label above each column and one
+/// left of each row: what a contact sheet of estimates needs to be read without its caption.
+pub fn labelled_sheet(
+    path: &Path,
+    title: &str,
+    column_labels: &[String],
+    row_labels: &[String],
+    tiles: &[datagen::image::Image],
+) -> Result<()> {
+    register_font();
+    let (cols, rows) = (column_labels.len(), row_labels.len());
+    anyhow::ensure!(
+        cols * rows == tiles.len() && !tiles.is_empty(),
+        "{} tiles for a {rows} x {cols} sheet",
+        tiles.len()
+    );
+    let (tw, th) = (tiles[0].width, tiles[0].height);
+    anyhow::ensure!(tiles.iter().all(|t| t.width == tw && t.height == th), "tiles differ in size");
+    let gap = 4usize;
+    let left = 12 + 8 * row_labels.iter().map(|l| l.chars().count()).max().unwrap_or(0).min(40);
+    // Column labels may have several lines ('\n'); 17 px each below the title.
+    let label_lines = column_labels.iter().map(|l| l.lines().count()).max().unwrap_or(1);
+    let top = 40 + 17 * label_lines + 4;
+    let w = (left + cols * (tw + gap) + gap).max(12 + 9 * title.chars().count()) as u32;
+    let h = (top + rows * (th + gap) + gap) as u32;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    for (k, t) in tiles.iter().enumerate() {
+        let (x0, y0) = (left + gap + (k % cols) * (tw + gap), top + gap + (k / cols) * (th + gap));
+        for y in 0..th {
+            let dst = ((y0 + y) * w as usize + x0) * 3;
+            buf[dst..dst + tw * 3].copy_from_slice(&t.rgb[y * tw * 3..(y + 1) * tw * 3]);
+        }
+    }
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let font = |size: u32| ("sans-serif", size).into_font().color(&BLACK);
+        root.draw(&Text::new(title.to_string(), (12, 10), font(20)))?;
+        for (c, l) in column_labels.iter().enumerate() {
+            for (k, line) in l.lines().enumerate() {
+                root.draw(&Text::new(
+                    line.to_string(),
+                    ((left + gap + c * (tw + gap)) as i32, 40 + 17 * k as i32),
+                    font(15),
+                ))?;
+            }
+        }
+        for (r, l) in row_labels.iter().enumerate() {
+            let y = top + gap + r * (th + gap) + th / 2 - 8;
+            root.draw(&Text::new(l.clone(), (8, y as i32), font(15)))?;
+        }
+        root.present()?;
+    }
+    write_png(path, w, h, &buf, true)
+}

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod cmd;
 mod embedded;
 mod figures;
+mod report;
 
 /// AUREOLE-R: certified innovation rendering.
 ///
@@ -32,6 +33,8 @@ enum Command {
     /// Run one of the paper's studies (E7, …): raw records, summary, table and figures.
     #[command(subcommand)]
     Study(cmd::study::Study),
+    Reproduce(cmd::reproduce::Args),
+    Report(cmd::report::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +46,8 @@ fn main() -> std::process::ExitCode {
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Study(s) => cmd::study::run(s),
+        Command::Reproduce(a) => cmd::reproduce::run(a),
+        Command::Report(a) => cmd::report::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

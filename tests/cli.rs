@@ -95,7 +95,7 @@ fn assert_png(p: &Path, w: u32, h: u32) {
 fn help_explains_every_subcommand() {
     let o = aureole(&["--help"]);
     let text = String::from_utf8_lossy(&o.stdout);
-    for sub in ["demo", "datagen", "scene", "train", "eval", "study"] {
+    for sub in ["demo", "datagen", "scene", "train", "eval", "study", "reproduce", "report"] {
         assert!(text.contains(sub), "{text}");
     }
     let o = aureole(&["datagen", "--help"]);
@@ -315,4 +315,62 @@ fn datagen_shards_merge_to_the_single_run_bytes() {
         &aureole(&["datagen", "--split", "val", "--shard", "3/3", "--out", many.to_str().unwrap()]),
         "invalid shard",
     );
+}
+
+/// Issue 16: `aureole reproduce` runs studies into one directory, labels quick runs, reuses
+/// finished ones, refuses to mix modes or to write into a directory it did not make, and
+/// writes a self-contained report and a summary with stable keys.
+#[test]
+fn reproduce_quick_subset_writes_a_self_contained_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("repro");
+    let o_str = out.to_str().unwrap();
+    let o = aureole(&["reproduce", "--out", o_str, "--quick", "--only", "e3,e5,e11"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("data:image/png;base64,"), "figures are embedded");
+    assert!(!html.contains("src=\"http") && !html.contains("<script"), "no network, no scripts");
+    assert!(html.contains("Quick run") && html.contains("e11"), "the quick study is labelled");
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let h = &summary["headlines"];
+    assert_eq!(h["e3.future_loss_greedy_loss"]["verdict"], "reproduces");
+    assert_eq!(h["e11.global_ledger.init_queries"]["ours"]["point"], 147456.0 / 4.0, "quick E11: 2 of 8 scenes");
+    assert_eq!(summary["runs"]["e11"]["quick"], true);
+    assert_eq!(summary["runs"]["e3"]["quick"], false, "e3 has no reduced version: it ran in full");
+    assert!(summary["studies_not_run"].as_array().unwrap().iter().any(|s| s == "e10"));
+    assert!(out.join("e11/QUICK-RUN.txt").exists());
+    assert!(std::fs::read_to_string(out.join("e11/table.md")).unwrap().starts_with("**QUICK"));
+    // Finished studies are reused; a full run is not mixed into a quick directory.
+    let again = aureole(&["reproduce", "--out", o_str, "--quick", "--only", "e3"]);
+    assert!(again.status.success() && stderr(&again).contains("reused"), "{}", stderr(&again));
+    assert_refused(&aureole(&["reproduce", "--out", o_str, "--only", "e11"]), "holds a --quick run");
+    assert_refused(&aureole(&["reproduce", "--out", o_str, "--only", "e99"]), "unknown study");
+    // A directory reproduce did not write is refused.
+    let foreign = tmp.path().join("mine");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), b"mine").unwrap();
+    assert_refused(&aureole(&["reproduce", "--out", foreign.to_str().unwrap(), "--only", "e3"]), "not written by");
+    // `aureole report` of the same records gives the same summary.
+    let rep = tmp.path().join("rep");
+    let o = aureole(&["report", "--records", o_str, "--out", rep.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(rep.join("summary.json")).unwrap(), std::fs::read(out.join("summary.json")).unwrap());
+    assert_refused(&aureole(&["report", "--records", o_str, "--out", rep.to_str().unwrap()]), "--force");
+}
+
+/// Issue 16: RESULTS.md's drift check as a user runs it, and that it fails on a changed number.
+#[test]
+fn results_md_drift_check_passes_and_catches_a_change() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let studies = root.join("studies");
+    let doc = root.join("docs/RESULTS.md");
+    let o = aureole(&["report", "--records", studies.to_str().unwrap(), "--check-results", doc.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("RESULTS.md");
+    let text = std::fs::read_to_string(&doc).unwrap();
+    assert!(text.contains("3.1%<!-- = e11.per_sphere_vs_global.more_transferred -->"));
+    std::fs::write(&bad, text.replace("3.1%<!-- = e11.per_sphere", "13%<!-- = e11.per_sphere")).unwrap();
+    let o = aureole(&["report", "--records", studies.to_str().unwrap(), "--check-results", bad.to_str().unwrap()]);
+    assert_refused(&o, "records give 3.1%");
 }

@@ -5,6 +5,8 @@ pub mod demo;
 pub mod eval;
 pub mod heads;
 pub mod physical;
+pub mod report;
+pub mod reproduce;
 pub mod scene;
 pub mod study;
 pub mod train;

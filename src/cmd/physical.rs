@@ -567,7 +567,7 @@ fn figures_for(
 /// exact reference then each method in table order. Display clips negatives and applies the
 /// sRGB curve; every metric is computed on the unclipped linear values.
 fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &Plan) -> Result<()> {
-    use datagen::image::{contact_sheet, from_grid};
+    use datagen::image::from_grid;
     let (rows, cols) = (16, 20);
     let mut tiles = Vec::new();
     let frames = &plan.preview_frames;
@@ -582,8 +582,21 @@ fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &Plan) -> R
             tiles.push(from_grid(&p.estimates, rows, cols, 6));
         }
     }
-    let sheet = contact_sheet(&tiles, frames.len(), 4);
-    datagen::tensorfile::write_atomic(&out.join("previews.png"), &sheet.to_png()?, true)?;
+    let schedule = plan.schedule.frames();
+    let column_labels: Vec<String> = frames
+        .iter()
+        .map(|&f| schedule.get(f).map_or(format!("frame {f}"), |fr| format!("frame {f}\n{}", fr.phase.name())))
+        .collect();
+    let row_labels: Vec<String> = std::iter::once("exact reference".to_string())
+        .chain(plan.methods.iter().map(|m| m.name().to_string()))
+        .collect();
+    figures::labelled_sheet(
+        &out.join("previews.png"),
+        &format!("{}: estimates of the first scene, replicate 0 (display: clipped, sRGB)", plan.name.to_uppercase()),
+        &column_labels,
+        &row_labels,
+        &tiles,
+    )?;
     let mut legend = format!(
         "previews.png: columns are frames {frames:?} of the first scene's replicate 0; rows top to bottom: exact reference"
     );

@@ -190,7 +190,7 @@ fn figures_for(out: &Path, records: &[TransferRecord], scenes: u64) -> Result<()
 
 /// Figure 13: rows are the readouts, columns the preview times (display: sRGB, clipped).
 fn readouts(out: &Path, previews: &[renderer::transfer::TransferPreview]) -> Result<()> {
-    use datagen::image::{contact_sheet, from_grid};
+    use datagen::image::from_grid;
     let mut tiles = Vec::new();
     for r in Readout::ALL {
         for t in PREVIEW_TIMES {
@@ -201,7 +201,17 @@ fn readouts(out: &Path, previews: &[renderer::transfer::TransferPreview]) -> Res
             tiles.push(from_grid(&img, datagen::scene::ROWS, datagen::scene::COLS, 4));
         }
     }
-    let sheet = contact_sheet(&tiles, PREVIEW_TIMES.len(), 4);
-    datagen::tensorfile::write_atomic(&out.join("readouts.png"), &sheet.to_png()?, true)?;
+    let columns: Vec<String> = PREVIEW_TIMES.iter().map(|t| format!("t = {t}")).collect();
+    let rows: Vec<String> = Readout::ALL
+        .iter()
+        .map(|&r| if r == Readout::Irradiance { format!("{} (x0.35)", r.name()) } else { r.name().to_string() })
+        .collect();
+    crate::figures::labelled_sheet(
+        &out.join("readouts.png"),
+        "E11 (Figure 13): the three readouts of the first scene from one frozen state",
+        &columns,
+        &rows,
+        &tiles,
+    )?;
     Ok(())
 }

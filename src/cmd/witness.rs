@@ -345,7 +345,18 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
     };
     let tiles: Vec<_> =
         std::iter::once(tile(&revisit.truth)).chain(revisit.estimates.iter().map(|e| tile(e))).collect();
-    write(&out, "revisit.png", &datagen::image::contact_sheet(&tiles, tiles.len(), 4).to_png()?)?;
+    let columns: Vec<String> =
+        std::iter::once("truth".to_string()).chain(METHODS.iter().map(|m| m.name().to_string())).collect();
+    crate::figures::labelled_sheet(
+        &out.join("revisit.png"),
+        &format!(
+            "{}: the first return frame, seed 0 (material estimates, 64 x 48 viewport)",
+            if changed { "E2" } else { "E1" }
+        ),
+        &columns,
+        &["first return".to_string()],
+        &tiles,
+    )?;
     print!("{md}");
     Ok(())
 }
