@@ -23,6 +23,12 @@ fn bench(c: &mut Criterion) {
     g.sample_size(30);
     let mut out = vec![0.0f32; rows];
     g.bench_function("infer", |b| b.iter(|| ck.predict_into(black_box(&x), &mut out)));
+    // Each kernel this CPU has (bit-identical outputs; `infer` above uses the fastest).
+    for k in infer::Kernel::available() {
+        g.bench_function(format!("infer_{k:?}").to_lowercase(), |b| {
+            b.iter(|| ck.predict_with(black_box(&x), &mut out, k))
+        });
+    }
     for (name, device) in
         [("burn_flex", burn::tensor::Device::flex()), ("burn_ndarray", burn::tensor::Device::ndarray())]
     {

@@ -40,6 +40,26 @@ pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
 
 pub const GREY: RGBColor = RGBColor(127, 127, 127);
 
+/// The `k`-th of an endless sequence of distinct colours: hues a golden angle apart at fixed
+/// saturation and lightness (for series beyond a fixed palette).
+pub fn colour(k: usize) -> RGBColor {
+    let h = (k as f64 * 137.507_764) % 360.0;
+    let (s, l) = (0.65, 0.45);
+    let c = (1.0 - (2.0 * l - 1.0f64).abs()) * s;
+    let x = c * (1.0 - ((h / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (h / 60.0) as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = l - c / 2.0;
+    let to = |v: f64| ((v + m) * 255.0).round().clamp(0.0, 255.0) as u8;
+    RGBColor(to(r), to(g), to(b))
+}
+
 /// A line chart written as PNG to `path` (atomically; replaced only with `overwrite`).
 pub fn line_chart(
     path: &Path,
@@ -124,7 +144,19 @@ pub fn interval_panels(
         root.fill(&WHITE)?;
         let (top, rest) = root.split_vertically(40);
         top.titled(title, ("sans-serif", 22))?;
-        let (body, legend) = rest.split_vertically(h - 40 - 60);
+        // The legend flows left to right and wraps, so any number of items stays legible.
+        let item_width = |name: &str| 34 + 8 * name.chars().count() as i32;
+        let mut rows = 1;
+        let mut x = 0;
+        for (name, _) in items {
+            if x > 0 && x + item_width(name) > w as i32 - 16 {
+                rows += 1;
+                x = 0;
+            }
+            x += item_width(name);
+        }
+        let legend_height = 16 + 24 * rows as u32;
+        let (body, legend) = rest.split_vertically(h - 40 - legend_height);
         let all = values.iter().flatten().flat_map(|e| [e.lo, e.hi]).filter(|v| *v > 0.0);
         let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
         for v in all {
@@ -161,10 +193,15 @@ pub fn interval_panels(
                 chart.draw_series(std::iter::once(Circle::new((x, e.mean.log10()), 4, c.filled())))?;
             }
         }
-        let cells = legend.split_evenly((1, items.len()));
-        for ((name, color), cell) in items.iter().zip(cells.iter()) {
-            cell.draw(&Circle::new((14, 24), 6, color.filled()))?;
-            cell.draw(&Text::new(name.to_string(), (26, 16), ("sans-serif", 14)))?;
+        let (mut x, mut y) = (8, 10);
+        for (name, color) in items {
+            if x > 8 && x + item_width(name) > w as i32 - 16 {
+                x = 8;
+                y += 24;
+            }
+            legend.draw(&Circle::new((x + 6, y + 8), 6, color.filled()))?;
+            legend.draw(&Text::new(name.to_string(), (x + 18, y), ("sans-serif", 14)))?;
+            x += item_width(name);
         }
         root.present()?;
     }

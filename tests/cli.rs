@@ -374,3 +374,38 @@ fn results_md_drift_check_passes_and_catches_a_change() {
     let o = aureole(&["report", "--records", studies.to_str().unwrap(), "--check-results", bad.to_str().unwrap()]);
     assert_refused(&o, "records give 3.1%");
 }
+
+/// Issue 16: a physical study run as shards and merged has the single run's records byte for
+/// byte, and its summary apart from timing; a broken split is refused.
+#[test]
+fn study_shards_merge_to_the_single_run_records() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |s: &str| tmp.path().join(s).to_str().unwrap().to_string();
+    let base = ["study", "e8", "--scenes", "100-102", "--replicates", "1"];
+    let run = |extra: &[&str]| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(extra);
+        let o = aureole(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    run(&["--out", &p("single")]);
+    for i in 0..3 {
+        run(&["--shard", &format!("{i}/3"), "--out", &p(&format!("s{i}"))]);
+    }
+    let o = aureole(&["study", "merge", "--out", &p("merged"), &p("s2"), &p("s0"), &p("s1")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    assert!(read("single", "records.csv") == read("merged", "records.csv"), "merged records differ");
+    let untimed = |d: &str| {
+        let mut v: serde_json::Value = serde_json::from_slice(&read(d, "summary.json")).unwrap();
+        v.as_object_mut().unwrap().remove("timing");
+        v
+    };
+    assert_eq!(untimed("single"), untimed("merged"));
+    // Missing, doubled or foreign shards are refused.
+    assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("s0"), &p("s1")]), "shard 2/3 is missing");
+    assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("s0"), &p("s0"), &p("s1")]), "given twice");
+    run(&["--shard", "0/2", "--out", &p("other")]);
+    assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("other"), &p("s1"), &p("s2")]), "one split");
+    assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("single")]), "not a shard directory");
+}

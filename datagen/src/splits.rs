@@ -45,7 +45,7 @@ impl SceneRange {
 /// (written `index/count`, 0-based, as Slurm array and Kubernetes Indexed Job indices are).
 /// Shard `k` covers the ids `first + ⌊k·len/count⌋ ..= first + ⌊(k+1)·len/count⌋ - 1`: every id in
 /// exactly one shard, in order, so merging the shards' rows in shard order is the single run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Shard {
     pub index: u32,
     pub count: u32,

@@ -1,11 +1,11 @@
 //! The forward kernel: standardise, then dense layers with ReLU, one logit, sigmoid.
 //!
-//! A register-blocked micro-kernel computes [`ROWS`] rows x 16 outputs at a time from the
-//! transposed weight `[in, out]`, so each weight vector loaded serves four rows and the
-//! accumulators stay in registers. Every output is summed in the same order (bias, then inputs
-//! 0, 1, 2, ...) whatever the blocking and whatever the instruction set, and no FMA is used:
-//! results are bit-identical on every x86-64 CPU, with or without AVX2 (detected at run time),
-//! so study records do not depend on the machine.
+//! A register-blocked micro-kernel computes [`ROWS`] rows x 16 outputs (AVX2) or x 48 outputs
+//! (AVX-512) at a time from the transposed weight `[in, out]`, so each weight vector loaded
+//! serves four rows and the accumulators stay in registers. Every output is summed in the same
+//! order (bias, then inputs 0, 1, 2, ...) whatever the blocking and whatever the instruction
+//! set, and no FMA is used: results are bit-identical on every x86-64 CPU, with AVX-512, AVX2
+//! or neither (detected at run time), so study records do not depend on the machine.
 
 use crate::checkpoint::Checkpoint;
 
@@ -88,12 +88,18 @@ fn dense_tail(
 ) {
     let ni = srcs[0].len();
     for o in from..no {
-        for (r, x) in srcs.iter().enumerate() {
-            let mut s = bias[o];
-            for i in 0..ni {
-                s += x[i] * w[i * no + o];
+        // The rows' sums are independent chains, interleaved so they overlap in the pipeline
+        // (one row's chain of dependent adds is latency-bound); each is still bias first, then
+        // inputs in order.
+        let mut s = [bias[o]; ROWS];
+        for i in 0..ni {
+            let wv = w[i * no + o];
+            for r in 0..ROWS {
+                s[r] += srcs[r][i] * wv;
             }
-            dst[r * width + o] = if relu { s.max(0.0) } else { s };
+        }
+        for r in 0..ROWS {
+            dst[r * width + o] = if relu { s[r].max(0.0) } else { s[r] };
         }
     }
 }
@@ -151,6 +157,104 @@ unsafe fn dense_block_avx2(
     dense_tail(srcs, dst, width, w, bias, no, o, relu);
 }
 
+/// AVX-512 path: 4 rows x 48 outputs in twelve 512-bit accumulators, then 16 at a time; the
+/// same multiply-then-add (never FMA), in the same order, as the portable path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn dense_block_avx512(
+    src: &[f32],
+    dst: &mut [f32],
+    width: usize,
+    w: &[f32],
+    bias: &[f32],
+    ni: usize,
+    no: usize,
+    relu: bool,
+) {
+    use std::arch::x86_64::*;
+    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    assert!(w.len() >= ni * no && bias.len() >= no && dst.len() >= (ROWS - 1) * width + no);
+    let mut ob = 0;
+    // SAFETY: every load and store below stays inside `w`, `bias` and `dst` (asserted lengths;
+    // `ob + V * 16 <= no`), and unaligned loads/stores are used throughout.
+    unsafe {
+        #[inline(always)]
+        unsafe fn block<const V: usize>(
+            srcs: &[&[f32]; ROWS],
+            dst: &mut [f32],
+            width: usize,
+            w: &[f32],
+            bias: &[f32],
+            no: usize,
+            ob: usize,
+            relu: bool,
+        ) {
+            unsafe {
+                let zero = _mm512_setzero_ps();
+                let b: [__m512; V] = std::array::from_fn(|k| _mm512_loadu_ps(bias.as_ptr().add(ob + 16 * k)));
+                let mut acc = [b; ROWS];
+                for i in 0..srcs[0].len() {
+                    let wp = w.as_ptr().add(i * no + ob);
+                    let wv: [__m512; V] = std::array::from_fn(|k| _mm512_loadu_ps(wp.add(16 * k)));
+                    for r in 0..ROWS {
+                        let x = _mm512_set1_ps(*srcs[r].get_unchecked(i));
+                        for k in 0..V {
+                            acc[r][k] = _mm512_add_ps(acc[r][k], _mm512_mul_ps(x, wv[k]));
+                        }
+                    }
+                }
+                for (r, a) in acc.iter().enumerate() {
+                    for (k, &v) in a.iter().enumerate() {
+                        // max(a, 0) with a non-NaN: the same value as f32::max(a, 0.0).
+                        let v = if relu { _mm512_max_ps(v, zero) } else { v };
+                        _mm512_storeu_ps(dst.as_mut_ptr().add(r * width + ob + 16 * k), v);
+                    }
+                }
+            }
+        }
+        while ob + 48 <= no {
+            block::<3>(&srcs, dst, width, w, bias, no, ob, relu);
+            ob += 48;
+        }
+        while ob + 16 <= no {
+            block::<1>(&srcs, dst, width, w, bias, no, ob, relu);
+            ob += 16;
+        }
+    }
+    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, ob, relu);
+    dense_tail(srcs, dst, width, w, bias, no, o, relu);
+}
+
+/// The instruction set a forward pass uses (all give bit-identical results).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    Portable,
+    Avx2,
+    Avx512,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU supports.
+    pub fn detect() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    /// Every kernel this CPU can run (for tests and benchmarks).
+    pub fn available() -> Vec<Kernel> {
+        let best = Kernel::detect();
+        [Kernel::Portable, Kernel::Avx2, Kernel::Avx512].into_iter().filter(|&k| k as u8 <= best as u8).collect()
+    }
+}
+
 impl Checkpoint {
     /// Visibility probabilities of row-major feature rows (`features.len()` a multiple of
     /// [`Checkpoint::inputs`]).
@@ -179,14 +283,59 @@ impl Checkpoint {
             "features must hold {} values per output row",
             self.inputs()
         );
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = std::is_x86_feature_detected!("avx2");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
-        self.forward_with(features, out, probabilities, avx2)
+        self.forward_with(features, out, probabilities, Kernel::detect())
     }
 
-    fn forward_with(&self, features: &[f64], out: &mut [f32], probabilities: bool, avx2: bool) {
+    /// [`Checkpoint::predict_into`] with a chosen kernel; `kernel` must be one of
+    /// [`Kernel::available`] (others fall back to the portable path). Bit-identical for every
+    /// kernel.
+    pub fn predict_with(&self, features: &[f64], out: &mut [f32], kernel: Kernel) {
+        assert_eq!(features.len(), out.len() * self.inputs(), "features must hold {} values per row", self.inputs());
+        let kernel = if Kernel::available().contains(&kernel) { kernel } else { Kernel::Portable };
+        self.forward_with(features, out, true, kernel)
+    }
+
+    /// Standardised inputs of one block of `ROWS` rows into `a` (rows `width` apart). A short
+    /// final block repeats its last row; the extra results are discarded.
+    #[inline(always)]
+    fn standardize_block(&self, chunk: &[f64], rows: usize, a: &mut [f32], width: usize) {
+        let n_in = self.inputs();
+        for r in 0..ROWS {
+            let x = &chunk[r.min(rows - 1) * n_in..(r.min(rows - 1) + 1) * n_in];
+            standardize_into(x, &self.input_mean, &self.input_std, &mut a[r * width..r * width + n_in]);
+        }
+    }
+
+    /// [`Self::standardize_block`] eight inputs at a time: f64 -> f32 conversion (round to
+    /// nearest, as `as f32`), subtraction and division are the same IEEE operations in vector
+    /// lanes, so the values are the same.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn standardize_block_avx512(&self, chunk: &[f64], rows: usize, a: &mut [f32], width: usize) {
+        use std::arch::x86_64::*;
+        let n_in = self.inputs();
+        let (mean, std) = (&self.input_mean[..n_in], &self.input_std[..n_in]);
+        for r in 0..ROWS {
+            let x = &chunk[r.min(rows - 1) * n_in..(r.min(rows - 1) + 1) * n_in];
+            let out = &mut a[r * width..r * width + n_in];
+            let mut k = 0;
+            // SAFETY: `k + 8 <= n_in`, the length of `x`, `mean`, `std` and `out`.
+            unsafe {
+                while k + 8 <= n_in {
+                    let xf = _mm512_cvtpd_ps(_mm512_loadu_pd(x.as_ptr().add(k)));
+                    let z = _mm256_div_ps(
+                        _mm256_sub_ps(xf, _mm256_loadu_ps(mean.as_ptr().add(k))),
+                        _mm256_loadu_ps(std.as_ptr().add(k)),
+                    );
+                    _mm256_storeu_ps(out.as_mut_ptr().add(k), z);
+                    k += 8;
+                }
+            }
+            standardize_into(&x[k..], &mean[k..], &std[k..], &mut out[k..]);
+        }
+    }
+
+    fn forward_with(&self, features: &[f64], out: &mut [f32], probabilities: bool, kernel: Kernel) {
         let n_in = self.inputs();
         // Activations of one block of ROWS rows, `width` lanes each; allocated once per call.
         let width = self.layers.iter().map(|l| l.outputs.max(l.inputs)).max().unwrap_or(0);
@@ -195,22 +344,24 @@ impl Checkpoint {
         let last = self.layers.len() - 1;
         for (chunk, outs) in features.chunks(ROWS * n_in).zip(out.chunks_mut(ROWS)) {
             let rows = outs.len();
-            for r in 0..ROWS {
-                // A short final block repeats its last row; the extra results are discarded.
-                let x = &chunk[r.min(rows - 1) * n_in..(r.min(rows - 1) + 1) * n_in];
-                standardize_into(x, &self.input_mean, &self.input_std, &mut a[r * width..r * width + n_in]);
+            match kernel {
+                // SAFETY: as below, the kernel is one this CPU supports.
+                #[cfg(target_arch = "x86_64")]
+                Kernel::Avx512 => unsafe { self.standardize_block_avx512(chunk, rows, &mut a, width) },
+                _ => self.standardize_block(chunk, rows, &mut a, width),
             }
             for (k, layer) in self.layers.iter().enumerate() {
                 let (w, bias, ni, no, relu) =
                     (&self.transposed[k][..], &layer.bias[..], layer.inputs, layer.outputs, k < last);
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: `avx2` is only true when the CPU supports AVX2.
-                    unsafe { dense_block_avx2(&a, &mut b, width, w, bias, ni, no, relu) };
-                    std::mem::swap(&mut a, &mut b);
-                    continue;
+                match kernel {
+                    // SAFETY: `Kernel::Avx512` / `Avx2` are only chosen when the CPU supports
+                    // them (`detect`, `available`).
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx512 => unsafe { dense_block_avx512(&a, &mut b, width, w, bias, ni, no, relu) },
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx2 => unsafe { dense_block_avx2(&a, &mut b, width, w, bias, ni, no, relu) },
+                    _ => dense_block(&a, &mut b, width, w, bias, ni, no, relu),
                 }
-                dense_block(&a, &mut b, width, w, bias, ni, no, relu);
                 std::mem::swap(&mut a, &mut b);
             }
             for r in 0..rows {
@@ -268,18 +419,34 @@ mod tests {
 
     #[test]
     fn blocked_kernel_is_bit_identical_to_the_naive_forward() {
-        for widths in [vec![16, 48, 48, 1], vec![16, 12, 5, 1], vec![16, 8, 8, 1], vec![16, 96, 96, 1], vec![3, 1]] {
+        for widths in [
+            vec![16, 48, 48, 1],
+            vec![16, 12, 5, 1],
+            vec![16, 8, 8, 1],
+            vec![16, 96, 96, 1],
+            vec![16, 64, 20, 1],
+            vec![3, 1],
+        ] {
             let ck = random_checkpoint(&widths, &format!("{widths:?}"));
             let mut rng = SceneRng::new("rows", Stream::Labels);
             for rows in [1, 3, 4, 5, 37] {
                 let x: Vec<f64> = (0..rows * ck.inputs()).map(|_| rng.range(-4.0, 4.0)).collect();
                 let fast = ck.predict(&x);
-                let mut generic = vec![0.0; rows];
-                ck.forward_with(&x, &mut generic, true, false);
+                let kernels = Kernel::available();
+                let by_kernel: Vec<Vec<f32>> = kernels
+                    .iter()
+                    .map(|&k| {
+                        let mut o = vec![0.0; rows];
+                        ck.predict_with(&x, &mut o, k);
+                        o
+                    })
+                    .collect();
                 for r in 0..rows {
                     let want = naive(&ck, &x[r * ck.inputs()..(r + 1) * ck.inputs()]);
                     assert_eq!(fast[r].to_bits(), want.to_bits(), "{widths:?} row {r} of {rows}");
-                    assert_eq!(generic[r].to_bits(), want.to_bits(), "generic path, {widths:?} row {r}");
+                    for (k, o) in kernels.iter().zip(&by_kernel) {
+                        assert_eq!(o[r].to_bits(), want.to_bits(), "{k:?} kernel, {widths:?} row {r}");
+                    }
                 }
             }
         }

@@ -26,4 +26,4 @@ pub mod metrics;
 pub use checkpoint::{
     Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION, Head, MAX_FILE_BYTES, MAX_LAYERS, MAX_WIDTH,
 };
-pub use forward::standardize_into;
+pub use forward::{Kernel, standardize_into};

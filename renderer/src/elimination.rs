@@ -170,7 +170,7 @@ impl Certified {
 }
 
 /// How a recorded risk was obtained.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RiskKind {
     /// Exact conditional expected MSE given the frozen problem (R2, or C2 with n <= 2).

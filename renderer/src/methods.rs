@@ -11,7 +11,7 @@ use crate::Rgb;
 use crate::certificate::Rule;
 use crate::memory::{ScreenHistory, WorldMemory, key};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// h = 0, q ∝ lum(b).

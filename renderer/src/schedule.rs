@@ -6,7 +6,7 @@ use datagen::rng::{SceneRng, Stream};
 use datagen::scene::{COLS, ROWS};
 
 /// Phases of the E8/E9 and E10 schedules.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     Cold,

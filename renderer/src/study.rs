@@ -77,7 +77,7 @@ impl PhysicalQueries for FactOracle<'_> {
 
 /// One (scene, replicate, frame, method) record: sums or means over the viewport's receivers
 /// and the three channels.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct FrameRecord {
     pub scene: u32,
     pub replicate: u32,
@@ -106,7 +106,7 @@ pub struct FrameRecord {
 }
 
 /// Online time of one frame-method batch (kept apart from the deterministic records).
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Timing {
     pub scene: u32,
     pub replicate: u32,
@@ -143,7 +143,7 @@ pub const E10_PREVIEW_FRAMES: [usize; 3] = [51, 52, 60];
 
 /// One method's actual estimates over the viewport at one frame, with the exact reference
 /// (Figure 8). Row-major 16 x 20.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Preview {
     pub method: Method,
     pub frame: usize,

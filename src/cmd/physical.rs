@@ -105,6 +105,43 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// What the aggregation needs besides the records: the run's settings and the prior's identity
+/// (a shard writes it to `shard.json`; `aureole study merge` checks the shards agree on it).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunMeta {
+    pub study: String,
+    pub scenes: SceneRange,
+    pub replicates: u32,
+    pub budgets: Vec<usize>,
+    pub architecture: String,
+    pub selected_epoch: String,
+    pub checkpoint_sha256: Option<String>,
+    pub p_const: f64,
+}
+
+/// One shard's record of itself (beside its records.csv, timings.csv and previews.json).
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct ShardFile {
+    pub meta: RunMeta,
+    pub shard: datagen::Shard,
+    /// The scenes this shard ran (None: more shards than scenes).
+    pub shard_scenes: Option<SceneRange>,
+    pub prior_seconds: f64,
+    pub wall_seconds: f64,
+}
+
+pub const SHARD_FILE: &str = "shard.json";
+const PREVIEWS_FILE: &str = "previews.json";
+
+/// The simulated part of a study: what the records are made of.
+pub struct Simulation {
+    pub records: Vec<FrameRecord>,
+    pub timings: Vec<Timing>,
+    pub previews: Vec<renderer::study::Preview>,
+    pub prior_seconds: f64,
+    pub wall_seconds: f64,
+}
+
 pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     let plan = plan(w);
     let name = plan.name;
@@ -124,39 +161,195 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     if !budgets.contains(&MAIN_BUDGET) || budgets.contains(&0) {
         bail!("--budgets must include {MAIN_BUDGET} (the protocol's budget) and no 0, got {budgets:?}");
     }
+    if a.replicates == 0 {
+        bail!("--replicates must be at least 1");
+    }
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
-    let p_const = ck.train_mean_visibility()?;
+    let meta = RunMeta {
+        study: name.to_string(),
+        scenes,
+        replicates: a.replicates,
+        budgets: budgets.clone(),
+        architecture: ck.metadata()["architecture"].clone(),
+        selected_epoch: ck.metadata().get("selected_epoch").map_or("?", |s| s).to_string(),
+        checkpoint_sha256: ck.metadata().get("content_sha256").cloned(),
+        p_const: ck.train_mean_visibility()?,
+    };
+    let Some(shard) = a.shard else {
+        let sim = simulate(&plan, w, &meta, scenes, &ck)?;
+        return aggregate(&out, &plan, w, &meta, sim);
+    };
+    // A shard runs its scenes (all replicates and budgets of each) and writes only records.
+    let mine = scenes.shard(shard);
+    let sim = match mine {
+        Some(range) => simulate(&plan, w, &meta, range, &ck)?,
+        None => {
+            Simulation { records: vec![], timings: vec![], previews: vec![], prior_seconds: 0.0, wall_seconds: 0.0 }
+        }
+    };
+    write_csv(&out.join("records.csv"), &sim.records)?;
+    write_csv(&out.join("timings.csv"), &sim.timings)?;
+    datagen::tensorfile::write_atomic(&out.join(PREVIEWS_FILE), &serde_json::to_vec(&sim.previews)?, true)?;
+    let file =
+        ShardFile { meta, shard, shard_scenes: mine, prior_seconds: sim.prior_seconds, wall_seconds: sim.wall_seconds };
+    datagen::tensorfile::write_atomic(
+        &out.join(SHARD_FILE),
+        (serde_json::to_string_pretty(&file)? + "\n").as_bytes(),
+        true,
+    )?;
+    println!(
+        "shard {shard} of {name} (scenes {}): {} records in {}; merge all {} shards with `aureole study merge`",
+        mine.map_or("none".to_string(), |r| r.to_string()),
+        sim.records.len(),
+        out.display(),
+        shard.count
+    );
+    Ok(())
+}
+
+/// Runs the study's scenes `range` (every replicate and budget).
+fn simulate(plan: &Plan, w: Which, meta: &RunMeta, range: SceneRange, ck: &infer::Checkpoint) -> Result<Simulation> {
     let counterfactual = (w == Which::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
-    let pb = super::progress((scenes.len() as u32 * a.replicates) as u64 * budgets.len() as u64, name);
+    let pb = super::progress((range.len() as u32 * meta.replicates) as u64 * meta.budgets.len() as u64, plan.name);
     let t0 = Instant::now();
-    let mut records: Vec<FrameRecord> = Vec::new();
-    let mut timings: Vec<Timing> = Vec::new();
-    let mut shown = Vec::new();
-    let mut prior_seconds = 0.0;
-    for &budget in &budgets {
+    let mut sim =
+        Simulation { records: vec![], timings: vec![], previews: vec![], prior_seconds: 0.0, wall_seconds: 0.0 };
+    for &budget in &meta.budgets {
         let cfg = StudyConfig {
-            name: name.into(),
+            name: plan.name.into(),
             schedule: plan.schedule,
-            scenes: scenes.ids().collect(),
-            replicates: a.replicates,
+            scenes: range.ids().collect(),
+            replicates: meta.replicates,
             methods: plan.methods.clone(),
             sampling_seed: plan.seed.into(),
             rays_per_receiver: budget,
-            preview: (budget == MAIN_BUDGET).then_some((scenes.first, 0)),
+            // The previews are the whole study's first scene, whichever shard runs it.
+            preview: (budget == MAIN_BUDGET && range.ids().any(|s| s == meta.scenes.first))
+                .then_some((meta.scenes.first, 0)),
             preview_frames: plan.preview_frames.clone(),
             counterfactual: counterfactual.clone(),
         };
-        let res = renderer::study::run(&cfg, &ck, p_const, || pb.inc(1));
-        records.extend(res.records);
-        timings.extend(res.timings);
-        shown.extend(res.previews);
-        prior_seconds += res.prior_seconds;
+        let res = renderer::study::run(&cfg, ck, meta.p_const, || pb.inc(1));
+        sim.records.extend(res.records);
+        sim.timings.extend(res.timings);
+        sim.previews.extend(res.previews);
+        sim.prior_seconds += res.prior_seconds;
     }
     pb.finish_and_clear();
-    let wall = t0.elapsed().as_secs_f64();
+    sim.wall_seconds = t0.elapsed().as_secs_f64();
+    Ok(sim)
+}
+
+/// `aureole study merge`: the shards' records in the single run's order, then the single run's
+/// summary, tables and figures.
+pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<()> {
+    fn read_csv<T: serde::de::DeserializeOwned>(p: &Path) -> Result<Vec<T>> {
+        let bytes = datagen::tensorfile::read_bounded(p, 1 << 32)?;
+        let mut rows = Vec::new();
+        for r in csv::Reader::from_reader(bytes.as_slice()).deserialize() {
+            rows.push(r.with_context(|| format!("{}: a row is not a record of this study", p.display()))?);
+        }
+        Ok(rows)
+    }
+    if shards.is_empty() {
+        bail!("name the shard directories to merge");
+    }
+    let mut files = Vec::new();
+    for d in shards {
+        let p = d.join(SHARD_FILE);
+        let bytes = datagen::tensorfile::read_bounded(&p, 1 << 20).with_context(|| {
+            format!("{} is not a shard directory (run `aureole study e8 --shard i/n`)", d.display())
+        })?;
+        let f: ShardFile =
+            serde_json::from_slice(&bytes).with_context(|| format!("{}: not a shard record", p.display()))?;
+        // The file is input like any other: ranges and indices are checked, not trusted.
+        let ranges_ok = [Some(f.meta.scenes), f.shard_scenes].iter().flatten().all(|r| r.first <= r.last)
+            && f.shard.count > 0
+            && f.shard.index < f.shard.count
+            && f.meta.replicates > 0
+            && f.meta.budgets.contains(&MAIN_BUDGET)
+            && f.shard_scenes == f.meta.scenes.shard(f.shard);
+        if !ranges_ok {
+            bail!("{}: inconsistent shard record (scenes, shard index or budgets)", p.display());
+        }
+        files.push((d, f));
+    }
+    let meta = files[0].1.meta.clone();
+    let count = files[0].1.shard.count;
+    for (d, f) in &files {
+        if f.meta != meta {
+            bail!(
+                "{} is a shard of another run ({} scenes {}, budgets {:?}) than {} ({} scenes {}, budgets {:?})",
+                d.display(),
+                f.meta.study,
+                f.meta.scenes,
+                f.meta.budgets,
+                files[0].0.display(),
+                meta.study,
+                meta.scenes,
+                meta.budgets
+            );
+        }
+        if f.shard.count != count {
+            bail!(
+                "{} is shard {} but {} is shard {}: one split, please",
+                d.display(),
+                f.shard,
+                files[0].0.display(),
+                files[0].1.shard
+            );
+        }
+    }
+    let mut seen = vec![false; count as usize];
+    for (d, f) in &files {
+        if std::mem::replace(&mut seen[f.shard.index as usize], true) {
+            bail!("shard {} is given twice ({})", f.shard, d.display());
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        bail!("shard {missing}/{count} is missing: every shard of the split is needed");
+    }
+    let w = match meta.study.as_str() {
+        "e8" => Which::E8,
+        "e9" => Which::E9,
+        "e10" => Which::E10,
+        other => bail!("{other} is not a physical study"),
+    };
+    let plan = plan(w);
+    if out.join("records.csv").exists() && !force {
+        bail!("{} already holds {} results (pass --force to replace them)", out.display(), meta.study);
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut sim =
+        Simulation { records: vec![], timings: vec![], previews: vec![], prior_seconds: 0.0, wall_seconds: 0.0 };
+    files.sort_by_key(|(_, f)| f.shard.index);
+    for (d, f) in &files {
+        let records: Vec<FrameRecord> = read_csv(&d.join("records.csv"))?;
+        let range = f.shard_scenes;
+        if let Some(r) = records.iter().find(|r| range.is_none_or(|g| !g.ids().any(|s| s == r.scene))) {
+            bail!("{}: scene {} is not in this shard's scenes", d.display(), r.scene);
+        }
+        sim.records.extend(records);
+        sim.timings.extend(read_csv::<Timing>(&d.join("timings.csv"))?);
+        let pv = datagen::tensorfile::read_bounded(&d.join(PREVIEWS_FILE), 1 << 28)?;
+        sim.previews.extend(serde_json::from_slice::<Vec<renderer::study::Preview>>(&pv)?);
+        sim.prior_seconds += f.prior_seconds;
+        sim.wall_seconds += f.wall_seconds;
+    }
+    // The single run's order: budget by budget, scene by scene (stable within a scene).
+    let budget_pos = |b: usize| meta.budgets.iter().position(|&x| x == b).unwrap_or(usize::MAX);
+    sim.records.sort_by_key(|r| (budget_pos(r.budget), r.scene));
+    sim.timings.sort_by_key(|t| (budget_pos(t.budget), t.scene));
+    aggregate(out, &plan, w, &meta, sim)
+}
+
+/// Summary, tables and figures of a whole study from its simulation.
+fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation) -> Result<()> {
+    let name = plan.name;
+    let (scenes, budgets) = (meta.scenes, &meta.budgets);
+    let Simulation { records, timings, previews: shown, prior_seconds, wall_seconds: wall } = sim;
     write_csv(&out.join("records.csv"), &records)?;
     write_csv(&out.join("timings.csv"), &timings)?;
-
     let main: Vec<&FrameRecord> = records.iter().filter(|r| r.budget == MAIN_BUDGET).collect();
     // (method, phase) -> scene -> (sum of expected MSE, count)
     let mut per_scene: BTreeMap<(Method, Phase), BTreeMap<u32, (f64, usize)>> = BTreeMap::new();
@@ -173,10 +366,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
 
     let mut md = format!(
         "Expected linear-RGB MSE per method and phase (mean over receivers, channels, frames, {} replicates, scenes {}; budget {MAIN_BUDGET} queries per receiver), prior {} (selected epoch {}).\n\n| method |",
-        a.replicates,
-        scenes,
-        ck.metadata()["architecture"],
-        ck.metadata().get("selected_epoch").map_or("?", |s| s)
+        meta.replicates, scenes, meta.architecture, meta.selected_epoch
     );
     for p in &plan.phases {
         md += &format!(" {} |", p.name());
@@ -235,7 +425,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     md += &format!(
         "\nPrior evaluation: {:.1} ms in all ({} scene-replicates x {} budgets). Median online batch (320 receivers: freeze, draw, correct, commit; audit excluded) per method: {}. Wall time {wall:.1} s on {} threads.\n",
         prior_seconds * 1e3,
-        scenes.len() as u32 * a.replicates,
+        scenes.len() as u32 * meta.replicates,
         budgets.len(),
         plan.methods
             .iter()
@@ -245,15 +435,15 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         rayon::current_num_threads()
     );
     let mut summary = serde_json::json!({
-        "study": name, "scenes": scenes.to_string(), "replicates": a.replicates, "budgets": budgets,
-        "checkpoint_sha256": ck.metadata().get("content_sha256"), "p_const": p_const,
+        "study": name, "scenes": scenes.to_string(), "replicates": meta.replicates, "budgets": budgets,
+        "checkpoint_sha256": meta.checkpoint_sha256, "p_const": meta.p_const,
         "expected_mse": table, "reductions": reductions,
         "online_queries": main.iter().map(|r| r.queries).sum::<u64>(),
         "frame_method_records": main.len(),
         "timing": {"prior_seconds": prior_seconds, "per_method": timing, "wall_seconds": wall},
     });
     if w == Which::E10 {
-        md += &known_motion_tables(&out, &records, &timings, &plan, &budgets, &mut summary)?;
+        md += &known_motion_tables(out, &records, &timings, plan, budgets, &mut summary)?;
     }
     datagen::tensorfile::write_atomic(
         &out.join("summary.json"),
@@ -262,11 +452,11 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     )?;
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
     print!("{md}");
-    figures_for(&out, &main, &plan, &overall)?;
-    previews(&out, &shown, &plan)?;
+    figures_for(out, &main, plan, &overall)?;
+    previews(out, &shown, plan)?;
     let groups: Vec<&str> = plan.phases.iter().map(|p| p.name()).collect();
     let items: Vec<(&str, plotters::style::RGBColor)> =
-        plan.methods.iter().zip(PALETTE).map(|(m, c)| (m.name(), c)).collect();
+        plan.methods.iter().zip(palette()).map(|(m, c)| (m.name(), c)).collect();
     let values: Vec<Vec<figures::Estimate>> = plan
         .phases
         .iter()
@@ -414,7 +604,7 @@ fn known_motion_tables(
         let series: Vec<Series> = plan
             .methods
             .iter()
-            .zip(PALETTE)
+            .zip(palette())
             .filter(|(m, _)| **m != Method::UnsafeElimination)
             .map(|(&m, color)| Series {
                 name: m.name(),
@@ -440,18 +630,23 @@ fn known_motion_tables(
     Ok(md)
 }
 
-const PALETTE: [plotters::style::RGBColor; 10] = [
-    figures::GREY,
-    figures::PURPLE,
-    figures::GREEN,
-    figures::ORANGE,
-    figures::BLUE,
-    figures::RED,
-    plotters::style::RGBColor(23, 190, 207),
-    plotters::style::RGBColor(188, 189, 34),
-    plotters::style::RGBColor(140, 86, 75),
-    plotters::style::RGBColor(227, 119, 194),
-];
+/// The methods' colours, in plan order: the first ten fixed (the shipped figures' colours),
+/// any further ones generated (`figures::colour`), so a method never goes undrawn.
+fn palette() -> impl Iterator<Item = plotters::style::RGBColor> {
+    const FIRST: [plotters::style::RGBColor; 10] = [
+        figures::GREY,
+        figures::PURPLE,
+        figures::GREEN,
+        figures::ORANGE,
+        figures::BLUE,
+        figures::RED,
+        plotters::style::RGBColor(23, 190, 207),
+        plotters::style::RGBColor(188, 189, 34),
+        plotters::style::RGBColor(140, 86, 75),
+        plotters::style::RGBColor(227, 119, 194),
+    ];
+    FIRST.into_iter().chain((FIRST.len()..).map(figures::colour))
+}
 
 /// Mean of `f` per frame over a method's records.
 fn per_frame(records: &[&FrameRecord], m: Method, f: impl Fn(&FrameRecord) -> f64) -> Vec<(f64, f64)> {
@@ -492,7 +687,7 @@ fn figures_for(
     let series: Vec<Series> = plan
         .methods
         .iter()
-        .zip(PALETTE)
+        .zip(palette())
         .map(|(&m, color)| Series {
             name: m.name(),
             points: plan
@@ -513,7 +708,7 @@ fn figures_for(
         None,
         true,
     )?;
-    let ray_methods = || plan.methods.iter().zip(PALETTE).filter(|(m, _)| m.draws_rays());
+    let ray_methods = || plan.methods.iter().zip(palette()).filter(|(m, _)| m.draws_rays());
     if plan.schedule == Schedule::E8 {
         // Per-frame response around the unannounced change (Figure 10).
         let first = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);
@@ -557,7 +752,7 @@ fn figures_for(
     ];
     for (file, title, y_label, log, f) in panels {
         let y = |v: f64| if log { v.max(1e-300).log10() } else { v };
-        let series = per_frame_series(records, plan.methods.iter().zip(PALETTE), f, |x| (x >= first).then_some(x), y);
+        let series = per_frame_series(records, plan.methods.iter().zip(palette()), f, |x| (x >= first).then_some(x), y);
         figures::line_chart(&out.join(file), title, "frame", y_label, &series, None, true)?;
     }
     Ok(())

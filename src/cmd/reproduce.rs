@@ -1,8 +1,9 @@
 //! `aureole reproduce`: every study in one command, then the report.
 //!
-//! Each study runs as a child `aureole study …` process (its output in DIR/logs/), several at
-//! once, longest first, so one slow study does not hold the others; the records are the same
-//! whatever the order or the number of jobs (every study is deterministic given its seeds).
+//! Each study runs as a child `aureole study …` process (its output in DIR/logs/). Studies
+//! without timing fields run several at once, longest first; those that record times run
+//! alone, so their times measure the study and not its neighbours. The deterministic records
+//! are the same whatever the order or the number of jobs (every study is seeded).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,9 +19,10 @@ use crate::report::{RunInfo, headlines};
 ///
 /// Runs each study into DIR/<study> (the layout of the shipped `studies/`), reusing finished
 /// ones (and E7's finished training runs; interrupted runs resume), with one progress display
-/// for the whole run. Then writes DIR/summary.json and DIR/report.html (see `aureole report`).
-/// The full run takes about 15 minutes on 2 cores (docs/BENCHMARKS.md); --quick runs a reduced
-/// but honest version in about 2 minutes: fewer scenes and one replicate for E8-E11, one budget
+/// for the whole run. Studies that record times (E7-E10) run alone; the others run several at
+/// once (--jobs). Then writes DIR/summary.json and DIR/report.html (see `aureole report`).
+/// The full run takes about 11 minutes on 2 cores (docs/BENCHMARKS.md); --quick runs a reduced
+/// but honest version in about 1.5 minutes: fewer scenes and one replicate for E8-E11, one budget
 /// for E10, E7's paper and improved runs only, and the shipped head checkpoints (byte-identical
 /// to a retrain, tests/cli.rs) instead of retraining them. Every quick output is labelled so.
 #[derive(clap::Args)]
@@ -40,6 +42,10 @@ pub struct Args {
     /// Rerun studies that already finished in DIR (E7's finished training runs are still reused).
     #[arg(long)]
     pub force: bool,
+    /// Let the studies that record times (E7-E10) share the machine with others: faster, but
+    /// their timing fields then measure a loaded machine. By default each runs alone.
+    #[arg(long)]
+    pub share_timed: bool,
 }
 
 fn study_name(s: &str) -> Result<String, String> {
@@ -60,6 +66,9 @@ struct Job {
     seconds: f64,
     /// Head checkpoints a quick run copies in instead of training them.
     reuse_heads: &'static [&'static str],
+    /// The study records times (training seconds, inference throughput, batch medians): it
+    /// runs alone, so another study's load does not enter its records.
+    timed: bool,
     note: String,
 }
 
@@ -109,11 +118,13 @@ fn plan(quick: bool) -> Result<Vec<Job>> {
         } else {
             format!("Full protocol. Command: aureole {}", args.join(" "))
         };
+        let timed = matches!(dir, "e7" | "e8" | "e8-paper-prior" | "e9" | "e9-paper-prior" | "e10" | "e10-paper-prior");
         jobs.push(Job {
             dir,
             args,
             seconds: if quick { secs.1 } else { secs.0 },
             reuse_heads: if quick { heads } else { &[] },
+            timed,
             note,
         });
     };
@@ -132,23 +143,23 @@ fn plan(quick: bool) -> Result<Vec<Job>> {
         "e7",
         st("e7", &[]),
         &["--quick"],
-        (330.0, 60.0),
+        (235.0, 50.0),
         &[],
         "the paper and improved runs only (no scaling or width sweep)",
     );
     let e8q = ["--scenes", "100-103", "--replicates", "1"];
-    job("e8", st("e8", &[]), &e8q, (8.0, 2.0), &[], "scenes 100-103, 1 replicate");
-    job("e8-paper-prior", st("e8", &pp), &e8q, (8.0, 2.0), &[], "scenes 100-103, 1 replicate");
+    job("e8", st("e8", &[]), &e8q, (7.0, 2.0), &[], "scenes 100-103, 1 replicate");
+    job("e8-paper-prior", st("e8", &pp), &e8q, (7.0, 2.0), &[], "scenes 100-103, 1 replicate");
     let e9q = ["--scenes", "300-303", "--replicates", "1"];
-    job("e9", st("e9", &[]), &e9q, (6.0, 2.0), &[], "scenes 300-303, 1 replicate");
-    job("e9-paper-prior", st("e9", &pp), &e9q, (6.0, 2.0), &[], "scenes 300-303, 1 replicate");
+    job("e9", st("e9", &[]), &e9q, (5.0, 1.5), &[], "scenes 300-303, 1 replicate");
+    job("e9-paper-prior", st("e9", &pp), &e9q, (5.0, 1.5), &[], "scenes 300-303, 1 replicate");
     let e10q = ["--scenes", "400-403", "--replicates", "1", "--budgets", "2"];
-    job("e10", st("e10", &[]), &e10q, (130.0, 8.0), &[], "scenes 400-403, 1 replicate, budget 2 only");
+    job("e10", st("e10", &[]), &e10q, (130.0, 9.0), &[], "scenes 400-403, 1 replicate, budget 2 only");
     let e10pp = [&pp[..], &["--budgets", "2"]].concat();
-    job("e10-paper-prior", st("e10", &e10pp), &e10q[..4], (35.0, 8.0), &[], "scenes 400-403, 1 replicate");
+    job("e10-paper-prior", st("e10", &e10pp), &e10q[..4], (66.0, 9.0), &[], "scenes 400-403, 1 replicate");
     job("e11", st("e11", &[]), &["--scenes", "600-601"], (2.0, 1.0), &[], "scenes 600-601");
-    job("ft", st("ft", &[]), &[], (240.0, 40.0), FUTURE_HEADS, "the shipped head checkpoints evaluated, not retrained");
-    job("cf", st("cf", &[]), &[], (120.0, 60.0), CF_HEAD, "the shipped head checkpoint evaluated, not retrained");
+    job("ft", st("ft", &[]), &[], (200.0, 2.0), FUTURE_HEADS, "the shipped head checkpoints evaluated, not retrained");
+    job("cf", st("cf", &[]), &[], (70.0, 4.0), CF_HEAD, "the shipped head checkpoint evaluated, not retrained");
     Ok(jobs)
 }
 
@@ -210,7 +221,18 @@ pub fn run(a: Args) -> Result<()> {
     queue.reverse(); // pop() takes the longest first
     while !queue.is_empty() || !running.is_empty() {
         while running.len() < jobs_at_once && failed.is_empty() {
-            let Some(k) = queue.pop() else { break };
+            // A timed study starts only on an idle machine and holds it; the untimed ones
+            // share it (longest first). Untimed studies go first so the timed ones end alone.
+            let alone = |k: usize| jobs[k].timed && !a.share_timed;
+            if running.iter().any(|r| alone(r.job)) {
+                break;
+            }
+            let pick = queue
+                .iter()
+                .rposition(|&k| !alone(k))
+                .or_else(|| running.is_empty().then(|| queue.len().checked_sub(1)).flatten());
+            let Some(at) = pick else { break };
+            let k = queue.remove(at);
             let j = &jobs[k];
             let dir = out.join(j.dir);
             std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;

@@ -88,6 +88,7 @@ pub enum Study {
     /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
     /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
     Cf(HeadStudyArgs),
+    Merge(MergeArgs),
 }
 
 #[derive(clap::Args)]
@@ -113,6 +114,7 @@ pub fn run(s: Study) -> Result<()> {
         Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
+        Study::Merge(a) => super::physical::merge(&a.out, &a.shards, a.force),
         Study::E1(a) => super::witness::atlas(a, false),
         Study::E2(a) => super::witness::atlas(a, true),
         Study::E3(a) => super::witness::e3(a),
@@ -166,6 +168,30 @@ pub struct PhysicalArgs {
     /// Replace existing outputs.
     #[arg(long)]
     pub force: bool,
+    /// Run only shard i of n of the scenes (e.g. 0/8), writing its records and shard.json
+    /// into --out; `aureole study merge` then makes the whole study from all n shards,
+    /// byte-identical to the single run's records. For array jobs (docs/SCALE-OUT.md).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<datagen::Shard>,
+}
+
+/// Merge the shards of an E8, E9 or E10 run (`--shard i/n`) into the whole study.
+///
+/// Checks that the shard directories are one split of one run (same study, scenes, replicates,
+/// budgets and prior; every index once), puts their records in the single run's order and
+/// writes what the single run writes: records.csv (byte-identical), timings.csv, summary.json,
+/// table.md and figures. Timing fields sum or pool the shards' own.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// Output directory of the whole study.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace existing outputs.
+    #[arg(long)]
+    force: bool,
+    /// The shard directories (any order).
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
 }
 
 /// E7: train and select the prior (paper §29.4), then beyond the paper.

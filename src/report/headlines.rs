@@ -397,6 +397,9 @@ fn e6(s: &mut Sink) -> Result<()> {
 #[derive(Deserialize)]
 struct E7Run {
     run: String,
+    train_scenes: usize,
+    train_ids: String,
+    hidden: String,
     parameters: usize,
     selected_epoch: usize,
     test_bce: f64,
@@ -404,6 +407,7 @@ struct E7Run {
     constant_test_brier: f64,
     brier_reduction_vs_constant: f64,
     train_seconds: f64,
+    infer_evals_per_second: f64,
 }
 
 fn e7(s: &mut Sink) -> Result<()> {
@@ -507,13 +511,43 @@ fn e7(s: &mut Sink) -> Result<()> {
         Interval::point(improved.constant_test_brier / improved.test_brier),
         "e7.json",
     );
-    for r in runs.iter().filter(|r| r.run != "paper" && r.run != "improved") {
+    // Every run (the table of RESULTS.md's scaling and width sweep).
+    for r in &runs {
+        let k = |f: &str| format!("run.{}.{f}", r.run);
+        let what = |f: &str| {
+            format!("run {} ({} training scenes {}, hidden {}): {f}", r.run, r.train_scenes, r.train_ids, r.hidden)
+        };
         s.push(
-            &format!("{}.test_brier", r.run),
-            &format!("run {} ({} parameters): test Brier", r.run, r.parameters),
-            Format::Fixed(4),
+            &k("parameters"),
+            &what("parameters"),
+            Format::Count,
+            Nature::Exact,
+            Interval::point(r.parameters as f64),
+            "e7.json",
+        );
+        s.push(&k("test_brier"), &what("test Brier"), Format::Fixed(4), est, Interval::point(r.test_brier), "e7.json");
+        s.push(
+            &k("selected_epoch"),
+            &what("selected epoch"),
+            Format::Count,
+            Nature::Exact,
+            Interval::point(r.selected_epoch as f64),
+            "e7.json",
+        );
+        s.push(
+            &k("train_seconds"),
+            &what("training seconds"),
+            Format::Fixed(1),
             est,
-            Interval::point(r.test_brier),
+            Interval::point(r.train_seconds),
+            "e7.json",
+        );
+        s.push(
+            &k("infer_evals_per_second"),
+            &what("infer evaluations/s (one thread, in-process median)"),
+            Format::Sci(2),
+            est,
+            Interval::point(r.infer_evals_per_second),
             "e7.json",
         );
     }

@@ -10,7 +10,7 @@
 //!
 //! Block kinds: `comparisons A [B]` (every expected-MSE reduction of study A, with B's beside
 //! it, and the paper's), `expected_mse A` (method x phase), `known_motion A` (E10's per-method
-//! table), `paper A [B …]` (every headline of the listed studies that the paper
+//! table), `runs A` (E7's training runs), `paper A [B …]` (every headline of the listed studies that the paper
 //! prints a number for). A claim marker checks that the text just before it ends with the
 //! headline's value as its format shows it.
 
@@ -142,6 +142,38 @@ pub fn block(spec: &str, all: &[Headline]) -> Result<String> {
                 let _ = writeln!(out, " {} |", paper.join(", "));
             }
         }
+        ["runs", a] => {
+            // One row per training run of E7 (`run.<name>.<field>` headlines).
+            const COLUMNS: [(&str, &str); 5] = [
+                ("parameters", "parameters"),
+                ("test_brier", "test Brier"),
+                ("selected_epoch", "selected epoch (of 40)"),
+                ("train_seconds", "train s"),
+                ("infer_evals_per_second", "infer evals/s"),
+            ];
+            let mut names: Vec<&str> = Vec::new();
+            for h in all.iter().filter(|h| h.study == *a) {
+                if let Some(rest) = h.metric().strip_prefix("run.") {
+                    let name = rest.split_once('.').map_or(rest, |(n, _)| n);
+                    if !names.contains(&name) {
+                        names.push(name);
+                    }
+                }
+            }
+            if names.is_empty() {
+                bail!("block `{spec}`: no training runs of {a} in the records");
+            }
+            let _ = writeln!(out, "| run | {} |", COLUMNS.map(|c| c.1).join(" | "));
+            let _ = writeln!(out, "|---|{}", "---|".repeat(COLUMNS.len()));
+            for n in names {
+                let _ = write!(out, "| {n} |");
+                for (c, _) in COLUMNS {
+                    let v = find(all, &format!("{a}.run.{n}.{c}")).map_or("-".to_string(), |h| h.show_ours());
+                    let _ = write!(out, " {v} |");
+                }
+                out.push('\n');
+            }
+        }
         ["paper", dirs @ ..] if !dirs.is_empty() => {
             out += "| headline | ours | paper | verdict |\n|---|---|---|---|\n";
             let rows: Vec<&Headline> =
@@ -162,7 +194,7 @@ pub fn block(spec: &str, all: &[Headline]) -> Result<String> {
             }
         }
         _ => bail!(
-            "unknown generated block `{spec}` (kinds: `comparisons A [B]`, `expected_mse A`, `known_motion A`, `paper A [B ...]`)"
+            "unknown generated block `{spec}` (kinds: `comparisons A [B]`, `expected_mse A`, `known_motion A`, `runs A`, `paper A [B ...]`)"
         ),
     }
     Ok(out)
