@@ -152,21 +152,19 @@ pub fn render(summary: &Summary, all: &[Headline], records: &Path) -> Result<Str
         let _ = write!(out, "{}: <b>{n}</b> &nbsp; ", escape(&v.replace('_', " ")));
     }
     out += "</p>\n<nav>";
-    for st in STUDIES {
+    // Only the studies these records hold get a link and a section; the others are listed.
+    let present: Vec<_> = STUDIES.iter().filter(|st| all.iter().any(|h| h.study == st.dir)).collect();
+    for st in &present {
         let _ = write!(out, "<a href=\"#{0}\">{0}</a>", st.dir);
     }
     out += "</nav>\n";
     if !summary.studies_not_run.is_empty() {
         let _ = writeln!(out, "<p>Not run in these records: {}.</p>", escape(&summary.studies_not_run.join(", ")));
     }
-    for st in STUDIES {
+    for st in present {
         // In the order the studies write them (summary.json sorts by key).
         let rows: Vec<&Headline> = all.iter().filter(|h| h.study == st.dir).collect();
         let _ = writeln!(out, "<h2 id=\"{}\">{}</h2>", st.dir, escape(st.title));
-        if rows.is_empty() {
-            out += "<p>Not run.</p>\n";
-            continue;
-        }
         if let Some(r) = summary.runs.get(st.dir) {
             let class = if r.quick { " class=\"quick\"" } else { "" };
             let _ = writeln!(out, "<p{class}>{}</p>", escape(&r.description));
