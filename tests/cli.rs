@@ -409,3 +409,23 @@ fn study_shards_merge_to_the_single_run_records() {
     assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("other"), &p("s1"), &p("s2")]), "one split");
     assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("single")]), "not a shard directory");
 }
+
+/// Issue 14 (first part): a scene exported to a file renders the same image as the generated
+/// scene, and a file with a bad value is refused with its line and field.
+#[test]
+fn scene_files_round_trip_and_bad_values_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |s: &str| tmp.path().join(s).to_str().unwrap().to_string();
+    let o = aureole(&["scene", "--id", "100", "--export", &p("s.toml"), "--png", &p("gen.png")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = aureole(&["scene", "--file", &p("s.toml"), "--png", &p("file.png")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(p("gen.png")).unwrap() == std::fs::read(p("file.png")).unwrap(), "same scene, same image");
+    let shipped =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scene-100.toml")).unwrap();
+    assert_eq!(std::fs::read_to_string(p("s.toml")).unwrap(), shipped, "the worked example is the export of scene 100");
+    let text = shipped.replacen("\nradius = ", "\nradius = -", 1);
+    std::fs::write(p("bad.toml"), text).unwrap();
+    assert_refused(&aureole(&["scene", "--file", &p("bad.toml"), "--png", &p("x.png")]), "spheres[0].radius");
+    assert_refused(&aureole(&["scene", "--export", &p("s.toml"), "--id", "100"]), "already exists");
+}

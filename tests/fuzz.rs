@@ -120,6 +120,29 @@ fn fuzz_loaders_and_scene_validation() {
     assert!(c.accepted >= 1);
     let c = scene_campaign(20_000, "tests/fuzz/scene");
     report("scene", &c);
+    let c = mutate::campaign_with("scene-file", &scene_file_seeds(), 3_000, mutate::Mutator::text, scene_file_target);
+    report("scene-file", &c);
+    assert!(c.accepted >= 1, "the exported scene loads");
+}
+
+fn scene_file_seeds() -> Vec<Vec<u8>> {
+    // A small valid file would be nicer, but version 1 only takes floor36-shaped scenes.
+    vec![datagen::scenefile::export(&datagen::Scene::generate(100), "floor36").into_bytes()]
+}
+
+/// A scene file either loads into a valid scene or is refused with an error naming the file.
+fn scene_file_target(bytes: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(bytes) else { return false };
+    match datagen::scenefile::parse(text, Path::new("fuzz.toml")) {
+        Ok(s) => {
+            s.validate().unwrap();
+            true
+        }
+        Err(e) => {
+            assert!(e.to_string().starts_with("fuzz.toml"), "{e}");
+            false
+        }
+    }
 }
 
 /// The long campaign: `cargo test --release --test fuzz -- --ignored --nocapture`

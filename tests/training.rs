@@ -342,6 +342,7 @@ fn damaged_resume_state_is_refused() {
     assert!(run(&cfg, &data, Some(dir.path()), None).is_some(), "the undamaged state still resumes");
 }
 
+#[allow(dead_code)] // shared with tests/fuzz.rs, which uses all of it
 #[path = "common/mutate.rs"]
 mod mutate;
 

@@ -15,6 +15,9 @@ pub enum SceneError {
 /// Errors from scene ranges, dataset files and images.
 #[derive(Debug, thiserror::Error)]
 pub enum DatagenError {
+    /// A scene file that is malformed or describes a scene this version cannot hold.
+    #[error("{path}{}: {field}: {why}", line.map_or(String::new(), |l| format!(":{l}")))]
+    SceneFile { path: PathBuf, line: Option<usize>, field: String, why: String },
     /// An I/O failure, with the path it concerned.
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },

@@ -36,6 +36,7 @@ pub mod oracle;
 pub mod quadratic;
 pub mod rng;
 pub mod scene;
+pub mod scenefile;
 pub mod splits;
 pub mod tensorfile;
 

@@ -17,8 +17,14 @@ use rayon::prelude::*;
 #[derive(clap::Args)]
 pub struct Args {
     /// One scene id.
-    #[arg(long, conflicts_with_all = ["split", "ids"])]
+    #[arg(long, conflicts_with_all = ["split", "ids", "file"])]
     id: Option<u32>,
+    /// A scene file (TOML, docs/SCENES.md) instead of a generated scene.
+    #[arg(long, conflicts_with_all = ["split", "ids"])]
+    file: Option<PathBuf>,
+    /// Write the scene (--id or --file) as a scene file.
+    #[arg(long, value_name = "FILE")]
+    export: Option<PathBuf>,
     /// A prior split (train, val, test) rendered as a contact sheet.
     #[arg(long, conflicts_with = "ids")]
     split: Option<String>,
@@ -26,15 +32,15 @@ pub struct Args {
     #[arg(long)]
     ids: Option<String>,
     /// Output PNG file.
-    #[arg(long)]
-    png: PathBuf,
+    #[arg(long, required_unless_present = "export")]
+    png: Option<PathBuf>,
     /// Pixels per receiver cell (default 8 for one scene, 2 for a sheet).
     #[arg(long)]
     scale: Option<usize>,
     /// Do not draw sphere silhouettes.
     #[arg(long)]
     no_outline: bool,
-    /// Replace an existing PNG.
+    /// Replace an existing PNG or scene file.
     #[arg(long)]
     force: bool,
 }
@@ -56,31 +62,54 @@ fn describe(s: &Scene) {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(f) = &a.file {
+        let scene = datagen::scenefile::load(f)?;
+        return finish(&a, vec![scene]);
+    }
     let range: SceneRange = match (a.id, &a.split, &a.ids) {
         (Some(id), _, _) => SceneRange::new(id, id)?,
         (None, Some(s), _) => SplitPlan::default().range(Split::parse(s)?),
         (None, None, Some(r)) => r.parse()?,
-        _ => bail!("give --id N, --split NAME or --ids a-b"),
+        _ => bail!("give --id N, --file FILE, --split NAME or --ids a-b"),
     };
     if range.len() > 1000 {
         bail!("{} scenes is more than a contact sheet should hold (at most 1,000)", range.len());
     }
-    if a.png.exists() && !a.force {
-        bail!("{} already exists (pass --force to replace it)", a.png.display());
+    finish(&a, range.ids().map(Scene::generate).collect())
+}
+
+fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
+    if let Some(p) = &a.png
+        && p.exists()
+        && !a.force
+    {
+        bail!("{} already exists (pass --force to replace it)", p.display());
     }
-    let single = range.len() == 1;
+    let single = scenes.len() == 1;
+    if let Some(path) = &a.export {
+        let [scene] = scenes.as_slice() else { bail!("--export writes one scene: give --id N or --file FILE") };
+        let family = if a.file.is_some() { "file" } else { "floor36" };
+        write_atomic(path, datagen::scenefile::export(scene, family).as_bytes(), a.force)?;
+        println!(
+            "wrote {} (scene {}, {} spheres, {} emitters)",
+            path.display(),
+            scene.id,
+            scene.spheres.len(),
+            scene.emitters.len()
+        );
+    }
     let scale = a.scale.unwrap_or(if single { 8 } else { 2 });
     if !(1..=64).contains(&scale) {
         bail!("--scale must be in 1..=64");
     }
-    let scenes: Vec<Scene> = range.ids().map(Scene::generate).collect();
     for s in &scenes {
         s.validate()?;
         describe(s);
     }
+    let Some(png) = &a.png else { return Ok(()) };
     let tiles: Vec<_> = scenes.iter().map(|s| render(s, scale, !a.no_outline)).collect();
     let image = if single { tiles.into_iter().next().expect("one scene") } else { contact_sheet(&tiles, 6, 4) };
-    write_atomic(&a.png, &image.to_png()?, a.force)?;
-    println!("wrote {} ({} x {} px)", a.png.display(), image.width, image.height);
+    write_atomic(png, &image.to_png()?, a.force)?;
+    println!("wrote {} ({} x {} px)", png.display(), image.width, image.height);
     Ok(())
 }

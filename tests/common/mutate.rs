@@ -197,14 +197,49 @@ pub struct Campaign {
     pub slowest_seconds: f64,
 }
 
+impl Mutator {
+    /// A text mutant: raw byte edits, or one number token replaced by a hostile value.
+    pub fn text(&mut self, seed: &[u8]) -> Vec<u8> {
+        if self.below(2) == 0 {
+            return self.raw(seed);
+        }
+        let starts: Vec<usize> = (0..seed.len())
+            .filter(|&i| seed[i].is_ascii_digit() && (i == 0 || !seed[i - 1].is_ascii_alphanumeric()))
+            .collect();
+        if starts.is_empty() {
+            return self.raw(seed);
+        }
+        let at = starts[self.below(starts.len())];
+        let end =
+            (at..seed.len()).find(|&i| !(seed[i].is_ascii_digit() || b".e-+".contains(&seed[i]))).unwrap_or(seed.len());
+        const HOSTILE: [&str; 12] =
+            ["nan", "inf", "-inf", "-1", "0", "1e400", "-0.0", "1e300", "\"x\"", "[]", "99999999999999999999", "3.0.0"];
+        let mut b = seed[..at].to_vec();
+        b.extend_from_slice(HOSTILE[self.below(HOSTILE.len())].as_bytes());
+        b.extend_from_slice(&seed[end..]);
+        b
+    }
+}
+
 /// Run `target` on `executions` mutants of `seeds`; a panic saves the input under
 /// `tests/data/fuzz-crashes/` and fails. `target` returns whether the input was accepted.
-pub fn campaign(tag: &str, seeds: &[Vec<u8>], executions: u64, mut target: impl FnMut(&[u8]) -> bool) -> Campaign {
+pub fn campaign(tag: &str, seeds: &[Vec<u8>], executions: u64, target: impl FnMut(&[u8]) -> bool) -> Campaign {
+    campaign_with(tag, seeds, executions, Mutator::any, target)
+}
+
+/// [`campaign`] with a chosen mutation (e.g. [`Mutator::text`] for text formats).
+pub fn campaign_with(
+    tag: &str,
+    seeds: &[Vec<u8>],
+    executions: u64,
+    mutate: fn(&mut Mutator, &[u8]) -> Vec<u8>,
+    mut target: impl FnMut(&[u8]) -> bool,
+) -> Campaign {
     let mut m = Mutator::new(tag);
     let mut c = Campaign::default();
     for k in 0..executions {
         let seed = &seeds[k as usize % seeds.len()];
-        let input = if k < seeds.len() as u64 { seed.clone() } else { m.any(seed) };
+        let input = if k < seeds.len() as u64 { seed.clone() } else { mutate(&mut m, seed) };
         let t0 = Instant::now();
         let r = catch_unwind(AssertUnwindSafe(|| target(&input)));
         c.slowest_seconds = c.slowest_seconds.max(t0.elapsed().as_secs_f64());
