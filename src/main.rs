@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod cmd;
 mod embedded;
 mod figures;
+mod records;
 mod report;
 
 /// AUREOLE-R: certified innovation rendering.

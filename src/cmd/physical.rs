@@ -243,14 +243,7 @@ fn simulate(plan: &Plan, w: Which, meta: &RunMeta, range: SceneRange, ck: &infer
 /// `aureole study merge`: the shards' records in the single run's order, then the single run's
 /// summary, tables and figures.
 pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<()> {
-    fn read_csv<T: serde::de::DeserializeOwned>(p: &Path) -> Result<Vec<T>> {
-        let bytes = datagen::tensorfile::read_bounded(p, 1 << 32)?;
-        let mut rows = Vec::new();
-        for r in csv::Reader::from_reader(bytes.as_slice()).deserialize() {
-            rows.push(r.with_context(|| format!("{}: a row is not a record of this study", p.display()))?);
-        }
-        Ok(rows)
-    }
+    use crate::records::{read_csv, read_json};
     if shards.is_empty() {
         bail!("name the shard directories to merge");
     }
@@ -324,15 +317,14 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<(
         Simulation { records: vec![], timings: vec![], previews: vec![], prior_seconds: 0.0, wall_seconds: 0.0 };
     files.sort_by_key(|(_, f)| f.shard.index);
     for (d, f) in &files {
-        let records: Vec<FrameRecord> = read_csv(&d.join("records.csv"))?;
+        let records: Vec<FrameRecord> = read_csv(&d.join("records.csv"), 1 << 32)?;
         let range = f.shard_scenes;
         if let Some(r) = records.iter().find(|r| range.is_none_or(|g| !g.ids().any(|s| s == r.scene))) {
             bail!("{}: scene {} is not in this shard's scenes", d.display(), r.scene);
         }
         sim.records.extend(records);
-        sim.timings.extend(read_csv::<Timing>(&d.join("timings.csv"))?);
-        let pv = datagen::tensorfile::read_bounded(&d.join(PREVIEWS_FILE), 1 << 28)?;
-        sim.previews.extend(serde_json::from_slice::<Vec<renderer::study::Preview>>(&pv)?);
+        sim.timings.extend(read_csv::<Timing>(&d.join("timings.csv"), 1 << 32)?);
+        sim.previews.extend(read_json::<Vec<renderer::study::Preview>>(&d.join(PREVIEWS_FILE), 1 << 28)?);
         sim.prior_seconds += f.prior_seconds;
         sim.wall_seconds += f.wall_seconds;
     }

@@ -103,19 +103,11 @@ struct Sink<'a> {
 
 impl Sink<'_> {
     fn json<T: DeserializeOwned>(&self, file: &str) -> Result<T> {
-        let p = self.root.join(file);
-        let bytes = datagen::tensorfile::read_bounded(&p, 1 << 28)?;
-        serde_json::from_slice(&bytes).with_context(|| format!("{}: not the expected JSON", p.display()))
+        crate::records::read_json(&self.root.join(file), 1 << 28)
     }
 
     fn csv<T: DeserializeOwned>(&self, file: &str) -> Result<Vec<T>> {
-        let p = self.root.join(file);
-        let bytes = datagen::tensorfile::read_bounded(&p, 1 << 30)?;
-        let mut rows = Vec::new();
-        for r in csv::Reader::from_reader(bytes.as_slice()).deserialize() {
-            rows.push(r.with_context(|| format!("{}: a row is not the expected CSV", p.display()))?);
-        }
-        Ok(rows)
+        crate::records::read_csv(&self.root.join(file), 1 << 30)
     }
 
     fn push(&mut self, metric: &str, what: &str, format: Format, nature: Nature, ours: Interval, source: &str) {
