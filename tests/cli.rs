@@ -429,3 +429,30 @@ fn scene_files_round_trip_and_bad_values_are_named() {
     assert_refused(&aureole(&["scene", "--file", &p("bad.toml"), "--png", &p("x.png")]), "spheres[0].radius");
     assert_refused(&aureole(&["scene", "--export", &p("s.toml"), "--id", "100"]), "already exists");
 }
+
+/// `aureole scene --terms` writes every term with the oracle's clearance (round-trip decimals)
+/// for checking another ray tracer against ours; an existing file is not replaced.
+#[test]
+fn scene_terms_csv_holds_every_term_with_the_oracles_clearance() {
+    use datagen::scene::{EMITTERS, RECEIVERS};
+    let tmp = tempfile::tempdir().unwrap();
+    let csv = tmp.path().join("terms.csv");
+    let o = aureole(&["scene", "--id", "7", "--terms", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("receiver,emitter,px,py,pz,lx,ly,lz,clearance,visible"));
+    let scene = datagen::Scene::generate(7);
+    let mut n = 0;
+    for (t, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let (i, j) = (t / EMITTERS, t % EMITTERS);
+        assert_eq!((f[0].parse::<usize>().unwrap(), f[1].parse::<usize>().unwrap()), (i, j));
+        let d: f64 = f[8].parse().unwrap();
+        assert_eq!(d.to_bits(), scene.clearance(i, j).to_bits(), "term {t}");
+        assert_eq!(f[9] == "1", scene.visible(i, j));
+        n += 1;
+    }
+    assert_eq!(n, RECEIVERS * EMITTERS);
+    assert_refused(&aureole(&["scene", "--id", "7", "--terms", csv.to_str().unwrap()]), "already exists");
+}

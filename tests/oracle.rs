@@ -216,3 +216,139 @@ fn near_tangent_signs_are_exact_at_large_offsets() {
         }
     }
 }
+
+/// Issue 15: the structure-of-arrays batch returns the scalar oracle's clearance bit for bit,
+/// on every kernel this CPU has: floor36 terms, near-tangent configurations at every scale and
+/// offset (so the exact refinement runs inside batches), degenerate and non-finite segments,
+/// no spheres and many, and batch lengths that are not a multiple of the block.
+#[test]
+fn batch_clearances_are_the_scalar_oracle_bit_for_bit() {
+    use datagen::oracle::batch::{Kernel, SegmentBatch};
+    use datagen::scene::{EMITTERS, RECEIVERS, receiver_position};
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+    let check = |segs: &[(DVec3, DVec3)], spheres: &[Sphere], what: &str| {
+        let mut batch = SegmentBatch::with_capacity(segs.len());
+        for &(p, l) in segs {
+            batch.push(p, l);
+        }
+        for kernel in Kernel::available() {
+            let mut out = vec![0.0; segs.len()];
+            batch.clearances_into(spheres, &mut out, kernel);
+            for (k, (&(p, l), &d)) in segs.iter().zip(&out).enumerate() {
+                let want = clearance(p, l, spheres);
+                assert!(same(d, want), "{what}, {kernel:?}, segment {k}: batch {d:e}, scalar {want:e}");
+            }
+        }
+    };
+    // floor36: every term of three scenes.
+    for id in [0u32, 100, 4321] {
+        let scene = datagen::Scene::generate(id);
+        let segs: Vec<_> = (0..RECEIVERS)
+            .flat_map(|i| (0..EMITTERS).map(move |j| (i, j)))
+            .map(|(i, j)| (receiver_position(i), scene.emitters[j].position))
+            .collect();
+        check(&segs, &scene.spheres, &format!("floor36 scene {id}"));
+    }
+    // Near tangency at scales 1e-6..1e6 and offsets up to 1e12: one tangent sphere per
+    // segment plus two random ones, so the minimum is sometimes the tangent one.
+    let mut rng = SceneRng::new("tests/oracle/batch", Stream::Labels);
+    let (mut refined, mut segs, mut all) = (0usize, Vec::new(), Vec::new());
+    for k in 0..6_000 {
+        let scale = 10f64.powi((k % 13) as i32 - 6);
+        let offset = DVec3::splat([0.0, 1e4, 1e8, 1e12][k % 4] * scale);
+        let delta_rel = [0.0, 1e-15, -1e-15, 1e-13, -1e-13, 1e-3][k % 6];
+        let (p, l, s, _) = tangent_config(&mut rng, scale, delta_rel);
+        let s = Sphere { center: s.center + offset, ..s };
+        segs.push((p + offset, l + offset));
+        all.push(s);
+        refined += (clearance(p + offset, l + offset, &[s]).abs() < 1e-9 * scale) as usize;
+        if segs.len() == 300 {
+            // The spheres of a batch are shared, so test each segment's own sphere in a batch
+            // of its own scale and offset: 300 segments, 3 spheres.
+            let spheres = [all[0], all[150], all[299]];
+            check(&segs, &spheres, "near-tangent batch");
+            for (j, &(p, l)) in segs.iter().enumerate() {
+                check(&[(p, l)], &[all[j]], "near-tangent single");
+            }
+            segs.clear();
+            all.clear();
+        }
+    }
+    assert!(refined > 1_000, "the set exercises near tangency ({refined} near-zero clearances)");
+    // Degenerate and non-finite segments and spheres.
+    let far = DVec3::splat(1e300);
+    let odd = [
+        (DVec3::ZERO, DVec3::ZERO),
+        (-far, far),
+        (DVec3::new(f64::NAN, 0.0, 0.0), DVec3::ONE),
+        (DVec3::ZERO, DVec3::splat(f64::INFINITY)),
+        (DVec3::new(0.0, 3.0, 0.0), DVec3::new(0.0, -3.0, 0.0)),
+    ];
+    let sphere_sets: [Vec<Sphere>; 4] = [
+        vec![],
+        vec![Sphere { center: DVec3::new(0.0, 0.0, 1e-3), radius: 0.5 }],
+        vec![Sphere { center: DVec3::ZERO, radius: f64::INFINITY }, Sphere { center: DVec3::ONE, radius: 0.1 }],
+        vec![Sphere { center: DVec3::new(f64::NAN, 0.0, 0.0), radius: 0.1 }; 2],
+    ];
+    for spheres in &sphere_sets {
+        check(&odd, spheres, "degenerate");
+    }
+    // Many spheres, and a length that is not a multiple of the block.
+    let spheres: Vec<Sphere> =
+        (0..40).map(|_| Sphere { center: rand_vec(&mut rng, -4.0, 4.0), radius: rng.range(0.05, 0.6) }).collect();
+    let segs: Vec<_> = (0..777).map(|_| (rand_vec(&mut rng, -4.0, 4.0), rand_vec(&mut rng, -4.0, 4.0))).collect();
+    check(&segs, &spheres, "40 spheres");
+}
+
+/// Issue 14: the bounding-sphere hierarchy returns the brute-force oracle's clearance bit for
+/// bit with 0 to 3,000 spheres: random segments through the cloud, segments grazing a member
+/// (so the exact refinement runs), segments far from the origin, and non-finite or
+/// out-of-domain segments (which take the brute-force path).
+#[test]
+fn sphere_hierarchy_is_the_brute_force_oracle_bit_for_bit() {
+    use datagen::oracle::SphereBvh;
+    let mut rng = SceneRng::new("tests/oracle/bvh", Stream::Labels);
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+    let mut grazing = 0usize;
+    for &(n, offset) in &[(0usize, 0.0), (1, 0.0), (3, 0.0), (30, 1e6), (300, 0.0), (3000, 0.0), (300, 1e10)] {
+        // A cloud of n spheres in a 16-unit cube, radii shrinking with n so rays get through.
+        let o = DVec3::splat(offset);
+        let r_scale = 2.0 / (n.max(1) as f64).cbrt();
+        let spheres: Vec<Sphere> = (0..n)
+            .map(|_| Sphere { center: o + rand_vec(&mut rng, -8.0, 8.0), radius: rng.range(0.05, 1.0) * r_scale })
+            .collect();
+        let bvh = SphereBvh::build(&spheres).unwrap();
+        let trials = if n >= 3000 { 1_500 } else { 6_000 };
+        for k in 0..trials {
+            let (p, l) = if k % 3 == 0 && n > 0 {
+                // Grazing one member: its surface point nearest a random direction, +/- a hair.
+                let s = spheres[k % n];
+                let dir = rng.unit_vector();
+                let side = dir.any_orthonormal_vector();
+                let hair = [0.0, 1e-14, -1e-14, 1e-9][k % 4] * s.radius;
+                let touch = s.center + side * (s.radius + hair);
+                grazing += 1;
+                (touch - dir * 20.0, touch + dir * 20.0)
+            } else {
+                (o + rand_vec(&mut rng, -12.0, 12.0), o + rand_vec(&mut rng, -12.0, 12.0))
+            };
+            let (got, want) = (bvh.clearance(p, l), clearance(p, l, &spheres));
+            assert!(same(got, want), "{n} spheres, trial {k}: hierarchy {got:e}, brute force {want:e}");
+        }
+        for (p, l) in [
+            (DVec3::new(f64::NAN, 0.0, 0.0), DVec3::ONE),
+            (DVec3::ZERO, DVec3::splat(f64::INFINITY)),
+            (-DVec3::splat(1e300), DVec3::splat(1e300)),
+            (o, o),
+        ] {
+            assert!(same(bvh.clearance(p, l), clearance(p, l, &spheres)), "{n} spheres, odd segment {p} {l}");
+        }
+    }
+    assert!(grazing > 10_000, "{grazing} grazing segments");
+    // Spheres the oracle's bound does not cover are refused, with the index named.
+    let bad =
+        [Sphere { center: DVec3::ZERO, radius: 1.0 }, Sphere { center: DVec3::new(f64::NAN, 0.0, 0.0), radius: 1.0 }];
+    assert_eq!(SphereBvh::build(&bad).unwrap_err().to_string(), "sphere 1: centre and radius must be finite");
+    let neg = [Sphere { center: DVec3::ZERO, radius: -1.0 }];
+    assert!(SphereBvh::build(&neg).unwrap_err().to_string().contains("radius must be >= 0"));
+}

@@ -1,8 +1,10 @@
 //! Clearance tests per second on one core: every (receiver, emitter) term of a floor36 scene,
-//! 73,728 segments x 3 spheres, through the oracle the renderer and the labels use.
+//! 73,728 segments x 3 spheres, through the oracle the renderer and the labels use, one
+//! segment at a time and as a structure-of-arrays batch on each kernel this CPU has.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use datagen::Scene;
+use datagen::oracle::batch::{Kernel, SegmentBatch};
 use datagen::oracle::clearance;
 use datagen::scene::{EMITTERS, RECEIVERS, receiver_position};
 use std::hint::black_box;
@@ -24,8 +26,79 @@ fn bench(c: &mut Criterion) {
             visible
         })
     });
+    let mut batch = SegmentBatch::with_capacity(segs.len());
+    for &(p, l) in &segs {
+        batch.push(p, l);
+    }
+    let mut out = vec![0.0; segs.len()];
+    for kernel in Kernel::available() {
+        g.bench_function(format!("batch_all_terms_floor36/{kernel:?}"), |b| {
+            b.iter(|| {
+                black_box(&batch).clearances_into(&scene.spheres, &mut out, kernel);
+                out.iter().filter(|&&d| d > 0.0).count()
+            })
+        });
+        // The same kernel without exact signs near tangency: what exactness costs.
+        g.bench_function(format!("batch_all_terms_floor36_unrefined/{kernel:?}"), |b| {
+            b.iter(|| {
+                black_box(&batch).clearances_unrefined_into(&scene.spheres, &mut out, kernel);
+                out.iter().filter(|&&d| d > 0.0).count()
+            })
+        });
+    }
     g.finish();
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, many_spheres);
 criterion_main!(benches);
+
+/// Segments per second against clouds of 3, 30, 300 and 3,000 spheres: brute force one segment
+/// at a time, brute force as a batch, and the bounding-sphere hierarchy; where the hierarchy
+/// starts to pay is the crossover docs/BENCHMARKS.md reports.
+fn many_spheres(c: &mut Criterion) {
+    use datagen::oracle::{Sphere, SphereBvh};
+    use datagen::rng::{SceneRng, Stream};
+    use glam::DVec3;
+    let scene = Scene::generate(100);
+    // 4,096 floor36 shadow rays, every 18th term.
+    let segs: Vec<_> = (0..RECEIVERS * EMITTERS)
+        .step_by(18)
+        .map(|t| (receiver_position(t / EMITTERS), scene.emitters[t % EMITTERS].position))
+        .collect();
+    let mut batch = SegmentBatch::with_capacity(segs.len());
+    for &(p, l) in &segs {
+        batch.push(p, l);
+    }
+    let mut out = vec![0.0; segs.len()];
+    let mut g = c.benchmark_group("occluders");
+    g.throughput(Throughput::Elements(segs.len() as u64));
+    g.sample_size(20);
+    for n in [3usize, 30, 300, 3000] {
+        // Spheres over the floor (x in [-2, 2], y in [-4, 4], z in [0.2, 3.8]), radii shrinking
+        // with the count so a similar share of rays gets through.
+        let mut rng = SceneRng::new(&format!("benches/occluders/{n}"), Stream::Labels);
+        let r = 1.0 / (n as f64).cbrt();
+        let spheres: Vec<Sphere> = (0..n)
+            .map(|_| Sphere {
+                center: DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.2, 3.8)),
+                radius: rng.range(0.3, 1.0) * r,
+            })
+            .collect();
+        let bvh = SphereBvh::build(&spheres).expect("finite spheres");
+        if n <= 300 {
+            g.bench_function(format!("brute_scalar/{n}"), |b| {
+                b.iter(|| segs.iter().filter(|&&(p, l)| clearance(black_box(p), l, &spheres) > 0.0).count())
+            });
+        }
+        g.bench_function(format!("brute_batch/{n}"), |b| {
+            b.iter(|| {
+                black_box(&batch).clearances_into(&spheres, &mut out, Kernel::detect());
+                out.iter().filter(|&&d| d > 0.0).count()
+            })
+        });
+        g.bench_function(format!("hierarchy/{n}"), |b| {
+            b.iter(|| segs.iter().filter(|&&(p, l)| bvh.clearance(black_box(p), l) > 0.0).count())
+        });
+    }
+    g.finish();
+}

@@ -108,9 +108,10 @@ impl RayDataset {
             let scene = Scene::generate(id);
             scene.validate()?;
             let canonical = scene.canonical_spheres();
-            for t in labelled_terms(id, rays_per_scene) {
+            let terms = labelled_terms(id, rays_per_scene);
+            let margins = scene.clearances_of(terms.iter().map(|&t| t as usize));
+            for (&t, m) in terms.iter().zip(margins) {
                 let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
-                let m = scene.clearance(i, j);
                 d.features.extend_from_slice(&scene.features(i, j, &canonical));
                 d.label.push(crate::oracle::visible_from_clearance(m) as u8);
                 d.clearance.push(m);

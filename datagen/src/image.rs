@@ -32,12 +32,22 @@ pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
     let py = (FLOOR_Y.1 - FLOOR_Y.0) / w as f64;
     let mut rgb = vec![0u8; h * w * 3];
     rgb.par_chunks_mut(w * 3).enumerate().for_each(|(row, line)| {
+        let point =
+            |col: usize| DVec3::new(FLOOR_X.0 + (row as f64 + 0.5) * px, FLOOR_Y.0 + (col as f64 + 0.5) * py, 0.0);
+        // The row's shadow rays in one batch (the oracle's values, bit for bit).
+        let mut batch = oracle::SegmentBatch::with_capacity(w * scene.emitters.len());
         for col in 0..w {
-            let p = DVec3::new(FLOOR_X.0 + (row as f64 + 0.5) * px, FLOOR_Y.0 + (col as f64 + 0.5) * py, 0.0);
+            for e in &scene.emitters {
+                batch.push(point(col), e.position);
+            }
+        }
+        let mut clear = batch.clearances(&scene.spheres).into_iter();
+        for col in 0..w {
+            let p = point(col);
             let albedo = scene.albedo[(row / scale) * COLS + col / scale];
             let mut out = [0.0; 3];
             for e in &scene.emitters {
-                if oracle::visible(p, e.position, &scene.spheres) {
+                if clear.next().is_some_and(oracle::visible_from_clearance) {
                     let b = unoccluded_at(p, albedo, e);
                     (0..3).for_each(|c| out[c] += b[c]);
                 }

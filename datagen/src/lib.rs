@@ -37,6 +37,7 @@ pub mod quadratic;
 pub mod rng;
 pub mod scene;
 pub mod scenefile;
+pub mod simd;
 pub mod splits;
 pub mod tensorfile;
 

@@ -12,6 +12,11 @@
 
 use glam::DVec3;
 
+pub mod batch;
+pub mod bvh;
+pub use batch::SegmentBatch;
+pub use bvh::SphereBvh;
+
 /// The segment parameter is clamped to `[SEGMENT_TRIM, 1 - SEGMENT_TRIM]` (PROTOCOL §1), so an
 /// endpoint lying on a surface (a receiver on the floor, a sphere resting on it) does not count
 /// as its own occluder by accident of rounding.
@@ -98,6 +103,23 @@ impl Segment {
             acc = if d < acc || d.is_nan() { d } else { acc };
             r_sum += s.radius.abs();
         }
+        self.settle(acc, r_sum, spheres)
+    }
+
+    /// [`Segment::clearance`] for a caller that has already computed every sphere's
+    /// `distance(c) - r` (e.g. to keep per-sphere margins): `min` must be their minimum in
+    /// `spheres` order with a NaN propagating (`if d < min || d.is_nan() { d } else { min }`),
+    /// and the result is then the oracle's, bit for bit, exact sign included.
+    #[inline]
+    pub fn clearance_from_min(&self, min: f64, spheres: &[Sphere]) -> f64 {
+        let r_sum = spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs());
+        self.settle(min, r_sum, spheres)
+    }
+
+    /// The exact-sign step: a minimum within the near-tangency trigger is recomputed with
+    /// exact signs (almost never).
+    #[inline(always)]
+    fn settle(&self, acc: f64, r_sum: f64, spheres: &[Sphere]) -> f64 {
         if acc.abs() <= self.near_zero + NEAR_REL * r_sum {
             let (p, l) = (self.p, self.l);
             return Segment::refined(p.x, p.y, p.z, l.x, l.y, l.z, spheres);

@@ -152,6 +152,23 @@ impl Scene {
         oracle::visible_from_clearance(self.clearance(i, j))
     }
 
+    /// Signed clearance of each of `terms` (`i * EMITTERS + j`), in order: [`Scene::clearance`]
+    /// bit for bit, through the structure-of-arrays batch oracle
+    /// ([`oracle::SegmentBatch`]), several times faster when many terms are asked at once.
+    pub fn clearances_of(&self, terms: impl IntoIterator<Item = usize>) -> Vec<f64> {
+        let terms = terms.into_iter();
+        let mut batch = oracle::SegmentBatch::with_capacity(terms.size_hint().0);
+        for t in terms {
+            batch.push(receiver_position(t / EMITTERS), self.emitters[t % EMITTERS].position);
+        }
+        batch.clearances(&self.spheres)
+    }
+
+    /// Exact visibility of every term, indexed `i * EMITTERS + j`.
+    pub fn visibility(&self) -> Vec<bool> {
+        self.clearances_of(0..RECEIVERS * EMITTERS).into_iter().map(oracle::visible_from_clearance).collect()
+    }
+
     /// True linear radiance `I_ic = Σ_j b_ijc v_ij` of receiver `i`.
     pub fn radiance(&self, i: usize) -> Rgb {
         let mut out = [0.0; 3];

@@ -226,34 +226,7 @@ unsafe fn dense_block_avx512(
 }
 
 /// The instruction set a forward pass uses (all give bit-identical results).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kernel {
-    Portable,
-    Avx2,
-    Avx512,
-}
-
-impl Kernel {
-    /// The fastest kernel this CPU supports.
-    pub fn detect() -> Kernel {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
-            if std::is_x86_feature_detected!("avx2") {
-                return Kernel::Avx2;
-            }
-        }
-        Kernel::Portable
-    }
-
-    /// Every kernel this CPU can run (for tests and benchmarks).
-    pub fn available() -> Vec<Kernel> {
-        let best = Kernel::detect();
-        [Kernel::Portable, Kernel::Avx2, Kernel::Avx512].into_iter().filter(|&k| k as u8 <= best as u8).collect()
-    }
-}
+pub use datagen::simd::Kernel;
 
 impl Checkpoint {
     /// Visibility probabilities of row-major feature rows (`features.len()` a multiple of
@@ -291,7 +264,7 @@ impl Checkpoint {
     /// kernel.
     pub fn predict_with(&self, features: &[f64], out: &mut [f32], kernel: Kernel) {
         assert_eq!(features.len(), out.len() * self.inputs(), "features must hold {} values per row", self.inputs());
-        let kernel = if Kernel::available().contains(&kernel) { kernel } else { Kernel::Portable };
+        let kernel = kernel.or_portable();
         self.forward_with(features, out, true, kernel)
     }
 

@@ -53,10 +53,11 @@ pub fn run(a: Args) -> Result<()> {
     let (mut exact, mut plug, mut cons) =
         (vec![[0.0; 3]; RECEIVERS], vec![[0.0; 3]; RECEIVERS], vec![[0.0; 3]; RECEIVERS]);
     let (mut brier_p, mut brier_c, mut visible) = (0.0, 0.0, 0usize);
+    let truth = scene.visibility();
     for i in 0..RECEIVERS {
         for j in 0..EMITTERS {
             let b = scene.unoccluded(i, j);
-            let v = scene.visible(i, j) as u8 as f64;
+            let v = truth[i * EMITTERS + j] as u8 as f64;
             let pj = p[i * EMITTERS + j] as f64;
             visible += v as usize;
             brier_p += (pj - v).powi(2);

@@ -5,7 +5,6 @@ use datagen::image::{contact_sheet, render};
 use datagen::scene::{EMITTERS, RECEIVERS};
 use datagen::tensorfile::write_atomic;
 use datagen::{Scene, SceneRange, Split, SplitPlan};
-use rayon::prelude::*;
 
 /// Render the exact direct-light image of the floor to a PNG.
 ///
@@ -25,6 +24,11 @@ pub struct Args {
     /// Write the scene (--id or --file) as a scene file.
     #[arg(long, value_name = "FILE")]
     export: Option<PathBuf>,
+    /// Write every (receiver, emitter) term of the scene (--id or --file) as CSV: receiver,
+    /// emitter, the segment's endpoints and the oracle's signed clearance and visibility
+    /// (shortest round-trip decimals), for checking another ray tracer against ours.
+    #[arg(long, value_name = "FILE")]
+    terms: Option<PathBuf>,
     /// A prior split (train, val, test) rendered as a contact sheet.
     #[arg(long, conflicts_with = "ids")]
     split: Option<String>,
@@ -32,7 +36,7 @@ pub struct Args {
     #[arg(long)]
     ids: Option<String>,
     /// Output PNG file.
-    #[arg(long, required_unless_present = "export")]
+    #[arg(long, required_unless_present_any = ["export", "terms"])]
     png: Option<PathBuf>,
     /// Pixels per receiver cell (default 8 for one scene, 2 for a sheet).
     #[arg(long)]
@@ -45,8 +49,22 @@ pub struct Args {
     force: bool,
 }
 
+/// Every term of `scene` with the oracle's clearance, one CSV row each.
+fn terms_csv(scene: &Scene) -> String {
+    use std::fmt::Write;
+    let clearance = scene.clearances_of(0..RECEIVERS * EMITTERS);
+    let mut out = String::from("receiver,emitter,px,py,pz,lx,ly,lz,clearance,visible\n");
+    for (t, d) in clearance.into_iter().enumerate() {
+        let (i, j) = (t / EMITTERS, t % EMITTERS);
+        let (p, l) = (datagen::scene::receiver_position(i), scene.emitters[j].position);
+        let v = datagen::oracle::visible_from_clearance(d) as u8;
+        writeln!(out, "{i},{j},{},{},{},{},{},{},{d},{v}", p.x, p.y, p.z, l.x, l.y, l.z).expect("String writes");
+    }
+    out
+}
+
 fn describe(s: &Scene) {
-    let vis = (0..RECEIVERS).into_par_iter().map(|i| (0..EMITTERS).filter(|&j| s.visible(i, j)).count()).sum::<usize>();
+    let vis = s.visibility().into_iter().filter(|&v| v).count();
     let spheres: Vec<String> = s
         .spheres
         .iter()
@@ -97,6 +115,12 @@ fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
             scene.spheres.len(),
             scene.emitters.len()
         );
+    }
+    if let Some(path) = &a.terms {
+        let [scene] = scenes.as_slice() else { bail!("--terms writes one scene: give --id N or --file FILE") };
+        scene.validate()?;
+        write_atomic(path, terms_csv(scene).as_bytes(), a.force)?;
+        println!("wrote {} ({} terms)", path.display(), RECEIVERS * EMITTERS);
     }
     let scale = a.scale.unwrap_or(if single { 8 } else { 2 });
     if !(1..=64).contains(&scale) {

@@ -1,0 +1,216 @@
+//! Many segments against one set of spheres at once: the same clearance as
+//! [`Segment::clearance`], bit for bit, computed eight (AVX-512) or four (AVX2) segments per
+//! instruction.
+//!
+//! Why it exists: labelling a dataset, an exact reference frame or a visibility matrix asks
+//! the oracle about every (receiver, emitter) term of a scene, and one segment at a time the
+//! work is a short chain of dependent operations per sphere. Laid out as structure-of-arrays,
+//! the segments of a block are independent lanes.
+//!
+//! Why the values are identical: every lane performs the scalar path's IEEE operations in the
+//! same order (`(c - p)·dir` left to right, the same clamp, `p + u dir - c`, `√(e·e)`, `- r`),
+//! Rust never contracts `a * b + c` into a fused multiply-add, and a vector square root is
+//! correctly rounded like the scalar one. The NaN rules are the scalar ones (a NaN clearance
+//! propagates; the clamp keeps a NaN parameter). Lanes whose clearance falls under the
+//! near-tangency trigger go through the scalar exact-sign path, so signs are exact here too.
+//! `tests/oracle_batch.rs` checks equality of the bits on every kernel this CPU has, on floor36
+//! and on adversarial scales.
+
+use super::{NEAR_REL, SEGMENT_TRIM, Segment, Sphere};
+pub use crate::simd::Kernel;
+use glam::DVec3;
+
+/// Segments per block: the block's arrays (8 of them) stay in the first-level cache while every
+/// sphere passes over them.
+const BLOCK: usize = 256;
+
+/// Trimmed segments in structure-of-arrays form, each prepared exactly as [`Segment::new`]
+/// prepares one.
+#[derive(Clone, Debug, Default)]
+pub struct SegmentBatch {
+    p: [Vec<f64>; 3],
+    dir: [Vec<f64>; 3],
+    l: [Vec<f64>; 3],
+    inv_len2: Vec<f64>,
+    near_zero: Vec<f64>,
+    /// Per block of [`BLOCK`] segments, the largest `near_zero`: a NaN one is ignored, which
+    /// is safe because a NaN `near_zero` comes only with a NaN clearance, never refined.
+    near_max: Vec<f64>,
+}
+
+impl SegmentBatch {
+    pub fn with_capacity(n: usize) -> Self {
+        let v = || [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
+        SegmentBatch {
+            p: v(),
+            dir: v(),
+            l: v(),
+            inv_len2: Vec::with_capacity(n),
+            near_zero: Vec::with_capacity(n),
+            near_max: Vec::new(),
+        }
+    }
+
+    /// Add the trimmed segment `p → l`.
+    pub fn push(&mut self, p: DVec3, l: DVec3) {
+        let s = Segment::new(p, l);
+        for k in 0..3 {
+            self.p[k].push(s.p[k]);
+            self.dir[k].push(s.dir[k]);
+            self.l[k].push(s.l[k]);
+        }
+        self.inv_len2.push(s.inv_len2);
+        self.near_zero.push(s.near_zero);
+        if self.len() % BLOCK == 1 {
+            self.near_max.push(s.near_zero);
+        } else if let Some(m) = self.near_max.last_mut() {
+            *m = m.max(s.near_zero);
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.inv_len2.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.inv_len2.is_empty()
+    }
+
+    /// The clearance of every segment against `spheres`, in push order: `out[k]` is
+    /// `Segment::new(p_k, l_k).clearance(spheres)`, bit for bit.
+    pub fn clearances(&self, spheres: &[Sphere]) -> Vec<f64> {
+        let mut out = vec![0.0; self.len()];
+        self.clearances_into(spheres, &mut out, Kernel::detect());
+        out
+    }
+
+    /// [`SegmentBatch::clearances`] into a caller's buffer (`out.len() == self.len()`) with a
+    /// chosen kernel; one this CPU lacks falls back to the portable path.
+    pub fn clearances_into(&self, spheres: &[Sphere], out: &mut [f64], kernel: Kernel) {
+        self.dispatch::<true>(spheres, out, kernel)
+    }
+
+    /// The f64 clearances without the exact-sign refinement near tangency: **not** the
+    /// oracle (a sign within rounding of zero may be wrong). It exists so the benchmark can
+    /// state what exact signs cost, in the same sitting.
+    #[doc(hidden)]
+    pub fn clearances_unrefined_into(&self, spheres: &[Sphere], out: &mut [f64], kernel: Kernel) {
+        self.dispatch::<false>(spheres, out, kernel)
+    }
+
+    fn dispatch<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64], kernel: Kernel) {
+        assert_eq!(out.len(), self.len(), "one output per segment");
+        match kernel.or_portable() {
+            // SAFETY: `Kernel::or_portable` confirmed the CPU has the instruction set.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { self.run_avx512::<EXACT>(spheres, out) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { self.run_avx2::<EXACT>(spheres, out) },
+            _ => self.run::<EXACT>(spheres, out),
+        }
+    }
+
+    /// Visibility of every segment (clearance strictly positive), in push order.
+    pub fn visible(&self, spheres: &[Sphere]) -> Vec<bool> {
+        self.clearances(spheres).into_iter().map(super::visible_from_clearance).collect()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
+        self.run::<EXACT>(spheres, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
+        self.run::<EXACT>(spheres, out)
+    }
+
+    /// The kernel, written once; inlined into each `target_feature` wrapper, which is what lets
+    /// the compiler vectorise it for that instruction set.
+    #[inline(always)]
+    fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
+        // The radius part of the trigger, summed in the scalar path's order.
+        let r_sum = spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs());
+        let slack = NEAR_REL * r_sum;
+        let mut start = 0;
+        while start < self.len() {
+            let end = (start + BLOCK).min(self.len());
+            let acc = &mut out[start..end];
+            let near_tangent = block::<EXACT>(
+                [&self.p[0][start..end], &self.p[1][start..end], &self.p[2][start..end]],
+                [&self.dir[0][start..end], &self.dir[1][start..end], &self.dir[2][start..end]],
+                &self.inv_len2[start..end],
+                self.near_max[start / BLOCK],
+                slack,
+                spheres,
+                acc,
+            );
+            if EXACT && near_tangent {
+                for (k, (a, &nz)) in acc.iter_mut().zip(&self.near_zero[start..end]).enumerate() {
+                    if a.abs() <= nz + slack {
+                        let i = start + k;
+                        let (p, l) = (&self.p, &self.l);
+                        *a = Segment::refined(p[0][i], p[1][i], p[2][i], l[0][i], l[1][i], l[2][i], spheres);
+                    }
+                }
+            }
+            start = end;
+        }
+    }
+}
+
+/// The f64 clearance of one block of segments: per sphere, one pass over the lanes, the scalar
+/// path's operations in its order. Returns whether any lane's clearance is under the
+/// near-tangency trigger `near_zero + slack` (tested branch-free in the last sphere's pass, so
+/// exact signs cost one compare per lane).
+#[inline(always)]
+// Indexing eight parallel arrays by lane is the shape the compiler vectorises.
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+fn block<const EXACT: bool>(
+    p: [&[f64]; 3],
+    dir: [&[f64]; 3],
+    inv_len2: &[f64],
+    near_max: f64,
+    slack: f64,
+    spheres: &[Sphere],
+    acc: &mut [f64],
+) -> bool {
+    let n = acc.len();
+    let (px, py, pz) = (&p[0][..n], &p[1][..n], &p[2][..n]);
+    let (dx, dy, dz) = (&dir[0][..n], &dir[1][..n], &dir[2][..n]);
+    let inv = &inv_len2[..n];
+    // One threshold for the block, at least every lane's: a superset of the lanes the scalar
+    // path refines, which the caller narrows to exactly those.
+    let trigger = near_max + slack;
+    let clear = |i: usize, cx: f64, cy: f64, cz: f64, r: f64| {
+        let t = ((cx - px[i]) * dx[i] + (cy - py[i]) * dy[i] + (cz - pz[i]) * dz[i]) * inv[i];
+        let u = t.clamp(SEGMENT_TRIM, 1.0 - SEGMENT_TRIM);
+        let (ex, ey, ez) = (px[i] + u * dx[i] - cx, py[i] + u * dy[i] - cy, pz[i] + u * dz[i] - cz);
+        (ex * ex + ey * ey + ez * ez).sqrt() - r
+    };
+    let Some((last, rest)) = spheres.split_last() else {
+        acc.fill(f64::INFINITY);
+        return false;
+    };
+    acc.fill(f64::INFINITY);
+    for s in rest {
+        let (cx, cy, cz, r) = (s.center.x, s.center.y, s.center.z, s.radius);
+        for i in 0..n {
+            let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
+            acc[i] = if d < a || d.is_nan() { d } else { a };
+        }
+    }
+    let (cx, cy, cz, r) = (last.center.x, last.center.y, last.center.z, last.radius);
+    let mut any = 0i64;
+    for i in 0..n {
+        let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
+        let m = if d < a || d.is_nan() { d } else { a };
+        acc[i] = m;
+        if EXACT {
+            any |= -((m.abs() <= trigger) as i64);
+        }
+    }
+    any != 0
+}
