@@ -508,3 +508,48 @@ fn motion_bounds_are_rigorous_and_unmoved_means_the_same_entry() {
     }
     assert!(ledger.valid(&f, 0.0, Rule::Snapshot), "the snapshot rule sees the identical geometry");
 }
+
+/// The block check of the global-ledger rule (a branch-free bitmask over a receiver's 36
+/// terms) gives what the per-term check gives, for every rule, on facts made at several
+/// geometries of a moving scene, some far from every sphere and some grazing.
+#[test]
+fn block_certificate_checks_equal_the_per_term_checks() {
+    use datagen::scene::{EMITTERS, receiver_position};
+    use renderer::certificate::{Ledger, Rule};
+    use renderer::memory::{FactStore, key};
+    let scene = datagen::Scene::generate(400);
+    for rule in [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot] {
+        let (mut certified, mut refused) = (0usize, 0usize);
+        let mut ledger = Ledger::new(&scene.spheres).unwrap();
+        let mut store = FactStore::new(Some(rule));
+        let mut spheres = scene.spheres.clone();
+        for frame in 0..12u32 {
+            // Record a third of the terms of receivers 0..40 at this geometry.
+            for i in 0..40usize {
+                for j in (0..EMITTERS).filter(|j| (i + *j + frame as usize) % 3 == 0) {
+                    store.commit(key(i, j), ledger.record(receiver_position(i), scene.emitters[j].position));
+                }
+            }
+            // Move (frames 5 and 6 return to an earlier geometry, frame 8 stands still).
+            let step = match frame {
+                5 => -0.03,
+                8 => 0.0,
+                _ => 0.015,
+            };
+            for s in &mut spheres {
+                s.center.x += step;
+            }
+            ledger.advance(&spheres).unwrap();
+            for i in 0..40 {
+                let block = store.receiver(i).expect("receiver has facts");
+                let all = block.certify_all(&ledger, rule);
+                for (j, got) in all.iter().enumerate() {
+                    assert_eq!(*got, block.certified(j, &ledger, rule), "{rule:?}, frame {frame}, term ({i}, {j})");
+                    certified += got.is_some() as usize;
+                    refused += (got.is_none() && block.newest_visible(j).is_some()) as usize;
+                }
+            }
+        }
+        assert!(certified > 1_000 && refused > 100, "{rule:?}: {certified} certified, {refused} stored but refused");
+    }
+}

@@ -346,12 +346,15 @@ impl Ledger {
         // Endpoints outside the proven domain (or NaN) leave every margin NaN: never certified.
         let in_domain = endpoints <= MAX_MAGNITUDE;
         let mut margins = [f64::INFINITY; MAX_SPHERES];
+        // The oracle's minimum from the same per-sphere values (one distance per sphere, not two).
+        let mut min = f64::INFINITY;
         for ((m, s), &extent) in margins.iter_mut().zip(self.current()).zip(&self.center_extent) {
             let d = seg.distance(s.center) - s.radius;
+            min = if d < min || d.is_nan() { d } else { min };
             let bound = clearance_error_bound(endpoints.max(extent), s.radius).max(self.guard);
             *m = if in_domain { certified_margin(d, bound) } else { f64::NAN };
         }
-        let clearance = seg.clearance(self.current());
+        let clearance = seg.clearance_from_min(min, self.current());
         let visible = datagen::oracle::visible_from_clearance(clearance);
         let ms = &margins[..self.spheres];
         let broken = clearance.is_nan() || ms.iter().any(|m| m.is_nan());

@@ -209,7 +209,28 @@ impl FactBlock {
     }
     /// [`FactBlock::certified`] for all 36 terms at once (one pass over the block).
     pub fn certify_all(&self, ledger: &Ledger, rule: Rule) -> [Option<bool>; EMITTERS] {
-        std::array::from_fn(|j| self.certified(j, ledger, rule))
+        if rule != Rule::GlobalLedger {
+            return std::array::from_fn(|j| self.certified(j, ledger, rule));
+        }
+        // The global ledger's check (`Ledger::global_valid` at eta = 0) as a bitmask over the
+        // block, branch-free: the ledger side is the same for every term, so it is computed
+        // once. Terms that fail and have an older fact take the general path.
+        let (bound, now) = (ledger.global().next_up(), ledger.geometry());
+        let mut ok = 0u64;
+        for j in 0..EMITTERS {
+            let (e, g) = (self.expiry[j], self.geometry[j]);
+            ok |= ((bound < e) as u64 | ((g == now) & !e.is_nan()) as u64) << j;
+        }
+        ok &= self.present;
+        std::array::from_fn(|j| {
+            if ok >> j & 1 == 1 {
+                Some(self.bit(j))
+            } else if self.has_previous >> j & 1 == 1 {
+                self.certified(j, ledger, rule)
+            } else {
+                None
+            }
+        })
     }
     fn set(&mut self, j: usize, slot: FactSlot) {
         let f = slot.newest;

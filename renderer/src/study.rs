@@ -274,10 +274,39 @@ impl MethodState {
 struct FrameInput<'a> {
     cfg: &'a StudyConfig,
     scene: &'a Scene,
+    /// The scene's unoccluded contributions, prepared per lighting (not per frame).
+    unoccluded: &'a Unoccluded,
     frame: &'a Frame,
     prior: &'a ViewPrior,
     p_const: f64,
     replicate: u32,
+}
+
+/// Every receiver's unoccluded contributions `b_ij` (they depend on the receiver, its albedo
+/// and the emitters, never on the spheres), computed once per lighting instead of once per
+/// frame: a relight is the only schedule event that changes them, and [`Unoccluded::refresh`]
+/// compares the lighting itself rather than trusting a schedule flag.
+#[derive(Clone)]
+struct Unoccluded {
+    emitters: Vec<datagen::scene::Emitter>,
+    albedo: Vec<Rgb>,
+    b: Vec<[Rgb; EMITTERS]>,
+}
+
+impl Unoccluded {
+    fn of(scene: &Scene) -> Self {
+        let b = (0..scene.albedo.len()).map(|i| std::array::from_fn(|j| scene.unoccluded(i, j))).collect();
+        Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b }
+    }
+    /// Recompute if the scene's lighting (emitters or albedo) is not the one tabulated.
+    fn refresh(&mut self, scene: &Scene) {
+        if scene.emitters != self.emitters || scene.albedo != self.albedo {
+            *self = Unoccluded::of(scene);
+        }
+    }
+    fn row(&self, i: usize) -> &[Rgb; EMITTERS] {
+        &self.b[i]
+    }
 }
 
 /// A frame's result: the record, the online seconds, and with the audit each receiver's
@@ -308,12 +337,22 @@ fn run_one(
     for &m in &cfg.methods {
         let mut scene = world.initial.clone();
         let mut state = MethodState::new(&scene, m);
+        let mut unoccluded = Unoccluded::of(&scene);
         for f in &schedule {
             world.apply(&mut scene, f);
+            unoccluded.refresh(&scene);
             if f.after_gap {
                 state.screen.clear();
             }
-            let input = FrameInput { cfg, scene: &scene, frame: f, prior: &priors[f.index], p_const, replicate };
+            let input = FrameInput {
+                cfg,
+                scene: &scene,
+                unoccluded: &unoccluded,
+                frame: f,
+                prior: &priors[f.index],
+                p_const,
+                replicate,
+            };
             let out = render_frame(&input, m, &mut state, true);
             timings.push(Timing {
                 scene: scene_id,
@@ -407,7 +446,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let mut online = Vec::with_capacity(receivers.len());
     let mut queries = 0;
     for (slot, &i) in receivers.iter().enumerate() {
-        let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
+        let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
         let s = OnlineState {
             memory: &state.memory,
             screen: &state.screen,
@@ -480,7 +519,7 @@ fn certified_frame(
     let mut online: Vec<(Certified, Eliminated)> = Vec::with_capacity(receivers.len());
     let mut pending: Vec<(TermKey, Fact)> = Vec::with_capacity(receivers.len() * n);
     for (slot, &i) in receivers.iter().enumerate() {
-        let b: Vec<Rgb> = (0..EMITTERS).map(|j| scene.unoccluded(i, j)).collect();
+        let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
         let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
             (None, _) => vec![None; EMITTERS],
             (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule).to_vec(),
@@ -611,6 +650,7 @@ pub struct BatchBench {
     cfg: StudyConfig,
     method: Method,
     scene: Scene,
+    unoccluded: Unoccluded,
     frame: Frame,
     prior: std::sync::Arc<ViewPrior>,
     p_const: f64,
@@ -651,18 +691,28 @@ impl BatchBench {
         let priors = frame_priors(prior, &world, &frames);
         let mut scene = world.initial.clone();
         let mut state = MethodState::new(&scene, method);
+        let mut unoccluded = Unoccluded::of(&scene);
         for f in &frames[..frame] {
             world.apply(&mut scene, f);
+            unoccluded.refresh(&scene);
             if f.after_gap {
                 state.screen.clear();
             }
-            let input =
-                FrameInput { cfg: &cfg, scene: &scene, frame: f, prior: &priors[f.index], p_const, replicate: 0 };
+            let input = FrameInput {
+                cfg: &cfg,
+                scene: &scene,
+                unoccluded: &unoccluded,
+                frame: f,
+                prior: &priors[f.index],
+                p_const,
+                replicate: 0,
+            };
             render_frame(&input, method, &mut state, false);
         }
         let target = frames[frame];
         world.apply(&mut scene, &target);
-        BatchBench { cfg, method, scene, frame: target, prior: priors[frame].clone(), p_const, state }
+        unoccluded.refresh(&scene);
+        BatchBench { cfg, method, scene, unoccluded, frame: target, prior: priors[frame].clone(), p_const, state }
     }
 
     /// A fresh copy of the warmed state (clone outside the timed region).
@@ -675,6 +725,7 @@ impl BatchBench {
         let input = FrameInput {
             cfg: &self.cfg,
             scene: &self.scene,
+            unoccluded: &self.unoccluded,
             frame: &self.frame,
             prior: &self.prior,
             p_const: self.p_const,
