@@ -29,6 +29,7 @@ enum Command {
     Demo(cmd::demo::Args),
     Datagen(cmd::datagen::Args),
     Scene(cmd::scene::Args),
+    Render(cmd::render::Args),
     Train(cmd::train::Args),
     Eval(cmd::eval::Args),
     /// Run one of the paper's studies (E7, …): raw records, summary, table and figures.
@@ -44,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Datagen(a) => cmd::datagen::run(a),
         Command::Scene(a) => cmd::scene::run(a),
+        Command::Render(a) => cmd::render::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Study(s) => cmd::study::run(s),

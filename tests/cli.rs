@@ -456,3 +456,67 @@ fn scene_terms_csv_holds_every_term_with_the_oracles_clearance() {
     assert_eq!(n, RECEIVERS * EMITTERS);
     assert_refused(&aureole(&["scene", "--id", "7", "--terms", csv.to_str().unwrap()]), "already exists");
 }
+
+/// `aureole render` on a hand-edited scene file: every output written, the deterministic table
+/// the same twice, zero false certificates for the sound methods, and a second run refused
+/// without --force. Certificate elimination on a static scene certifies two new terms per
+/// receiver and frame, so after 36 / 2 = 18 frames it needs no query and is exact.
+#[test]
+fn render_a_hand_edited_scene_file_with_several_methods() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scene-100.toml")).unwrap();
+    let edited = text
+        .replacen("id = 100", "id = 9001", 1)
+        .replacen("center = [1.22663096616298, 1.3701051962963988, 1.6812052366857722]", "center = [0.5, 0.25, 1.5]", 1)
+        .replacen("radius = 1.1693318182907815", "radius = 0.75", 1);
+    assert_ne!(edited, text);
+    let scene = tmp.path().join("mine.toml");
+    std::fs::write(&scene, edited).unwrap();
+    let methods = "raw-importance,guarded-active,certificate-elimination,constant-prior-certificates";
+    let render = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["render", "--scene", scene.to_str().unwrap(), "--method", methods, "--frames", "19"];
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        aureole(&args)
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for d in [&a, &b] {
+        let o = render(d, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let stdout = String::from_utf8_lossy(&render(&tmp.path().join("c"), &["--budget", "4"]).stdout).into_owned();
+    assert!(stdout.contains("scene 9001") && stdout.contains("certificate-elimination"), "{stdout}");
+    for f in ["reference.png", "reference.exr", "comparison.png", "timings.csv", "render.json"] {
+        assert!(a.join(f).is_file(), "{f} missing");
+    }
+    for m in methods.split(',') {
+        assert!(a.join(format!("{m}.png")).is_file() && a.join(format!("{m}.exr")).is_file(), "{m} images missing");
+        let exr = std::fs::read(a.join(format!("{m}.exr"))).unwrap();
+        assert_eq!(&exr[..4], &[0x76, 0x2f, 0x31, 0x01], "{m}.exr is not OpenEXR");
+        assert_eq!(exr, std::fs::read(b.join(format!("{m}.exr"))).unwrap(), "{m}.exr differs between runs");
+    }
+    let table = std::fs::read_to_string(a.join("frames.csv")).unwrap();
+    assert_eq!(table, std::fs::read_to_string(b.join("frames.csv")).unwrap(), "frames.csv differs between runs");
+    let rows: Vec<Vec<String>> = table.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
+    assert_eq!(rows.len(), 4 * 19, "one row per method and frame");
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} column"));
+    let (method, frame, false_accepts) = (col("method"), col("frame"), col("false_accepts"));
+    for r in &rows {
+        assert_eq!(r[false_accepts], "0", "a sound method served a false certificate: {r:?}");
+    }
+    let get = |m: &str, f: &str, c: &str| -> f64 {
+        rows.iter().find(|r| r[method] == m && r[frame] == f).unwrap()[col(c)].parse().unwrap()
+    };
+    assert_eq!(get("raw_importance", "0", "queries"), 2.0 * 2048.0, "raw importance spends its whole budget");
+    assert_eq!(get("certificate_elimination", "0", "queries"), 2.0 * 2048.0);
+    assert_eq!(get("certificate_elimination", "17", "certified_terms"), 34.0 * 2048.0);
+    for c in ["queries", "expected_mse", "observed_se", "max_abs_error"] {
+        assert_eq!(get("certificate_elimination", "18", c), 0.0, "frame 18 is fully certified: {c}");
+    }
+    assert!(get("raw_importance", "18", "max_abs_error") > 0.0);
+    assert_refused(&render(&a, &[]), "already exists");
+    assert!(render(&a, &["--force"]).status.success());
+    assert_refused(&aureole(&["render", "--id", "5", "--method", "no-such", "--out", "x"]), "unknown method");
+    assert_refused(&aureole(&["render", "--id", "5", "--budget", "0", "--out", "x"]), "--budget");
+}

@@ -235,3 +235,43 @@ fn e11_outputs_equal_the_independent_reference_exactly() {
     assert!(residual(Rule::GlobalLedger) + 512 * 36 < 2048 * 36 * 5, "the frozen state saves work");
     assert_eq!(out.previews.len(), 3, "three readouts at t = 0.5");
 }
+
+/// `render::render` on a whole scene: the reference is the exact sum under the independent
+/// quadratic oracle, a static scene is fully certified after 36 / 2 frames (then exact with no
+/// query), and nothing depends on how often it runs.
+#[test]
+fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
+    use datagen::scene::{EMITTERS, RECEIVERS, receiver_position};
+    use renderer::render::{RenderConfig, render};
+    let prior = infer::Checkpoint::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/checkpoints/prior.safetensors"
+    )))
+    .unwrap();
+    let scene = datagen::Scene::generate(104);
+    let cfg = RenderConfig {
+        methods: vec![Method::CertificateElimination, Method::RawImportance],
+        budget: 2,
+        frames: 19,
+        sampling_seed: "test/render".into(),
+        counterfactual: None,
+    };
+    let a = render(&scene, &cfg, &prior, 0.64, || {}).unwrap();
+    for i in 0..RECEIVERS {
+        let mut want = [0.0; 3];
+        for j in 0..EMITTERS {
+            if datagen::quadratic::visible(receiver_position(i), scene.emitters[j].position, &scene.spheres) {
+                let b = scene.unoccluded(i, j);
+                (0..3).for_each(|c| want[c] += b[c]);
+            }
+        }
+        assert_eq!(a.reference[i], want, "reference of receiver {i}");
+    }
+    let cert = &a.methods[0];
+    assert_eq!(cert.frames[17].certified_terms, 34 * RECEIVERS as u64);
+    assert_eq!(cert.frames[18].queries, 0);
+    assert_eq!(cert.estimate, a.reference, "fully certified: the estimate is the exact image");
+    assert!(a.methods[1].frames.iter().all(|f| f.queries == 2 * RECEIVERS as u64 && f.certified_terms == 0));
+    let b = render(&scene, &cfg, &prior, 0.64, || {}).unwrap();
+    assert_eq!(a.methods[1].estimate, b.methods[1].estimate, "the same seed gives the same estimate");
+}

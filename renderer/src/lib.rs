@@ -28,6 +28,7 @@ pub mod estimator;
 pub type Rgb = [f64; 3];
 pub mod memory;
 pub mod methods;
+pub mod render;
 pub mod schedule;
 pub mod stats;
 pub mod study;

@@ -107,7 +107,8 @@ impl Method {
         Method::CertificateEliminationSnapshot,
         Method::CertificateEliminationCf,
     ];
-    const ALL: [Method; 16] = [
+    /// Every method, in declaration order.
+    pub const ALL: [Method; 16] = [
         Method::RawImportance,
         Method::NeuralCv,
         Method::ScreenCv,

@@ -162,7 +162,7 @@ pub struct StudyOutput {
 
 /// The prior's visibility for each term of each viewport receiver (slot order), with the
 /// proposal shape it induces (`residual_scale(p)`, computed with the prior, not per batch).
-struct ViewPrior {
+pub(crate) struct ViewPrior {
     p: Vec<[f32; EMITTERS]>,
     shape: Vec<[f64; EMITTERS]>,
 }
@@ -175,7 +175,12 @@ impl std::ops::Index<usize> for ViewPrior {
 }
 
 /// Prior rows of `receivers` at geometry `spheres`, in one batched evaluation.
-fn prior_rows(prior: &infer::Checkpoint, scene: &Scene, spheres: &[Sphere], receivers: &[usize]) -> ViewPrior {
+pub(crate) fn prior_rows(
+    prior: &infer::Checkpoint,
+    scene: &Scene,
+    spheres: &[Sphere],
+    receivers: &[usize],
+) -> ViewPrior {
     let canonical = datagen::scene::canonical_order(spheres);
     let feats: Vec<f64> = receivers
         .iter()
@@ -243,7 +248,7 @@ fn frame_priors(prior: &infer::Checkpoint, world: &World, schedule: &[Frame]) ->
 
 /// Everything one method carries from frame to frame.
 #[derive(Clone)]
-struct MethodState {
+pub(crate) struct MethodState {
     memory: WorldMemory,
     screen: ScreenHistory,
     /// Certified methods: the facts of each (receiver, emitter) term ever traced.
@@ -253,7 +258,11 @@ struct MethodState {
 
 impl MethodState {
     fn new(scene: &Scene, m: Method) -> Self {
-        MethodState {
+        Self::for_scene(scene, m).expect("floor36 geometry is finite and small")
+    }
+    /// A method's empty state on `scene`; refused when the ledger cannot track its geometry.
+    pub(crate) fn for_scene(scene: &Scene, m: Method) -> Result<Self, crate::certificate::GeometryError> {
+        Ok(MethodState {
             memory: WorldMemory::default(),
             screen: ScreenHistory::default(),
             facts: {
@@ -263,23 +272,41 @@ impl MethodState {
                 };
                 if m == Method::CertificateEliminationCf { FactStore::with_margins(rule) } else { FactStore::new(rule) }
             },
-            ledger: Ledger::new(&scene.spheres)
-                .expect("floor36 geometry is finite and small")
-                .with_guard(crate::certificate::FLOOR36_GUARD),
+            ledger: Ledger::new(&scene.spheres)?.with_guard(crate::certificate::FLOOR36_GUARD),
+        })
+    }
+}
+
+/// How a run draws its rays: what keys the common random numbers, the per-receiver budget,
+/// and the counterfactual head (for [`Method::CertificateEliminationCf`]).
+pub(crate) struct Sampling<'a> {
+    pub(crate) seed: &'a str,
+    pub(crate) rays_per_receiver: usize,
+    pub(crate) counterfactual: Option<&'a infer::Checkpoint>,
+}
+
+impl StudyConfig {
+    fn sampling(&self) -> Sampling<'_> {
+        Sampling {
+            seed: &self.sampling_seed,
+            rays_per_receiver: self.rays_per_receiver,
+            counterfactual: self.counterfactual.as_deref(),
         }
     }
 }
 
 /// What one frame renders with, shared by every receiver.
-struct FrameInput<'a> {
-    cfg: &'a StudyConfig,
-    scene: &'a Scene,
+pub(crate) struct FrameInput<'a> {
+    pub(crate) sampling: &'a Sampling<'a>,
+    pub(crate) scene: &'a Scene,
+    /// The receivers this frame renders (a study's viewport, or every receiver), in slot order.
+    pub(crate) receivers: &'a [usize],
     /// The scene's unoccluded contributions, prepared per lighting (not per frame).
-    unoccluded: &'a Unoccluded,
-    frame: &'a Frame,
-    prior: &'a ViewPrior,
-    p_const: f64,
-    replicate: u32,
+    pub(crate) unoccluded: &'a Unoccluded,
+    pub(crate) frame: &'a Frame,
+    pub(crate) prior: &'a ViewPrior,
+    pub(crate) p_const: f64,
+    pub(crate) replicate: u32,
 }
 
 /// Every receiver's unoccluded contributions `b_ij` (they depend on the receiver, its albedo
@@ -287,14 +314,14 @@ struct FrameInput<'a> {
 /// frame: a relight is the only schedule event that changes them, and [`Unoccluded::refresh`]
 /// compares the lighting itself rather than trusting a schedule flag.
 #[derive(Clone)]
-struct Unoccluded {
+pub(crate) struct Unoccluded {
     emitters: Vec<datagen::scene::Emitter>,
     albedo: Vec<Rgb>,
     b: Vec<[Rgb; EMITTERS]>,
 }
 
 impl Unoccluded {
-    fn of(scene: &Scene) -> Self {
+    pub(crate) fn of(scene: &Scene) -> Self {
         let b = (0..scene.albedo.len()).map(|i| std::array::from_fn(|j| scene.unoccluded(i, j))).collect();
         Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b }
     }
@@ -304,17 +331,17 @@ impl Unoccluded {
             *self = Unoccluded::of(scene);
         }
     }
-    fn row(&self, i: usize) -> &[Rgb; EMITTERS] {
+    pub(crate) fn row(&self, i: usize) -> &[Rgb; EMITTERS] {
         &self.b[i]
     }
 }
 
 /// A frame's result: the record, the online seconds, and with the audit each receiver's
 /// (estimate, exact reference).
-struct Rendered {
-    record: FrameRecord,
-    online_seconds: f64,
-    shown: Vec<(Rgb, Rgb)>,
+pub(crate) struct Rendered {
+    pub(crate) record: FrameRecord,
+    pub(crate) online_seconds: f64,
+    pub(crate) shown: Vec<(Rgb, Rgb)>,
 }
 
 fn run_one(
@@ -334,6 +361,7 @@ fn run_one(
     let mut timings = Vec::new();
     let mut previews = Vec::new();
     let keep = cfg.preview == Some((scene_id, replicate));
+    let sampling = cfg.sampling();
     for &m in &cfg.methods {
         let mut scene = world.initial.clone();
         let mut state = MethodState::new(&scene, m);
@@ -344,9 +372,11 @@ fn run_one(
             if f.after_gap {
                 state.screen.clear();
             }
+            let receivers = viewport(f.column);
             let input = FrameInput {
-                cfg,
+                sampling: &sampling,
                 scene: &scene,
+                receivers: &receivers,
                 unoccluded: &unoccluded,
                 frame: f,
                 prior: &priors[f.index],
@@ -378,14 +408,14 @@ fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
     let mut crn = SceneRng::new(
         &format!(
             "{}/scene/{}/replicate/{}/frame/{}",
-            input.cfg.sampling_seed, input.scene.id, input.replicate, input.frame.index
+            input.sampling.seed, input.scene.id, input.replicate, input.frame.index
         ),
         Stream::Labels,
     );
-    (0..receivers * input.cfg.rays_per_receiver).map(|_| crn.uniform()).collect()
+    (0..receivers * input.sampling.rays_per_receiver).map(|_| crn.uniform()).collect()
 }
 
-fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
+pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
     match m.support() {
         Some(support) => certified_frame(input, m, support, state, audit_on),
         None => memory_frame(input, m, state, audit_on),
@@ -421,7 +451,7 @@ impl Tally {
             frame: input.frame.index,
             phase: input.frame.phase,
             method: m,
-            budget: input.cfg.rays_per_receiver,
+            budget: input.sampling.rays_per_receiver,
             expected_mse: self.expected / n,
             risk: if self.path_risk { RiskKind::Path } else { RiskKind::Exact },
             observed_se: self.observed / n,
@@ -438,8 +468,8 @@ impl Tally {
 
 /// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
 fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
-    let (scene, n) = (input.scene, input.cfg.rays_per_receiver);
-    let receivers = viewport(input.frame.column);
+    let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
+    let receivers = input.receivers;
     let t0 = Instant::now();
     let us_all = uniforms(input, receivers.len());
     let mut observations = Vec::with_capacity(receivers.len() * n);
@@ -506,8 +536,8 @@ fn certified_frame(
     state: &mut MethodState,
     audit_on: bool,
 ) -> Rendered {
-    let (scene, n) = (input.scene, input.cfg.rays_per_receiver);
-    let receivers = viewport(input.frame.column);
+    let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
+    let receivers = input.receivers;
     let t0 = Instant::now();
     // The announced geometry reaches the ledger before any fact is read.
     let moved = state.ledger.advance(&scene.spheres).expect("announced floor36 motion stays finite and small");
@@ -591,7 +621,7 @@ fn counterfactual_controls(
     vhat: &mut [f64],
     weights: &mut [f64],
 ) {
-    let (Some(cf), Some(block)) = (input.cfg.counterfactual.as_ref(), state.facts.receiver(i)) else { return };
+    let (Some(cf), Some(block)) = (input.sampling.counterfactual, state.facts.receiver(i)) else { return };
     let canonical = datagen::scene::canonical_order(&input.scene.spheres);
     let mut terms = Vec::new();
     let mut feats = Vec::new();
@@ -652,6 +682,7 @@ pub struct BatchBench {
     scene: Scene,
     unoccluded: Unoccluded,
     frame: Frame,
+    receivers: Vec<usize>,
     prior: std::sync::Arc<ViewPrior>,
     p_const: f64,
     state: MethodState,
@@ -698,9 +729,11 @@ impl BatchBench {
             if f.after_gap {
                 state.screen.clear();
             }
+            let receivers = viewport(f.column);
             let input = FrameInput {
-                cfg: &cfg,
+                sampling: &cfg.sampling(),
                 scene: &scene,
+                receivers: &receivers,
                 unoccluded: &unoccluded,
                 frame: f,
                 prior: &priors[f.index],
@@ -712,7 +745,18 @@ impl BatchBench {
         let target = frames[frame];
         world.apply(&mut scene, &target);
         unoccluded.refresh(&scene);
-        BatchBench { cfg, method, scene, unoccluded, frame: target, prior: priors[frame].clone(), p_const, state }
+        let receivers = viewport(target.column);
+        BatchBench {
+            cfg,
+            method,
+            scene,
+            unoccluded,
+            frame: target,
+            receivers,
+            prior: priors[frame].clone(),
+            p_const,
+            state,
+        }
     }
 
     /// A fresh copy of the warmed state (clone outside the timed region).
@@ -723,8 +767,9 @@ impl BatchBench {
     /// One online batch from `state`; returns the number of queries made.
     pub fn batch(&self, state: &mut BenchState) -> u64 {
         let input = FrameInput {
-            cfg: &self.cfg,
+            sampling: &self.cfg.sampling(),
             scene: &self.scene,
+            receivers: &self.receivers,
             unoccluded: &self.unoccluded,
             frame: &self.frame,
             prior: &self.prior,

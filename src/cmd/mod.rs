@@ -5,6 +5,7 @@ pub mod demo;
 pub mod eval;
 pub mod heads;
 pub mod physical;
+pub mod render;
 pub mod report;
 pub mod reproduce;
 pub mod scene;
