@@ -484,9 +484,13 @@ fn render_a_hand_edited_scene_file_with_several_methods() {
         let o = render(d, &[]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
-    let stdout = String::from_utf8_lossy(&render(&tmp.path().join("c"), &["--budget", "4"]).stdout).into_owned();
-    assert!(stdout.contains("scene 9001") && stdout.contains("certificate-elimination"), "{stdout}");
-    for f in ["reference.png", "reference.exr", "comparison.png", "timings.csv", "render.json"] {
+    let c = tmp.path().join("c");
+    let stdout = String::from_utf8_lossy(&render(&c, &["--budget", "1,4"]).stdout).into_owned();
+    assert!(stdout.contains("scene 9001") && stdout.contains("budget 4 rays"), "{stdout}");
+    for f in ["comparison-b1.png", "comparison-b4.png", "certificate-elimination-b4.exr", "trade.png"] {
+        assert!(c.join(f).is_file(), "{f} missing from a two-budget render");
+    }
+    for f in ["reference.png", "reference.exr", "comparison.png", "trade.png", "timings.csv", "render.json"] {
         assert!(a.join(f).is_file(), "{f} missing");
     }
     for m in methods.split(',') {

@@ -75,6 +75,8 @@ pub struct RenderConfig {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct FrameSummary {
     pub method: Method,
+    /// Physical queries allowed per receiver and frame.
+    pub budget: usize,
     pub frame: usize,
     pub phase: Phase,
     /// Physical queries made, over every receiver.
@@ -98,6 +100,7 @@ pub struct FrameSummary {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Timing {
     pub method: Method,
+    pub budget: usize,
     pub frame: usize,
     pub batch_us: f64,
 }
@@ -211,6 +214,7 @@ pub fn render(
             let r = &out.record;
             summaries.push(FrameSummary {
                 method: m,
+                budget: cfg.budget,
                 frame: f.index,
                 phase: f.phase,
                 queries: r.queries,
@@ -222,7 +226,7 @@ pub fn render(
                 max_abs_error,
                 false_accepts: r.false_accepts,
             });
-            timings.push(Timing { method: m, frame: f.index, batch_us: out.online_seconds * 1e6 });
+            timings.push(Timing { method: m, budget: cfg.budget, frame: f.index, batch_us: out.online_seconds * 1e6 });
             debug_assert_eq!(out.shown.len(), receivers.len());
             estimate = out.shown.into_iter().map(|(y, _)| y).collect();
             tick();

@@ -19,8 +19,9 @@ use renderer::render::{FrameSummary, MAX_BUDGET, MAX_FRAMES, RenderConfig, Scene
 /// the largest error against the reference, for the cold and the last frame.
 ///
 /// Writes into --out: reference.{png,exr} and <method>.{png,exr} (the last frame's estimate;
-/// PNG tone-mapped for viewing, OpenEXR with the linear values), comparison.png (every
-/// estimate beside its error), frames.csv (every method and frame; the same bytes for the same
+/// PNG tone-mapped for viewing, OpenEXR with the linear values; with several budgets,
+/// <method>-b<n>.{png,exr}), comparison.png (every estimate beside its error), trade.png
+/// (expected MSE against physical queries, one point per method and budget), frames.csv (every method and frame; the same bytes for the same
 /// scene, settings and seed), timings.csv (batch times) and render.json (settings and both
 /// tables, stable keys). Existing files are refused unless --force.
 #[derive(clap::Args)]
@@ -34,9 +35,10 @@ pub struct Args {
     /// Methods, comma-separated (names as in the study tables, `-` or `_`), or `all`.
     #[arg(long, default_value = "all", value_parser = parse_methods)]
     method: MethodList,
-    /// Physical rays per receiver and frame.
-    #[arg(long, default_value_t = 2)]
-    budget: usize,
+    /// Physical rays per receiver and frame; a comma-separated list (e.g. 1,2,4,8) renders
+    /// each and draws the speed/accuracy trade of every method across them (trade.png).
+    #[arg(long, default_value = "2", value_parser = parse_budgets)]
+    budget: BudgetList,
     /// Frames in a row over the unchanged scene (the first one cold).
     #[arg(long, default_value_t = 3)]
     frames: usize,
@@ -79,12 +81,34 @@ fn parse_methods(s: &str) -> Result<MethodList, String> {
     Ok(MethodList(out))
 }
 
+/// The parsed `--budget` value: distinct budgets in the order given.
+#[derive(Clone, Debug)]
+pub struct BudgetList(Vec<usize>);
+
+fn parse_budgets(s: &str) -> Result<BudgetList, String> {
+    let mut out = Vec::new();
+    for b in s.split(',').map(str::trim) {
+        let n: usize = b.parse().map_err(|_| format!("budget {b:?} is not a whole number"))?;
+        if !(1..=MAX_BUDGET).contains(&n) {
+            return Err(format!("budget {n} is out of range (1..={MAX_BUDGET})"));
+        }
+        if out.contains(&n) {
+            return Err(format!("budget {n} is listed twice"));
+        }
+        out.push(n);
+    }
+    if out.len() > 16 {
+        return Err(format!("{} budgets; at most 16 per render", out.len()));
+    }
+    Ok(BudgetList(out))
+}
+
 /// What was rendered, saved beside the tables.
 #[derive(serde::Serialize)]
 struct Settings<'a> {
     scene_id: u32,
     scene_file: Option<&'a Path>,
-    budget: usize,
+    budgets: &'a [usize],
     frames: usize,
     seed: &'a str,
     receivers: usize,
@@ -118,16 +142,22 @@ fn file_stem(m: Method) -> String {
     m.name().replace('_', "-")
 }
 
+/// The file-name suffix of one budget's images: none when a single budget is rendered.
+fn budget_suffix(budgets: &[usize], b: usize) -> String {
+    if budgets.len() == 1 { String::new() } else { format!("-b{b}") }
+}
+
+/// Expected MSE floor of the trade figure's log axis (a fully certified frame has exactly 0).
+const MSE_FLOOR: f64 = 1e-12;
+
 pub fn run(a: Args) -> Result<()> {
     if !(1..=64).contains(&a.scale) {
         bail!("--scale must be in 1..=64");
     }
-    if !(1..=MAX_BUDGET).contains(&a.budget) {
-        bail!("--budget must be in 1..={MAX_BUDGET}");
-    }
     if !(1..=MAX_FRAMES).contains(&a.frames) {
         bail!("--frames must be in 1..={MAX_FRAMES}");
     }
+    let budgets = a.budget.0.clone();
     let scene = match (&a.scene, a.id) {
         (Some(f), _) => datagen::scenefile::load(f)?,
         (None, Some(id)) => datagen::Scene::generate(id),
@@ -136,13 +166,17 @@ pub fn run(a: Args) -> Result<()> {
     let methods = a.method.0.clone();
     // Every output path, checked before anything is written: a refused run writes nothing.
     let mut outputs: Vec<PathBuf> =
-        ["reference.png", "reference.exr", "comparison.png", "frames.csv", "timings.csv", "render.json"]
+        ["reference.png", "reference.exr", "trade.png", "frames.csv", "timings.csv", "render.json"]
             .iter()
             .map(|f| a.out.join(f))
             .collect();
-    for &m in &methods {
-        outputs.push(a.out.join(format!("{}.png", file_stem(m))));
-        outputs.push(a.out.join(format!("{}.exr", file_stem(m))));
+    for &b in &budgets {
+        let sfx = budget_suffix(&budgets, b);
+        outputs.push(a.out.join(format!("comparison{sfx}.png")));
+        for &m in &methods {
+            outputs.push(a.out.join(format!("{}{sfx}.png", file_stem(m))));
+            outputs.push(a.out.join(format!("{}{sfx}.exr", file_stem(m))));
+        }
     }
     if !a.force
         && let Some(p) = outputs.iter().find(|p| std::fs::symlink_metadata(p).is_ok())
@@ -157,108 +191,162 @@ pub fn run(a: Args) -> Result<()> {
         .then(crate::embedded::counterfactual)
         .transpose()?
         .map(Arc::new);
-    let cfg = RenderConfig {
-        methods: methods.clone(),
-        budget: a.budget,
-        frames: a.frames,
-        sampling_seed: a.seed.clone(),
-        counterfactual,
-    };
-    let pb = super::progress((methods.len() * a.frames) as u64, "render");
-    let out: SceneRender = render(&scene, &cfg, &prior, p_const, || pb.inc(1))?;
+    let pb = super::progress((budgets.len() * methods.len() * a.frames) as u64, "render");
+    let mut renders: Vec<(usize, SceneRender)> = Vec::with_capacity(budgets.len());
+    for &b in &budgets {
+        let cfg = RenderConfig {
+            methods: methods.clone(),
+            budget: b,
+            frames: a.frames,
+            sampling_seed: a.seed.clone(),
+            counterfactual: counterfactual.clone(),
+        };
+        renders.push((b, render(&scene, &cfg, &prior, p_const, || pb.inc(1))?));
+    }
     pb.finish_and_clear();
+    let reference = &renders[0].1.reference;
 
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    write_atomic(&a.out.join("reference.png"), &from_receiver_radiance(&out.reference, a.scale).to_png()?, true)?;
-    write_atomic(&a.out.join("reference.exr"), &exr_bytes(&out.reference)?, true)?;
-    let mut tiles = vec![
-        from_receiver_radiance(&out.reference, a.scale / 2 + 1),
-        from_grid(&vec![[0.0; 3]; out.reference.len()], ROWS, COLS, a.scale / 2 + 1),
-    ];
-    let mut labels = vec!["exact reference".to_string()];
-    for mr in &out.methods {
-        let stem = file_stem(mr.method);
-        write_atomic(
-            &a.out.join(format!("{stem}.png")),
-            &from_receiver_radiance(&mr.estimate, a.scale).to_png()?,
-            true,
+    write_atomic(&a.out.join("reference.png"), &from_receiver_radiance(reference, a.scale).to_png()?, true)?;
+    write_atomic(&a.out.join("reference.exr"), &exr_bytes(reference)?, true)?;
+    let small = a.scale / 2 + 1;
+    for (b, out) in &renders {
+        let sfx = budget_suffix(&budgets, *b);
+        let mut tiles = vec![
+            from_receiver_radiance(reference, small),
+            from_grid(&vec![[0.0; 3]; reference.len()], ROWS, COLS, small),
+        ];
+        let mut labels = vec!["exact reference".to_string()];
+        for mr in &out.methods {
+            let stem = format!("{}{sfx}", file_stem(mr.method));
+            write_atomic(
+                &a.out.join(format!("{stem}.png")),
+                &from_receiver_radiance(&mr.estimate, a.scale).to_png()?,
+                true,
+            )?;
+            write_atomic(&a.out.join(format!("{stem}.exr")), &exr_bytes(&mr.estimate)?, true)?;
+            let error: Vec<Rgb> = mr
+                .estimate
+                .iter()
+                .zip(reference)
+                .map(|(y, r)| std::array::from_fn(|c| 4.0 * (y[c] - r[c]).abs()))
+                .collect();
+            tiles.push(from_receiver_radiance(&mr.estimate, small));
+            tiles.push(from_grid(&error, ROWS, COLS, small));
+            labels.push(file_stem(mr.method));
+        }
+        crate::figures::labelled_sheet(
+            &a.out.join(format!("comparison{sfx}.png")),
+            &format!("scene {}: last frame ({} of {}), budget {b}", scene.id, a.frames, a.frames),
+            &["estimate".to_string(), "|error| x 4".to_string()],
+            &labels,
+            &tiles,
         )?;
-        write_atomic(&a.out.join(format!("{stem}.exr")), &exr_bytes(&mr.estimate)?, true)?;
-        let error: Vec<Rgb> = mr
-            .estimate
-            .iter()
-            .zip(&out.reference)
-            .map(|(y, r)| std::array::from_fn(|c| 4.0 * (y[c] - r[c]).abs()))
-            .collect();
-        tiles.push(from_receiver_radiance(&mr.estimate, a.scale / 2 + 1));
-        tiles.push(from_grid(&error, ROWS, COLS, a.scale / 2 + 1));
-        labels.push(stem);
     }
-    crate::figures::labelled_sheet(
-        &a.out.join("comparison.png"),
-        &format!("scene {}: last frame ({} of {}), budget {}", scene.id, a.frames, a.frames, a.budget),
-        &["estimate".to_string(), "|error| x 4".to_string()],
-        &labels,
-        &tiles,
-    )?;
-    let rows: Vec<FrameSummary> = out.methods.iter().flat_map(|m| m.frames.iter().cloned()).collect();
+    let rows: Vec<FrameSummary> =
+        renders.iter().flat_map(|(_, r)| r.methods.iter().flat_map(|m| m.frames.iter().cloned())).collect();
     super::write_csv(&a.out.join("frames.csv"), &rows)?;
-    let timings: Vec<Timing> = out.methods.iter().flat_map(|m| m.timings.iter().cloned()).collect();
+    let timings: Vec<Timing> =
+        renders.iter().flat_map(|(_, r)| r.methods.iter().flat_map(|m| m.timings.iter().cloned())).collect();
     super::write_csv(&a.out.join("timings.csv"), &timings)?;
+    let prior_seconds = renders.iter().map(|(_, r)| r.prior_seconds).sum();
     let json = RenderJson {
         settings: Settings {
             scene_id: scene.id,
             scene_file: a.scene.as_deref(),
-            budget: a.budget,
+            budgets: &budgets,
             frames: a.frames,
             seed: &a.seed,
-            receivers: out.reference.len(),
+            receivers: reference.len(),
             emitters: scene.emitters.len(),
             spheres: scene.spheres.len(),
-            prior_seconds: out.prior_seconds,
+            prior_seconds,
         },
         frames: &rows,
         timings: &timings,
     };
     write_atomic(&a.out.join("render.json"), &serde_json::to_vec_pretty(&json)?, true)?;
 
-    let receivers = out.reference.len() as f64;
+    // The trade: per method, one point per budget (mean physical queries per receiver and mean
+    // expected MSE over the frames), joined in budget order. Queries, not seconds, on the x axis:
+    // they are deterministic, and batch times per budget differ by less than this machine's
+    // run-to-run noise (the tables and timings.csv have the times).
+    let mut ordered = budgets.clone();
+    ordered.sort_unstable();
+    let receivers = reference.len() as f64;
+    let trade: Vec<(String, Vec<(f64, f64)>)> = methods
+        .iter()
+        .map(|&m| {
+            let points = ordered
+                .iter()
+                .map(|&b| {
+                    let f: Vec<&FrameSummary> = rows.iter().filter(|r| r.method == m && r.budget == b).collect();
+                    let n = f.len() as f64;
+                    let queries = f.iter().map(|r| r.queries as f64).sum::<f64>() / n / receivers;
+                    let mse = f.iter().map(|r| r.expected_mse).sum::<f64>() / n;
+                    (queries, mse.max(MSE_FLOOR).log10())
+                })
+                .collect();
+            (file_stem(m), points)
+        })
+        .collect();
+    let series: Vec<crate::figures::Series> = trade
+        .iter()
+        .enumerate()
+        .map(|(k, (name, points))| crate::figures::Series {
+            name,
+            points: points.clone(),
+            color: crate::figures::colour(k),
+        })
+        .collect();
+    crate::figures::line_chart(
+        &a.out.join("trade.png"),
+        &format!("scene {}: accuracy vs physical queries, budgets {:?}, {} frames", scene.id, ordered, a.frames),
+        "mean physical queries per receiver and frame",
+        &format!("log10 mean expected MSE (floor {MSE_FLOOR:e})"),
+        &series,
+        None,
+        true,
+    )?;
+
     println!(
-        "scene {}: {} receivers x {} emitters, {} spheres; budget {} rays per receiver; prior evaluated in {:.1} ms",
+        "scene {}: {} receivers x {} emitters, {} spheres; prior evaluated in {:.1} ms",
         scene.id,
-        out.reference.len(),
+        reference.len(),
         scene.emitters.len(),
         scene.spheres.len(),
-        a.budget,
-        out.prior_seconds * 1e3
+        prior_seconds * 1e3
     );
     let last = a.frames - 1;
-    println!(
-        "{:<36} {:>9} {:>9} {:>8} {:>8} {:>11} {:>11} {:>6}",
-        "method",
-        "ms cold",
-        format!("ms f{last}"),
-        "q/r cold",
-        format!("q/r f{last}"),
-        format!("E[MSE] f{last}"),
-        format!("max|e| f{last}"),
-        "false"
-    );
-    for mr in &out.methods {
-        let (c, l) = (&mr.frames[0], &mr.frames[last]);
-        let (tc, tl) = (&mr.timings[0], &mr.timings[last]);
-        let false_accepts: u64 = mr.frames.iter().map(|f| f.false_accepts).sum();
+    for (b, out) in &renders {
+        println!("budget {b} rays per receiver:");
         println!(
-            "{:<36} {:>9.2} {:>9.2} {:>8.3} {:>8.3} {:>11.3e} {:>11.3e} {:>6}",
-            file_stem(mr.method),
-            tc.batch_us / 1e3,
-            tl.batch_us / 1e3,
-            c.queries as f64 / receivers,
-            l.queries as f64 / receivers,
-            l.expected_mse,
-            l.max_abs_error,
-            false_accepts
+            "  {:<36} {:>9} {:>9} {:>8} {:>8} {:>11} {:>11} {:>6}",
+            "method",
+            "ms cold",
+            format!("ms f{last}"),
+            "q/r cold",
+            format!("q/r f{last}"),
+            format!("E[MSE] f{last}"),
+            format!("max|e| f{last}"),
+            "false"
         );
+        for mr in &out.methods {
+            let (c, l) = (&mr.frames[0], &mr.frames[last]);
+            let (tc, tl) = (&mr.timings[0], &mr.timings[last]);
+            let false_accepts: u64 = mr.frames.iter().map(|f| f.false_accepts).sum();
+            println!(
+                "  {:<36} {:>9.2} {:>9.2} {:>8.3} {:>8.3} {:>11.3e} {:>11.3e} {:>6}",
+                file_stem(mr.method),
+                tc.batch_us / 1e3,
+                tl.batch_us / 1e3,
+                c.queries as f64 / receivers,
+                l.queries as f64 / receivers,
+                l.expected_mse,
+                l.max_abs_error,
+                false_accepts
+            );
+        }
     }
     println!(
         "E[MSE]: mean conditional expected linear-RGB MSE over receivers; false: served-exact terms the independent oracle disagrees with (unsafe-elimination is the negative control)."
