@@ -144,7 +144,18 @@ impl Method {
             Method::CertificateEliminationSnapshot => "certificate_elimination_snapshot",
             Method::ConstantPriorCertificates => "constant_prior_certificates",
             Method::UnsafeElimination => "unsafe_elimination",
+            Method::CertificateEliminationCf => "certificate_elimination_cf",
+        }
+    }
+    /// The method's part of every random-number seed keyed by method (the studies' bootstrap
+    /// resamples). Frozen: it must never change, so that renaming a method for display cannot
+    /// move a published interval. It is the display name the intervals were first drawn under:
+    /// the counterfactual-control method was displayed as `certificate_elimination_cf_control`
+    /// before its display name was aligned with its serde name.
+    pub fn seed_key(self) -> &'static str {
+        match self {
             Method::CertificateEliminationCf => "certificate_elimination_cf_control",
+            m => m.name(),
         }
     }
     pub fn parse(s: &str) -> Option<Method> {
@@ -242,5 +253,48 @@ pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> [
             std::array::from_fn(|j| 0.9 * value[j] / vsum + 0.1 / EMITTERS as f64)
         }
         _ => base,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Method;
+
+    /// The seed keys the shipped study intervals were drawn with. A display rename must leave
+    /// this list alone (change `name`, never `seed_key`).
+    #[test]
+    fn seed_keys_are_the_ones_the_shipped_intervals_used() {
+        let keys: Vec<&str> = Method::ALL.iter().map(|m| m.seed_key()).collect();
+        assert_eq!(
+            keys,
+            [
+                "raw_importance",
+                "neural_cv",
+                "screen_cv",
+                "constant_world_cv",
+                "world_cv",
+                "active_world_cv",
+                "world_plug_in",
+                "guarded_active",
+                "global_reset",
+                "certificate_iid",
+                "certificate_elimination",
+                "certificate_elimination_per_sphere",
+                "certificate_elimination_snapshot",
+                "constant_prior_certificates",
+                "unsafe_elimination",
+                "certificate_elimination_cf_control",
+            ]
+        );
+    }
+
+    /// `parse` is the inverse of `name`, and `name` is the serde name (records and tables
+    /// say the same), on every method.
+    #[test]
+    fn every_name_parses_back_and_is_the_serde_name() {
+        for m in Method::ALL {
+            assert_eq!(Method::parse(m.name()), Some(m));
+            assert_eq!(serde_json::to_value(m).unwrap(), m.name());
+        }
     }
 }

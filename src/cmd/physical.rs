@@ -385,7 +385,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
             &means(x, p),
             &means(y, p),
             10_000,
-            &format!("aureole/{name}/bootstrap/{}/{}/{}", x.name(), y.name(), p.name()),
+            &format!("aureole/{name}/bootstrap/{}/{}/{}", x.seed_key(), y.seed_key(), p.name()),
         );
         md += &format!(
             "| {} vs {}, {} | {:.2}% | [{:.2}%, {:.2}%] |\n",
@@ -460,7 +460,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
                     let (mean, lo, hi) = renderer::stats::mean_interval(
                         &v,
                         10_000,
-                        &format!("aureole/{name}/bootstrap/mean/{}/{}", m.name(), p.name()),
+                        &format!("aureole/{name}/bootstrap/mean/{}/{}", m.seed_key(), p.name()),
                     );
                     figures::Estimate { mean, lo, hi }
                 })
