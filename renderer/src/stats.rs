@@ -3,6 +3,9 @@
 
 use datagen::rng::{SceneRng, Stream};
 
+/// PROTOCOL §6's resample count: every study interval uses it (one place to read it from).
+pub const RESAMPLES: usize = 10_000;
+
 /// Mean of per-scene values and its 95% percentile scene-bootstrap interval.
 pub fn mean_interval(a: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
     bootstrap(a, a, resamples, seed, |sa, _, n| sa / n as f64)

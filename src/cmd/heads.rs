@@ -419,7 +419,7 @@ fn reduction_cells(per_scene: &dyn Fn(&str) -> Vec<f64>, of: &str, others: &[&st
             let (p, lo, hi) = renderer::stats::reduction_interval(
                 &per_scene(of),
                 &per_scene(other),
-                10_000,
+                renderer::stats::RESAMPLES,
                 &format!("{tag}/{other}"),
             );
             format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi)

@@ -384,7 +384,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
         let (point, lo, hi) = reduction_interval(
             &means(x, p),
             &means(y, p),
-            10_000,
+            renderer::stats::RESAMPLES,
             &format!("aureole/{name}/bootstrap/{}/{}/{}", x.seed_key(), y.seed_key(), p.name()),
         );
         md += &format!(
@@ -459,7 +459,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
                     let v = means(m, p);
                     let (mean, lo, hi) = renderer::stats::mean_interval(
                         &v,
-                        10_000,
+                        renderer::stats::RESAMPLES,
                         &format!("aureole/{name}/bootstrap/mean/{}/{}", m.seed_key(), p.name()),
                     );
                     figures::Estimate { mean, lo, hi }

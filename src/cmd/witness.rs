@@ -244,14 +244,23 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         .enumerate()
         .map(|(m, method)| MethodSummary {
             method: method.name(),
-            first_return: renderer::stats::mean_interval(&per_seed(m, false), 10_000, &tag),
-            all_return: renderer::stats::mean_interval(&per_seed(m, true), 10_000, &tag),
+            first_return: renderer::stats::mean_interval(&per_seed(m, false), renderer::stats::RESAMPLES, &tag),
+            all_return: renderer::stats::mean_interval(&per_seed(m, true), renderer::stats::RESAMPLES, &tag),
         })
         .collect();
     let (screen, world) = (idx(Method::Screen), idx(Method::World));
-    let first_red =
-        renderer::stats::reduction_interval(&per_seed(world, false), &per_seed(screen, false), 10_000, &tag);
-    let all_red = renderer::stats::reduction_interval(&per_seed(world, true), &per_seed(screen, true), 10_000, &tag);
+    let first_red = renderer::stats::reduction_interval(
+        &per_seed(world, false),
+        &per_seed(screen, false),
+        renderer::stats::RESAMPLES,
+        &tag,
+    );
+    let all_red = renderer::stats::reduction_interval(
+        &per_seed(world, true),
+        &per_seed(screen, true),
+        renderer::stats::RESAMPLES,
+        &tag,
+    );
     let never = runs.iter().map(|(r, _)| r.never_observed).sum::<f64>() / runs.len() as f64;
     let summary = serde_json::json!({
         "study": name,
