@@ -30,8 +30,10 @@ use crate::study::{FrameInput, MethodState, Sampling, Unoccluded, prior_rows, re
 
 /// Most frames one render may ask for.
 pub const MAX_FRAMES: usize = 1_000;
-/// Most physical queries per receiver and frame one render may ask for.
-pub const MAX_BUDGET: usize = 1 << 16;
+/// Most physical queries per receiver and frame one render may ask for. A frame holds its
+/// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
+/// cap), and 1,024 rays per receiver is far past where a 36-term sum needs sampling.
+pub const MAX_BUDGET: usize = 1 << 10;
 /// Spheres the prior's features take in this version (the neural prior reads exactly three).
 pub const PRIOR_SPHERES: usize = 3;
 
