@@ -25,15 +25,15 @@ fn benches() -> Vec<(Method, Schedule, usize)> {
         Method::GuardedActive,
         Method::WorldPlugIn,
     ];
-    let mut out: Vec<_> = e8.iter().map(|&m| (m, Schedule::E8, 28)).collect();
-    out.extend(Method::E10.iter().map(|&m| (m, Schedule::E10, E10_FRAME)));
+    let mut out: Vec<_> = e8.iter().map(|&m| (m, Schedule::UnannouncedChange, 28)).collect();
+    out.extend(Method::E10.iter().map(|&m| (m, Schedule::AnnouncedMotion, E10_FRAME)));
     out
 }
 
 fn label(m: Method, s: Schedule, budget: usize) -> String {
     match s {
-        Schedule::E8 => format!("e8/{}", m.name()),
-        Schedule::E10 => format!("e10/{}/n{budget}", m.name()),
+        Schedule::UnannouncedChange => format!("e8/{}", m.name()),
+        Schedule::AnnouncedMotion => format!("e10/{}/n{budget}", m.name()),
     }
 }
 
@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
             2,
             &ck,
             p_const,
-            if s == Schedule::E8 { 100 } else { 400 },
+            if s == Schedule::UnannouncedChange { 100 } else { 400 },
             Some(cf.clone()),
         );
         g.bench_function(label(m, s, 2), |bench| {
@@ -74,8 +74,13 @@ fn bench(c: &mut Criterion) {
     // Percentiles, interleaved: one batch of every method in turn, 2,000 rounds, so machine
     // drift (this is a shared VM) hits all methods alike and their ratios stay comparable.
     println!("\nper-batch percentiles over 2,000 interleaved rounds (one core):");
-    let groups: Vec<(Schedule, usize)> =
-        vec![(Schedule::E8, 2), (Schedule::E10, 1), (Schedule::E10, 2), (Schedule::E10, 4), (Schedule::E10, 8)];
+    let groups: Vec<(Schedule, usize)> = vec![
+        (Schedule::UnannouncedChange, 2),
+        (Schedule::AnnouncedMotion, 1),
+        (Schedule::AnnouncedMotion, 2),
+        (Schedule::AnnouncedMotion, 4),
+        (Schedule::AnnouncedMotion, 8),
+    ];
     for (sched, n) in groups {
         let warmed: Vec<(String, BatchBench)> = benches()
             .into_iter()
@@ -90,7 +95,7 @@ fn bench(c: &mut Criterion) {
                         n,
                         &ck,
                         p_const,
-                        if s == Schedule::E8 { 100 } else { 400 },
+                        if s == Schedule::UnannouncedChange { 100 } else { 400 },
                         Some(cf.clone()),
                     ),
                 )

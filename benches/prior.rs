@@ -9,7 +9,7 @@ use std::hint::black_box;
 
 fn features() -> Vec<f64> {
     let s = Scene::generate(100);
-    let c = s.canonical_spheres();
+    let c = s.canonical_spheres().unwrap();
     (0..RECEIVERS).flat_map(|i| (0..EMITTERS).map(move |j| (i, j))).flat_map(|(i, j)| s.features(i, j, &c)).collect()
 }
 

@@ -372,7 +372,7 @@ fn false_certificates_add_their_squared_bias_to_the_risk() {
 fn c4_queries_are_bounded_by_domain_plus_invalidations() {
     use datagen::Scene;
     use renderer::certificate::FactSlot;
-    use renderer::schedule::{KnownMotion, e10_schedule};
+    use renderer::schedule::{KnownMotion, announced_motion_schedule};
     let scene = Scene::generate(401);
     let motion = KnownMotion::of(&scene);
     let receivers: Vec<usize> = (0..48).map(|k| 8 * 64 + 3 * k % 64 + (k / 22) * 64).collect();
@@ -382,7 +382,7 @@ fn c4_queries_are_bounded_by_domain_plus_invalidations() {
     let (mut queries, mut invalidations) = (0usize, 0usize);
     let mut rng = SceneRng::new("tests/certificates/c4", Stream::Labels);
     let mut frames = 0;
-    for f in e10_schedule() {
+    for f in announced_motion_schedule() {
         let spheres = motion.spheres(&scene.spheres, &f);
         ledger.advance(&spheres).unwrap();
         frames += 1;

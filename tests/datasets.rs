@@ -93,7 +93,7 @@ fn dataset_rows_match_the_oracle_and_round_trip() {
         let (i, j) = (d.receiver_id[r] as usize, d.emitter_id[r] as usize);
         assert_eq!(d.clearance[r], s.clearance(i, j));
         assert_eq!(d.label[r] == 1, s.visible(i, j));
-        assert_eq!(&d.features[16 * r..16 * r + 16], &s.features(i, j, &s.canonical_spheres()));
+        assert_eq!(&d.features[16 * r..16 * r + 16], &s.features(i, j, &s.canonical_spheres().unwrap()));
     }
     let bytes = d.to_bytes();
     assert_eq!(bytes, small().to_bytes(), "same inputs, same bytes");
@@ -104,8 +104,22 @@ fn dataset_rows_match_the_oracle_and_round_trip() {
 #[test]
 fn canonical_sphere_order_is_sorted_by_x() {
     for id in 0..50 {
-        let c = Scene::generate(id).canonical_spheres();
+        let c = Scene::generate(id).canonical_spheres().unwrap();
         assert!(c.windows(2).all(|w| w[0].center.x <= w[1].center.x));
+    }
+}
+
+/// The prior's features describe exactly three spheres: any other count is refused with the
+/// count named, never truncated to three or padded with zeros.
+#[test]
+fn prior_features_refuse_other_sphere_counts() {
+    let mut s = Scene::generate(7);
+    let three = s.spheres.clone();
+    for n in [0usize, 1, 2, 4, 7] {
+        s.spheres = three.iter().cycle().take(n).copied().collect();
+        let e = s.canonical_spheres().unwrap_err();
+        assert_eq!(e, datagen::error::SceneError::PriorSphereCount { found: n });
+        assert!(e.to_string().starts_with(&format!("{n} spheres; this version's prior features take exactly 3")));
     }
 }
 

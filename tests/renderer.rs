@@ -99,7 +99,7 @@ fn every_method_keeps_support_on_every_contributing_term() {
 fn tiny(methods: Vec<Method>) -> StudyConfig {
     StudyConfig {
         name: "t".into(),
-        schedule: renderer::study::Schedule::E8,
+        schedule: renderer::study::Schedule::UnannouncedChange,
         scenes: vec![100, 101],
         replicates: 2,
         methods,
@@ -164,7 +164,7 @@ fn e10_certificates_are_sound_and_the_unsafe_control_is_not() {
     use renderer::schedule::Phase;
     let ck = shipped_prior();
     let cfg = StudyConfig {
-        schedule: renderer::study::Schedule::E10,
+        schedule: renderer::study::Schedule::AnnouncedMotion,
         scenes: vec![405],
         replicates: 1,
         methods: vec![

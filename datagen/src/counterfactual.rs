@@ -15,7 +15,7 @@ use glam::DVec3;
 use crate::oracle::Sphere;
 use crate::rng::{SceneRng, Stream};
 use crate::scene::{
-    COLS, EMITTERS, FEATURE_NAMES, RECEIVERS, ROWS, Scene, canonical_order, prior_features, receiver_position,
+    COLS, EMITTERS, FEATURE_NAMES, RECEIVERS, ROWS, SPHERES, Scene, prior_features, prior_spheres, receiver_position,
 };
 use crate::splits::SceneRange;
 
@@ -81,12 +81,22 @@ pub struct Evidence {
 }
 
 /// The head's input for query (receiver, emitter) at geometry `now`.
+///
+/// # Panics
+/// If `now` does not hold [`SPHERES`] spheres (the heads read the prior's features; callers
+/// refuse other scenes at their border with [`prior_spheres`]).
 pub fn cf_features(receiver: usize, emitter: DVec3, now: &[Sphere], e: &Evidence) -> [f64; CF_FEATURES] {
-    cf_features_sorted(receiver, emitter, &canonical_order(now), e)
+    let canonical = prior_spheres(now).unwrap_or_else(|e| panic!("counterfactual features: {e}"));
+    cf_features_sorted(receiver, emitter, &canonical, e)
 }
 
 /// As [`cf_features`] with the geometry already in canonical order (sort once per frame).
-pub fn cf_features_sorted(receiver: usize, emitter: DVec3, canonical: &[Sphere], e: &Evidence) -> [f64; CF_FEATURES] {
+pub fn cf_features_sorted(
+    receiver: usize,
+    emitter: DVec3,
+    canonical: &[Sphere; SPHERES],
+    e: &Evidence,
+) -> [f64; CF_FEATURES] {
     let mut out = [0.0; CF_FEATURES];
     out[..16].copy_from_slice(&prior_features(receiver_position(receiver), emitter, canonical));
     out[16..].copy_from_slice(&[e.visible as u8 as f64, e.clearance, e.displacement, e.motion]);

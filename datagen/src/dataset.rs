@@ -107,7 +107,7 @@ impl RayDataset {
         for id in scenes.ids() {
             let scene = Scene::generate(id);
             scene.validate()?;
-            let canonical = scene.canonical_spheres();
+            let canonical = scene.canonical_spheres()?;
             let terms = labelled_terms(id, rays_per_scene);
             let margins = scene.clearances_of(terms.iter().map(|&t| t as usize));
             for (&t, m) in terms.iter().zip(margins) {

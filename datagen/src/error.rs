@@ -10,6 +10,13 @@ pub enum SceneError {
     /// floor, wrong counts).
     #[error("scene {id} is invalid: {what}")]
     Invalid { id: u32, what: String },
+    /// The prior's features describe exactly [`crate::scene::SPHERES`] spheres; another count is
+    /// refused, never truncated or padded.
+    #[error(
+        "{found} spheres; this version's prior features take exactly {} (any count: issue 14)",
+        crate::scene::SPHERES
+    )]
+    PriorSphereCount { found: usize },
 }
 
 /// Errors from scene ranges, dataset files and images.

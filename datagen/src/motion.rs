@@ -18,7 +18,8 @@ use glam::DVec3;
 use crate::oracle::Sphere;
 use crate::rng::{SceneRng, Stream};
 use crate::scene::{
-    EMITTERS, FEATURE_NAMES, RECEIVERS, SPHERES, Scene, canonical_order, prior_features, receiver_position,
+    EMITTERS, FEATURE_NAMES, RECEIVERS, SPHERES, Scene, canonical_order, prior_features, prior_spheres,
+    receiver_position,
 };
 use crate::splits::SceneRange;
 
@@ -115,6 +116,10 @@ fn canonical_indices(now: &[Sphere]) -> Vec<usize> {
 }
 
 /// The causal input of term (i, j) at frame t from the geometry at t - 1 and t only.
+///
+/// # Panics
+/// If the geometry does not hold [`SPHERES`] spheres (the heads read the prior's features;
+/// motion sequences are floor36 scenes).
 pub fn causal_features(
     before: &[Sphere],
     now: &[Sphere],
@@ -123,7 +128,7 @@ pub fn causal_features(
     horizon: usize,
 ) -> CausalInput {
     let order = canonical_indices(now);
-    let sorted: Vec<Sphere> = order.iter().map(|&k| now[k]).collect();
+    let sorted = prior_spheres(now).unwrap_or_else(|e| panic!("causal features: {e}"));
     let mut out = [0.0; CAUSAL_FEATURES];
     out[..16].copy_from_slice(&prior_features(receiver_position(receiver), emitter, &sorted));
     for (slot, &k) in order.iter().enumerate() {

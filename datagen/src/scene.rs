@@ -19,6 +19,8 @@ pub const ROWS: usize = 32;
 pub const COLS: usize = 64;
 pub const RECEIVERS: usize = ROWS * COLS;
 pub const EMITTERS: usize = 36;
+/// Spheres per floor36 scene, and the spheres the prior's 16 features describe
+/// ([`prior_spheres`] refuses any other count).
 pub const SPHERES: usize = 3;
 /// Every (receiver, emitter) pair is one term of the direct-light sum.
 pub const TERMS: usize = RECEIVERS * EMITTERS;
@@ -186,13 +188,13 @@ impl Scene {
     /// Spheres in the prior's canonical order: ascending centre x, ties broken by y, z, radius.
     /// Sorting makes the feature vector a function of the sphere *set*, so the prior never has
     /// to learn that slot order is arbitrary.
-    pub fn canonical_spheres(&self) -> Vec<Sphere> {
-        canonical_order(&self.spheres)
+    pub fn canonical_spheres(&self) -> Result<[Sphere; SPHERES], SceneError> {
+        prior_spheres(&self.spheres)
     }
 
     /// The 16 prior features of term (i, j) (PROTOCOL §2): receiver (x, y), emitter (x, y), then
     /// (cx, cy, cz, r) of each sphere in canonical order.
-    pub fn features(&self, i: usize, j: usize, canonical: &[Sphere]) -> [f64; 16] {
+    pub fn features(&self, i: usize, j: usize, canonical: &[Sphere; SPHERES]) -> [f64; 16] {
         prior_features(receiver_position(i), self.emitters[j].position, canonical)
     }
 
@@ -243,11 +245,20 @@ pub fn canonical_order(spheres: &[Sphere]) -> Vec<Sphere> {
     s
 }
 
-/// The prior's feature vector from raw geometry; `canonical` must already be sorted.
-pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere]) -> [f64; 16] {
+/// The spheres the prior's features describe, in canonical order. The array type is the
+/// contract: a geometry with another count is an error here, so no feature vector is ever
+/// built from truncated or zero-padded spheres.
+pub fn prior_spheres(spheres: &[Sphere]) -> Result<[Sphere; SPHERES], SceneError> {
+    let sorted = canonical_order(spheres);
+    <[Sphere; SPHERES]>::try_from(sorted.as_slice()).map_err(|_| SceneError::PriorSphereCount { found: spheres.len() })
+}
+
+/// The prior's feature vector from raw geometry; `canonical` must already be sorted
+/// ([`prior_spheres`]).
+pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere; SPHERES]) -> [f64; 16] {
     let mut f = [0.0; 16];
     f[..4].copy_from_slice(&[p.x, p.y, l.x, l.y]);
-    for (k, s) in canonical.iter().take(SPHERES).enumerate() {
+    for (k, s) in canonical.iter().enumerate() {
         f[4 + 4 * k..8 + 4 * k].copy_from_slice(&[s.center.x, s.center.y, s.center.z, s.radius]);
     }
     f

@@ -14,14 +14,13 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use crate::error::SceneError;
 use crate::error::{DatagenError, Result};
 use crate::oracle::{MAX_MAGNITUDE, Sphere};
-use crate::scene::{COLS, EMITTERS, Emitter, FLOOR_X, FLOOR_Y, RECEIVERS, ROWS, Rgb, Scene};
+use crate::scene::{COLS, EMITTERS, Emitter, FLOOR_X, FLOOR_Y, RECEIVERS, ROWS, Rgb, SPHERES, Scene};
 
 /// The version this code writes and reads.
 pub const SCENE_FILE_VERSION: u32 = 1;
-/// Spheres per scene the prior's 16 features take in this version.
-pub const SPHERES: usize = 3;
 /// Scene files larger than this are refused before parsing.
 pub const MAX_SCENE_FILE_BYTES: u64 = 64 << 20;
 
@@ -213,14 +212,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     let sspan = file.spheres.span();
     let entries = file.spheres.into_inner();
     if entries.len() != SPHERES {
-        return Err(err(
-            Some(sspan),
-            "spheres",
-            format!(
-                "{} spheres; this version's prior features take exactly {SPHERES} (any count: issue 14)",
-                entries.len()
-            ),
-        ));
+        return Err(err(Some(sspan), "spheres", SceneError::PriorSphereCount { found: entries.len() }.to_string()));
     }
     let mut spheres = Vec::with_capacity(entries.len());
     for (k, s) in entries.into_iter().enumerate() {

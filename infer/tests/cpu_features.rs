@@ -18,7 +18,7 @@ fn outputs_digest() -> String {
     )))
     .unwrap();
     let s = datagen::Scene::generate(100);
-    let c = s.canonical_spheres();
+    let c = s.canonical_spheres().unwrap();
     let mut x: Vec<f64> = Vec::new();
     for i in 0..datagen::scene::RECEIVERS {
         for j in 0..datagen::scene::EMITTERS {

@@ -34,17 +34,11 @@ pub const MAX_FRAMES: usize = 1_000;
 /// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
 /// cap), and 1,024 rays per receiver is far past where a 36-term sum needs sampling.
 pub const MAX_BUDGET: usize = 1 << 10;
-/// Spheres the prior's features take in this version (the neural prior reads exactly three).
-pub const PRIOR_SPHERES: usize = 3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("invalid scene: {0}")]
     Scene(#[from] datagen::error::SceneError),
-    #[error(
-        "the scene has {found} spheres; this version's prior features take exactly {PRIOR_SPHERES} (any count: issue 14)"
-    )]
-    SphereCount { found: usize },
     #[error("the certificate ledger cannot track this scene: {0}")]
     Geometry(#[from] crate::certificate::GeometryError),
     #[error("budget {0} rays per receiver is out of range (1..={MAX_BUDGET})")]
@@ -128,9 +122,7 @@ pub struct SceneRender {
 impl RenderConfig {
     fn check(&self, scene: &Scene) -> Result<(), RenderError> {
         scene.validate()?;
-        if scene.spheres.len() != PRIOR_SPHERES {
-            return Err(RenderError::SphereCount { found: scene.spheres.len() });
-        }
+        datagen::scene::prior_spheres(&scene.spheres)?;
         if !(1..=MAX_BUDGET).contains(&self.budget) {
             return Err(RenderError::Budget(self.budget));
         }
@@ -273,7 +265,10 @@ mod tests {
         ));
         let mut two = scene.clone();
         two.spheres.pop();
-        assert!(matches!(c.check(&two), Err(RenderError::SphereCount { found: 2 })));
+        assert!(matches!(
+            c.check(&two),
+            Err(RenderError::Scene(datagen::error::SceneError::PriorSphereCount { found: 2 }))
+        ));
         let mut bad = scene;
         bad.spheres[0].radius = f64::NAN;
         assert!(matches!(c.check(&bad), Err(RenderError::Scene(_))));

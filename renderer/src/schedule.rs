@@ -82,7 +82,7 @@ fn sweep(n: usize) -> Vec<usize> {
 
 /// E8/E9: cold 4 (k = 0), warm 16 (k = 0, 2, ..., 30), 500-tick gap, revisit 8, relight 8,
 /// hidden change 8 (k = 0, 2, ..., 14): 44 frames.
-pub fn e8_schedule() -> Vec<Frame> {
+pub fn unannounced_change_schedule() -> Vec<Frame> {
     build(&[
         (Phase::Cold, vec![0; 4], false),
         (Phase::Warm, sweep(16), false),
@@ -94,7 +94,7 @@ pub fn e8_schedule() -> Vec<Frame> {
 
 /// E10: as E8/E9 up to relight, then smooth 16 (k = 0, ..., 30), jump 8 (k = 0, ..., 14) and
 /// return 12 (k = 0, ..., 22): 72 frames. Every geometry change is announced.
-pub fn e10_schedule() -> Vec<Frame> {
+pub fn announced_motion_schedule() -> Vec<Frame> {
     build(&[
         (Phase::Cold, vec![0; 4], false),
         (Phase::Warm, sweep(16), false),

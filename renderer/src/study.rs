@@ -21,24 +21,27 @@ use crate::elimination::{Certified, Eliminated, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{Method, OnlineState, Support, control, proposal, residual_scale};
-use crate::schedule::{Frame, KnownMotion, Phase, e8_schedule, e10_schedule, hidden_change, relight, viewport};
+use crate::schedule::{
+    Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
+};
 
 /// Which camera schedule and scene changes a study runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Schedule {
-    /// 44 frames; relight, then an unannounced change; the prior sees the initial geometry.
-    E8,
-    /// 72 frames; relight, then announced smooth motion, a jump and a return; the prior is
-    /// re-evaluated for each frame's announced geometry.
-    E10,
+    /// The E8/E9 studies' 44 frames: relight, then an unannounced (hidden) change; the prior
+    /// sees the initial geometry.
+    UnannouncedChange,
+    /// The E10 study's 72 frames: relight, then announced smooth motion, a jump and a return;
+    /// the prior is re-evaluated for each frame's announced geometry.
+    AnnouncedMotion,
 }
 
 impl Schedule {
     pub fn frames(self) -> Vec<Frame> {
         match self {
-            Schedule::E8 => e8_schedule(),
-            Schedule::E10 => e10_schedule(),
+            Schedule::UnannouncedChange => unannounced_change_schedule(),
+            Schedule::AnnouncedMotion => announced_motion_schedule(),
         }
     }
 }
@@ -181,7 +184,8 @@ pub(crate) fn prior_rows(
     spheres: &[Sphere],
     receivers: &[usize],
 ) -> ViewPrior {
-    let canonical = datagen::scene::canonical_order(spheres);
+    // Studies run floor36 and `render` refuses other counts at its border (RenderConfig::check).
+    let canonical = datagen::scene::prior_spheres(spheres).expect("a prior-shaped scene");
     let feats: Vec<f64> = receivers
         .iter()
         .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
@@ -213,18 +217,47 @@ impl World {
             relight(scene);
         }
         match self.schedule {
-            Schedule::E8 if f.first_of_phase && f.phase == Phase::HiddenChange => hidden_change(scene),
-            Schedule::E8 => {}
-            Schedule::E10 => scene.spheres = self.motion.spheres(&self.initial.spheres, f),
+            Schedule::UnannouncedChange if f.first_of_phase && f.phase == Phase::HiddenChange => hidden_change(scene),
+            Schedule::UnannouncedChange => {}
+            Schedule::AnnouncedMotion => scene.spheres = self.motion.spheres(&self.initial.spheres, f),
         }
     }
     /// The geometry the prior is evaluated at for frame `f`: the initial one in E8 (a hidden
     /// change is hidden from it too), the announced one in E10.
     fn prior_geometry(&self, f: &Frame) -> Vec<Sphere> {
         match self.schedule {
-            Schedule::E8 => self.initial.spheres.clone(),
-            Schedule::E10 => self.motion.spheres(&self.initial.spheres, f),
+            Schedule::UnannouncedChange => self.initial.spheres.clone(),
+            Schedule::AnnouncedMotion => self.motion.spheres(&self.initial.spheres, f),
         }
+    }
+}
+
+/// One method's walk through a schedule: the scene as each frame sees it, the method's online
+/// state and the unoccluded contributions. Studies and the batch bench step it the same way.
+struct Walk<'w> {
+    world: &'w World,
+    scene: Scene,
+    state: MethodState,
+    unoccluded: Unoccluded,
+}
+
+impl<'w> Walk<'w> {
+    fn new(world: &'w World, method: Method) -> Self {
+        let scene = world.initial.clone();
+        let state = MethodState::new(&scene, method);
+        let unoccluded = Unoccluded::of(&scene);
+        Walk { world, scene, state, unoccluded }
+    }
+
+    /// Moves to frame `f` (relight, hidden change or announced motion; the screen cache is
+    /// emptied after a gap) and returns the receivers the frame's viewport shows.
+    fn enter(&mut self, f: &Frame) -> Vec<usize> {
+        self.world.apply(&mut self.scene, f);
+        self.unoccluded.refresh(&self.scene);
+        if f.after_gap {
+            self.state.screen.clear();
+        }
+        viewport(f.column)
     }
 }
 
@@ -363,27 +396,20 @@ fn run_one(
     let keep = cfg.preview == Some((scene_id, replicate));
     let sampling = cfg.sampling();
     for &m in &cfg.methods {
-        let mut scene = world.initial.clone();
-        let mut state = MethodState::new(&scene, m);
-        let mut unoccluded = Unoccluded::of(&scene);
+        let mut walk = Walk::new(&world, m);
         for f in &schedule {
-            world.apply(&mut scene, f);
-            unoccluded.refresh(&scene);
-            if f.after_gap {
-                state.screen.clear();
-            }
-            let receivers = viewport(f.column);
+            let receivers = walk.enter(f);
             let input = FrameInput {
                 sampling: &sampling,
-                scene: &scene,
+                scene: &walk.scene,
                 receivers: &receivers,
-                unoccluded: &unoccluded,
+                unoccluded: &walk.unoccluded,
                 frame: f,
                 prior: &priors[f.index],
                 p_const,
                 replicate,
             };
-            let out = render_frame(&input, m, &mut state, true);
+            let out = render_frame(&input, m, &mut walk.state, true);
             timings.push(Timing {
                 scene: scene_id,
                 replicate,
@@ -622,7 +648,7 @@ fn counterfactual_controls(
     weights: &mut [f64],
 ) {
     let (Some(cf), Some(block)) = (input.sampling.counterfactual, state.facts.receiver(i)) else { return };
-    let canonical = datagen::scene::canonical_order(&input.scene.spheres);
+    let canonical = datagen::scene::prior_spheres(&input.scene.spheres).expect("a prior-shaped scene");
     let mut terms = Vec::new();
     let mut feats = Vec::new();
     for j in (0..EMITTERS).filter(|&j| known[j].is_none()) {
@@ -720,32 +746,25 @@ impl BatchBench {
         let frames = schedule.frames();
         let world = World::new(scene_id, schedule);
         let priors = frame_priors(prior, &world, &frames);
-        let mut scene = world.initial.clone();
-        let mut state = MethodState::new(&scene, method);
-        let mut unoccluded = Unoccluded::of(&scene);
+        let mut walk = Walk::new(&world, method);
+        let sampling = cfg.sampling();
         for f in &frames[..frame] {
-            world.apply(&mut scene, f);
-            unoccluded.refresh(&scene);
-            if f.after_gap {
-                state.screen.clear();
-            }
-            let receivers = viewport(f.column);
+            let receivers = walk.enter(f);
             let input = FrameInput {
-                sampling: &cfg.sampling(),
-                scene: &scene,
+                sampling: &sampling,
+                scene: &walk.scene,
                 receivers: &receivers,
-                unoccluded: &unoccluded,
+                unoccluded: &walk.unoccluded,
                 frame: f,
                 prior: &priors[f.index],
                 p_const,
                 replicate: 0,
             };
-            render_frame(&input, method, &mut state, false);
+            render_frame(&input, method, &mut walk.state, false);
         }
         let target = frames[frame];
-        world.apply(&mut scene, &target);
-        unoccluded.refresh(&scene);
-        let receivers = viewport(target.column);
+        let receivers = walk.enter(&target);
+        let Walk { scene, state, unoccluded, .. } = walk;
         BatchBench {
             cfg,
             method,

@@ -265,7 +265,7 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
                     let p: Vec<f32> = match src {
                         ControlSource::Constant(c) => vec![*c as f32; RECEIVERS * EMITTERS],
                         ControlSource::Prior(ck) => {
-                            let canon = datagen::scene::canonical_order(&g);
+                            let canon = datagen::scene::prior_spheres(&g).expect("floor36 geometry");
                             let f: Vec<f64> = (0..RECEIVERS * EMITTERS)
                                 .flat_map(|k| {
                                     datagen::scene::prior_features(

@@ -41,7 +41,7 @@ pub fn run(a: Args) -> Result<()> {
     let p_const = ck.train_mean_visibility()?;
     let scene = Scene::generate(a.scene);
     scene.validate()?;
-    let canonical = scene.canonical_spheres();
+    let canonical = scene.canonical_spheres()?;
     let features: Vec<f64> = (0..RECEIVERS)
         .flat_map(|i| (0..EMITTERS).map(move |j| (i, j)))
         .flat_map(|(i, j)| scene.features(i, j, &canonical))

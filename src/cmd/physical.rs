@@ -48,7 +48,7 @@ fn plan(w: Which) -> Plan {
             default_budgets: "2",
             methods: if w == Which::E8 { Method::E8.to_vec() } else { Method::E9.to_vec() },
             seed: if w == Which::E8 { "aureole/e8/sampling" } else { "aureole/e9/sampling" },
-            schedule: Schedule::E8,
+            schedule: Schedule::UnannouncedChange,
             phases: Phase::E8.to_vec(),
             preview_frames: renderer::study::PREVIEW_FRAMES.to_vec(),
             comparisons: if w == Which::E8 {
@@ -75,7 +75,7 @@ fn plan(w: Which) -> Plan {
             default_budgets: "2,1,4,8",
             methods: Method::E10.to_vec(),
             seed: "aureole/e10/sampling",
-            schedule: Schedule::E10,
+            schedule: Schedule::AnnouncedMotion,
             phases: Phase::E10.to_vec(),
             preview_frames: renderer::study::E10_PREVIEW_FRAMES.to_vec(),
             comparisons: vec![
@@ -701,7 +701,7 @@ fn figures_for(
         true,
     )?;
     let ray_methods = || plan.methods.iter().zip(palette()).filter(|(m, _)| m.draws_rays());
-    if plan.schedule == Schedule::E8 {
+    if plan.schedule == Schedule::UnannouncedChange {
         // Per-frame response around the unannounced change (Figure 10).
         let first = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);
         let first = first as f64;

@@ -3,7 +3,7 @@
 
 use datagen::dataset::FEATURES;
 use datagen::oracle::Sphere;
-use datagen::scene::{SPHERES, prior_features};
+use datagen::scene::{SPHERES, prior_features, prior_spheres};
 use datagen::{RayDataset, SceneRange};
 use symmetry::transform;
 
@@ -63,19 +63,13 @@ mod symmetry {
     use super::*;
 
     pub fn transform(row: &[f64], sx: f64, sy: f64, order: Option<[usize; SPHERES]>) -> [f64; FEATURES] {
-        let mut spheres: Vec<Sphere> = (0..SPHERES)
-            .map(|k| {
-                let s = &row[4 + 4 * k..8 + 4 * k];
-                Sphere { center: glam::DVec3::new(sx * s[0], sy * s[1], s[2]), radius: s[3] }
-            })
-            .collect();
-        spheres.sort_by(|a, b| {
-            [a.center.x, a.center.y, a.center.z, a.radius]
-                .partial_cmp(&[b.center.x, b.center.y, b.center.z, b.radius])
-                .expect("finite features")
+        let reflected: [Sphere; SPHERES] = std::array::from_fn(|k| {
+            let s = &row[4 + 4 * k..8 + 4 * k];
+            Sphere { center: glam::DVec3::new(sx * s[0], sy * s[1], s[2]), radius: s[3] }
         });
+        let mut spheres = prior_spheres(&reflected).expect("a row holds SPHERES spheres");
         if let Some(o) = order {
-            spheres = o.iter().map(|&k| spheres[k]).collect();
+            spheres = o.map(|k| spheres[k]);
         }
         prior_features(
             glam::DVec3::new(sx * row[0], sy * row[1], 0.0),
