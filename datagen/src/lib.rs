@@ -39,6 +39,7 @@ pub mod scene;
 pub mod scenefile;
 pub mod simd;
 pub mod splits;
+pub mod symmetry;
 pub mod tensorfile;
 
 pub use dataset::{RayDataset, dataset_path};

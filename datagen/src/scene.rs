@@ -233,17 +233,7 @@ impl Scene {
     }
 }
 
-/// Spheres sorted into the prior's canonical order (see [`Scene::canonical_spheres`]), for
-/// geometry that is not a generated scene's own (announced motion, tests).
-pub fn canonical_order(spheres: &[Sphere]) -> Vec<Sphere> {
-    let mut s = spheres.to_vec();
-    s.sort_by(|a, b| {
-        let ka = [a.center.x, a.center.y, a.center.z, a.radius];
-        let kb = [b.center.x, b.center.y, b.center.z, b.radius];
-        ka.partial_cmp(&kb).expect("validated scenes are finite")
-    });
-    s
-}
+pub use crate::symmetry::canonical_order;
 
 /// The spheres the prior's features describe, in canonical order. The array type is the
 /// contract: a geometry with another count is an error here, so no feature vector is ever

@@ -4,6 +4,7 @@
 use datagen::dataset::FEATURES;
 use datagen::oracle::Sphere;
 use datagen::scene::{SPHERES, prior_features, prior_spheres};
+use datagen::symmetry::{REFLECTIONS, sphere_orders};
 use datagen::{RayDataset, SceneRange};
 use symmetry::transform;
 
@@ -38,17 +39,24 @@ pub struct TrainingData {
 }
 
 /// Per-feature mean and standard deviation (population) of the training split, in f64, then
-/// rounded to f32. A constant feature gets scale 1 so standardisation never divides by zero.
+/// rounded to f32 ([`standardisation_of`]).
 pub fn standardisation(train: &RayDataset) -> (Vec<f32>, Vec<f32>) {
-    let n = train.rows() as f64;
-    let mut mean = vec![0.0f64; FEATURES];
-    for row in train.features.chunks_exact(FEATURES) {
-        row.iter().zip(&mut mean).for_each(|(x, m)| *m += x);
+    standardisation_of(&train.features, FEATURES)
+}
+
+/// Per-feature mean and population standard deviation of rows of `width` features (f64, then
+/// rounded to f32), the one computation the prior and the heads standardise with. A constant
+/// feature gets scale 1 so standardisation never divides by zero.
+pub fn standardisation_of(x: &[f64], width: usize) -> (Vec<f32>, Vec<f32>) {
+    let n = (x.len() / width) as f64;
+    let mut mean = vec![0.0f64; width];
+    for row in x.chunks_exact(width) {
+        row.iter().zip(&mut mean).for_each(|(v, m)| *m += v);
     }
     mean.iter_mut().for_each(|m| *m /= n);
-    let mut var = vec![0.0f64; FEATURES];
-    for row in train.features.chunks_exact(FEATURES) {
-        for k in 0..FEATURES {
+    let mut var = vec![0.0f64; width];
+    for row in x.chunks_exact(width) {
+        for k in 0..width {
             var[k] += (row[k] - mean[k]).powi(2);
         }
     }
@@ -62,14 +70,14 @@ mod symmetry {
     //! given slot order.
     use super::*;
 
-    pub fn transform(row: &[f64], sx: f64, sy: f64, order: Option<[usize; SPHERES]>) -> [f64; FEATURES] {
+    pub fn transform(row: &[f64], sx: f64, sy: f64, order: Option<&[usize]>) -> [f64; FEATURES] {
         let reflected: [Sphere; SPHERES] = std::array::from_fn(|k| {
             let s = &row[4 + 4 * k..8 + 4 * k];
             Sphere { center: glam::DVec3::new(sx * s[0], sy * s[1], s[2]), radius: s[3] }
         });
         let mut spheres = prior_spheres(&reflected).expect("a row holds SPHERES spheres");
         if let Some(o) = order {
-            spheres = o.map(|k| spheres[k]);
+            spheres = std::array::from_fn(|slot| spheres[o[slot]]);
         }
         prior_features(
             glam::DVec3::new(sx * row[0], sy * row[1], 0.0),
@@ -79,16 +87,14 @@ mod symmetry {
     }
 }
 
-const REFLECTIONS: [(f64, f64); 4] = [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
-const ORDERS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
-
 /// Rows of `d` (optionally augmented), standardised with `mean`/`std`.
 pub fn prepare(d: &RayDataset, augment: Augment, mean: &[f32], std: &[f32], sha: String) -> PreparedSplit {
-    let variants: Vec<(f64, f64, Option<[usize; 3]>)> = match augment {
+    let orders = sphere_orders(SPHERES);
+    let variants: Vec<(f64, f64, Option<&[usize]>)> = match augment {
         Augment::None => vec![(1.0, 1.0, None)],
         Augment::Reflections => REFLECTIONS.iter().map(|&(sx, sy)| (sx, sy, None)).collect(),
         Augment::Symmetries => {
-            REFLECTIONS.iter().flat_map(|&(sx, sy)| ORDERS.iter().map(move |&o| (sx, sy, Some(o)))).collect()
+            REFLECTIONS.iter().flat_map(|&(sx, sy)| orders.iter().map(move |o| (sx, sy, Some(o.as_slice())))).collect()
         }
     };
     let mut x = Vec::with_capacity(d.rows() * variants.len() * FEATURES);

@@ -17,7 +17,10 @@ use infer::Checkpoint;
 use model::{PriorConfig, VisibilityPrior};
 
 use crate::config::Backend;
+use crate::data::standardisation_of;
 use crate::run::{EpochRecord, RunOutcome, TrainError, device, epoch_order, logits_of, scores};
+use datagen::scene::SPHERES;
+use datagen::symmetry::{REFLECTIONS, canonical_slots, sphere_orders};
 
 /// What defines a head run (all of it goes into the checkpoint's metadata).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -60,9 +63,6 @@ pub struct HeadData<'a> {
     pub y_val: &'a [f32],
 }
 
-const REFLECTIONS: [(f64, f64); 4] = [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)];
-const ORDERS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]];
-
 /// The 24 exact symmetry variants of head rows (as [`crate::Augment::Symmetries`] for the
 /// prior): x and/or y reflections of the floor plane, then every order of the sphere slots.
 ///
@@ -76,8 +76,9 @@ const ORDERS: [[usize; 3]; 6] = [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2,
 pub fn augment_rows(x: &[f64], width: usize, blocks: &[usize]) -> Vec<f64> {
     let rows = x.len() / width;
     let mut out = Vec::with_capacity(x.len() * 24);
+    let orders = sphere_orders(SPHERES);
     for &(sx, sy) in &REFLECTIONS {
-        for order in &ORDERS {
+        for order in &orders {
             for r in x.chunks_exact(width) {
                 let mut v = r.to_vec();
                 for c in [0, 2] {
@@ -87,16 +88,13 @@ pub fn augment_rows(x: &[f64], width: usize, blocks: &[usize]) -> Vec<f64> {
                     v[c] *= sy;
                 }
                 for &b in blocks {
-                    for k in 0..3 {
+                    for k in 0..SPHERES {
                         v[b + 4 * k] *= sx;
                         v[b + 4 * k + 1] *= sy;
                     }
                 }
                 // Canonical order of the reflected spheres (prior block), then the given order.
-                let mut slots = [0usize, 1, 2];
-                slots.sort_by(|&a, &b| {
-                    v[4 + 4 * a..8 + 4 * a].partial_cmp(&v[4 + 4 * b..8 + 4 * b]).expect("finite features")
-                });
+                let slots = canonical_slots(&v[4..4 + 4 * SPHERES]);
                 let perm: Vec<usize> = order.iter().map(|&k| slots[k]).collect();
                 let src = v.clone();
                 for &b in blocks {
@@ -112,22 +110,13 @@ pub fn augment_rows(x: &[f64], width: usize, blocks: &[usize]) -> Vec<f64> {
     out
 }
 
-/// Per-feature mean and population std of the training rows (f64, then f32); constant
-/// features get scale 1.
-fn standardisation(x: &[f64], width: usize) -> (Vec<f32>, Vec<f32>) {
-    let n = (x.len() / width) as f64;
-    let mut mean = vec![0.0f64; width];
-    x.chunks_exact(width).for_each(|r| r.iter().zip(&mut mean).for_each(|(v, m)| *m += v));
-    mean.iter_mut().for_each(|m| *m /= n);
-    let mut var = vec![0.0f64; width];
-    x.chunks_exact(width).for_each(|r| (0..width).for_each(|k| var[k] += (r[k] - mean[k]).powi(2)));
-    let std = var.iter().map(|v| (v / n).sqrt()).map(|s| if s > 0.0 { s as f32 } else { 1.0 }).collect();
-    (mean.iter().map(|&m| m as f32).collect(), std)
-}
-
+/// Rows standardised with the training statistics (`infer`'s formula, the one inference uses).
 fn standardise(x: &[f64], mean: &[f32], std: &[f32]) -> Vec<f32> {
-    let w = mean.len();
-    x.chunks_exact(w).flat_map(|r| (0..w).map(move |k| (r[k] as f32 - mean[k]) / std[k])).collect()
+    let mut out = vec![0.0f32; x.len()];
+    for (r, o) in x.chunks_exact(mean.len()).zip(out.chunks_exact_mut(mean.len())) {
+        infer::standardize_into(r, mean, std, o);
+    }
+    out
 }
 
 /// Train a head and keep the epoch with the lowest validation BCE (first on ties).
@@ -153,7 +142,7 @@ pub fn fit_head(spec: &HeadSpec, data: &HeadData<'_>) -> Result<RunOutcome, Trai
     }
     let base = device(spec.backend)?;
     let ad = base.clone().autodiff();
-    let (mean, std) = standardisation(data.x_train, width);
+    let (mean, std) = standardisation_of(data.x_train, width);
     let (xt, xv) = (standardise(data.x_train, &mean, &std), standardise(data.x_val, &mean, &std));
     let cfg = PriorConfig { inputs: width, hidden: spec.hidden.clone() };
     let mut model = VisibilityPrior::from_dense(&cfg.init_dense(spec.seed), &ad);
