@@ -60,6 +60,68 @@ fn a_good_checkpoint_round_trips() {
     assert_eq!(ck.metadata()["architecture"], "16-4-1");
 }
 
+/// Records cite a checkpoint by `content_sha256()`: the checksum its file carries, the same for
+/// the shipped file, and different for different weights.
+#[test]
+fn the_content_hash_records_cite_is_the_files_checksum() {
+    for file in ["prior.safetensors", "prior-paper.safetensors"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("checkpoints").join(file);
+        let bytes = std::fs::read(&path).unwrap();
+        let (_, meta) = parse_verified(&path, &bytes).unwrap();
+        let ck = Checkpoint::load(&path).unwrap();
+        assert_eq!(ck.content_sha256(), meta["content_sha256"], "{file}");
+        assert_eq!(ck.content_sha256().len(), 64);
+    }
+    let a = good();
+    let (_, meta) = parse_verified(Path::new("mem"), &a.to_bytes()).unwrap();
+    assert_eq!(a.content_sha256(), meta["content_sha256"]);
+    let mut layers = a.layers().to_vec();
+    layers[0].weight[0] += 1.0;
+    let b = Checkpoint::new(layers, a.input_mean().to_vec(), a.input_std().to_vec(), a.metadata().clone()).unwrap();
+    assert_ne!(a.content_sha256(), b.content_sha256());
+}
+
+/// Every shipped study record names the checkpoint it was made with: a training run's
+/// `run.json` its own checkpoint, a physical study's `summary.json` the shipped prior it ran.
+#[test]
+fn shipped_records_name_their_checkpoint() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let json = |p: &Path| -> serde_json::Value { serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap() };
+    let priors: Vec<Checkpoint> = ["prior.safetensors", "prior-paper.safetensors"]
+        .iter()
+        .map(|f| Checkpoint::load(&root.join("checkpoints").join(f)).unwrap())
+        .collect();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(root.join("studies")).unwrap() {
+        let dir = entry.unwrap().path();
+        let summary = dir.join("summary.json");
+        if summary.exists() && json(&summary).get("checkpoint_sha256").is_some() {
+            let v = json(&summary);
+            // `-paper-prior` studies run with `--checkpoint checkpoints/prior-paper.safetensors`
+            // (RESULTS.md); both priors share the training split, so p_const cannot tell them apart.
+            let paper = dir.file_name().unwrap().to_string_lossy().ends_with("-paper-prior");
+            let made_with = &priors[paper as usize];
+            assert_eq!(v["p_const"].as_f64(), Some(made_with.train_mean_visibility().unwrap()));
+            assert_eq!(v["checkpoint_sha256"], made_with.content_sha256().as_str(), "{}", summary.display());
+            checked += 1;
+        }
+    }
+    for entry in std::fs::read_dir(root.join("studies/e7")).unwrap() {
+        let dir = entry.unwrap().path();
+        if dir.join("run.json").exists() {
+            let ck = Checkpoint::load(&dir.join("checkpoint.safetensors")).unwrap();
+            assert_eq!(
+                json(&dir.join("run.json"))["checkpoint_sha256"],
+                ck.content_sha256().as_str(),
+                "{}",
+                dir.display()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 14, "{checked} records checked");
+}
+
 #[test]
 fn truncated_and_edited_files_are_refused() {
     let b = good().to_bytes();

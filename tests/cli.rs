@@ -185,6 +185,12 @@ fn study_e8_writes_records_summary_table_and_figures() {
     assert_eq!(records.lines().count(), 1 + 2 * 44 * 7, "one row per scene, replicate, frame and method");
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert!(summary["expected_mse"]["world_cv"]["revisit"].as_f64().unwrap() > 0.0);
+    let embedded = infer::Checkpoint::from_bytes(
+        Path::new("embedded"),
+        &std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/checkpoints/prior.safetensors")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["checkpoint_sha256"], embedded.content_sha256().as_str(), "the record names its prior");
     assert_refused(
         &aureole(&["study", "e8", "--out", out.to_str().unwrap(), "--scenes", "100-101", "--replicates", "1"]),
         "already holds",

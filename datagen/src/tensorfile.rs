@@ -80,14 +80,8 @@ pub fn encode(tensors: &[Tensor<'_>], metadata: &BTreeMap<String, String>) -> Ve
     // Largest element first keeps every tensor aligned to its element size (header is 8-aligned).
     order.sort_by(|a, b| b.data.dtype().bitsize().cmp(&a.data.dtype().bitsize()).then(a.name.cmp(b.name)));
 
-    let mut by_name: Vec<&Tensor> = tensors.iter().collect();
-    by_name.sort_by_key(|t| t.name);
-    let mut h = Sha256::new();
-    for t in by_name {
-        hash_tensor(&mut h, t.name, t.data.dtype(), &t.shape, &t.data.bytes());
-    }
     let mut meta = metadata.clone();
-    meta.insert("content_sha256".into(), hex(&h.finalize()));
+    meta.insert("content_sha256".into(), content_sha256(tensors));
 
     let mut header = serde_json::Map::new();
     header.insert("__metadata__".into(), serde_json::to_value(&meta).expect("strings serialise"));
@@ -111,6 +105,18 @@ pub fn encode(tensors: &[Tensor<'_>], metadata: &BTreeMap<String, String>) -> Ve
     out.extend_from_slice(&head);
     out.extend_from_slice(&body);
     out
+}
+
+/// The `content_sha256` that [`encode`] records for these tensors: the identity of a file's
+/// content, independent of its metadata and layout.
+pub fn content_sha256(tensors: &[Tensor<'_>]) -> String {
+    let mut by_name: Vec<&Tensor> = tensors.iter().collect();
+    by_name.sort_by_key(|t| t.name);
+    let mut h = Sha256::new();
+    for t in by_name {
+        hash_tensor(&mut h, t.name, t.data.dtype(), &t.shape, &t.data.bytes());
+    }
+    hex(&h.finalize())
 }
 
 /// Recompute `content_sha256` of a parsed file.

@@ -344,6 +344,16 @@ impl Checkpoint {
 
     /// Deterministic safetensors bytes (same checkpoint, same bytes).
     pub fn to_bytes(&self) -> Vec<u8> {
+        self.with_tensors(|t| tensorfile::encode(t, &self.metadata))
+    }
+
+    /// The SHA-256 of the weights and standardisation (the file's `content_sha256`): what
+    /// records cite to say which checkpoint produced them.
+    pub fn content_sha256(&self) -> String {
+        self.with_tensors(tensorfile::content_sha256)
+    }
+
+    fn with_tensors<T>(&self, f: impl FnOnce(&[Tensor<'_>]) -> T) -> T {
         let names: Vec<(String, String)> =
             (0..self.layers.len()).map(|k| (format!("net.{}.weight", 2 * k), format!("net.{}.bias", 2 * k))).collect();
         let mut tensors = Vec::new();
@@ -354,7 +364,7 @@ impl Checkpoint {
         let n = self.inputs();
         tensors.push(Tensor { name: "input.mean", shape: vec![n], data: Values::F32(&self.input_mean) });
         tensors.push(Tensor { name: "input.std", shape: vec![n], data: Values::F32(&self.input_std) });
-        tensorfile::encode(&tensors, &self.metadata)
+        f(&tensors)
     }
 
     /// Write atomically; an existing file is replaced only with `overwrite`.

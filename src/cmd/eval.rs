@@ -66,7 +66,7 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     if let Some(j) = a.json {
-        let v = serde_json::json!({"split": split.name(), "scene_ids": range.to_string(), "prior": prior, "constant": constant, "constant_p": p_const, "checkpoint_sha256": m.get("content_sha256")});
+        let v = serde_json::json!({"split": split.name(), "scene_ids": range.to_string(), "prior": prior, "constant": constant, "constant_p": p_const, "checkpoint_sha256": ck.content_sha256()});
         datagen::tensorfile::write_atomic(&j, serde_json::to_string_pretty(&v)?.as_bytes(), a.force)?;
     }
     Ok(())

@@ -115,7 +115,7 @@ pub struct RunMeta {
     pub budgets: Vec<usize>,
     pub architecture: String,
     pub selected_epoch: String,
-    pub checkpoint_sha256: Option<String>,
+    pub checkpoint_sha256: String,
     pub p_const: f64,
 }
 
@@ -172,7 +172,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         budgets: budgets.clone(),
         architecture: ck.metadata()["architecture"].clone(),
         selected_epoch: ck.metadata().get("selected_epoch").map_or("?", |s| s).to_string(),
-        checkpoint_sha256: ck.metadata().get("content_sha256").cloned(),
+        checkpoint_sha256: ck.content_sha256(),
         p_const: ck.train_mean_visibility()?,
     };
     let Some(shard) = a.shard else {

@@ -198,7 +198,7 @@ pub fn run_into(
         "validation": {"bce": outcome.curve[outcome.selected_epoch - 1].val_bce, "brier": outcome.curve[outcome.selected_epoch - 1].val_brier},
         "test": test,
         "test_constant": test_constant,
-        "checkpoint_sha256": ck.metadata().get("content_sha256"),
+        "checkpoint_sha256": ck.content_sha256(),
     });
     datagen::tensorfile::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&summary)?.as_bytes(), true)?;
     ck.save(&ck_path, true)?;
