@@ -489,6 +489,23 @@ struct ParetoRow {
     smooth_median_batch_us: f64,
 }
 
+/// One method's row of E10's known-motion table (`summary.json` key `known_motion`), budget
+/// [`MAIN_BUDGET`]; per-receiver figures are means over the phase's frames.
+#[derive(serde::Serialize)]
+struct KnownMotionRow {
+    smooth_mse: f64,
+    smooth_queries_per_receiver: f64,
+    jump_mse: f64,
+    return_mse: f64,
+    return_queries_per_receiver: f64,
+    served_exact_per_receiver_last_smooth: f64,
+    served_exact_per_receiver_return: f64,
+    median_smooth_batch_us: f64,
+    false_accepts: u64,
+    false_accepts_engine: u64,
+    served_exact_terms: u64,
+}
+
 /// E10's §29.7 table (smooth MSE, queries, jump and return MSE, median smooth batch, false
 /// accepts) and the matched-time Pareto fronts over budgets.
 fn known_motion_tables(
@@ -526,30 +543,32 @@ fn known_motion_tables(
         let fa: u64 = main.iter().map(|r| r.false_accepts).sum();
         let fe: u64 = main.iter().map(|r| r.false_accepts_engine).sum();
         let total_served: u64 = main.iter().map(|r| r.certified_terms).sum();
-        let row = serde_json::json!({
-            "smooth_mse": phase_mean(m, Phase::Smooth, MAIN_BUDGET, &|r| r.expected_mse),
-            "smooth_queries_per_receiver": phase_mean(m, Phase::Smooth, MAIN_BUDGET, &qpr),
-            "jump_mse": phase_mean(m, Phase::Jump, MAIN_BUDGET, &|r| r.expected_mse),
-            "return_mse": phase_mean(m, Phase::Return, MAIN_BUDGET, &|r| r.expected_mse),
-            "return_queries_per_receiver": phase_mean(m, Phase::Return, MAIN_BUDGET, &qpr),
-            "served_exact_per_receiver_last_smooth": served_at(m, last_smooth),
-            "served_exact_per_receiver_return": phase_mean(m, Phase::Return, MAIN_BUDGET, &served),
-            "median_smooth_batch_us": batch(m, Phase::Smooth, MAIN_BUDGET),
-            "false_accepts": fa, "false_accepts_engine": fe, "served_exact_terms": total_served,
-        });
+        let row = KnownMotionRow {
+            smooth_mse: phase_mean(m, Phase::Smooth, MAIN_BUDGET, &|r| r.expected_mse),
+            smooth_queries_per_receiver: phase_mean(m, Phase::Smooth, MAIN_BUDGET, &qpr),
+            jump_mse: phase_mean(m, Phase::Jump, MAIN_BUDGET, &|r| r.expected_mse),
+            return_mse: phase_mean(m, Phase::Return, MAIN_BUDGET, &|r| r.expected_mse),
+            return_queries_per_receiver: phase_mean(m, Phase::Return, MAIN_BUDGET, &qpr),
+            served_exact_per_receiver_last_smooth: served_at(m, last_smooth),
+            served_exact_per_receiver_return: phase_mean(m, Phase::Return, MAIN_BUDGET, &served),
+            median_smooth_batch_us: batch(m, Phase::Smooth, MAIN_BUDGET),
+            false_accepts: fa,
+            false_accepts_engine: fe,
+            served_exact_terms: total_served,
+        };
         md += &format!(
             "| {} | {:.7} | {:.3} | {:.7} | {:.7} | {:.3} | {:.2} / {:.2} | {:.0} us | {fa} / {fe} | {total_served} |\n",
             m.name(),
-            row["smooth_mse"].as_f64().unwrap_or(f64::NAN),
-            row["smooth_queries_per_receiver"].as_f64().unwrap_or(f64::NAN),
-            row["jump_mse"].as_f64().unwrap_or(f64::NAN),
-            row["return_mse"].as_f64().unwrap_or(f64::NAN),
-            row["return_queries_per_receiver"].as_f64().unwrap_or(f64::NAN),
-            row["served_exact_per_receiver_last_smooth"].as_f64().unwrap_or(f64::NAN),
-            row["served_exact_per_receiver_return"].as_f64().unwrap_or(f64::NAN),
-            row["median_smooth_batch_us"].as_f64().unwrap_or(f64::NAN),
+            row.smooth_mse,
+            row.smooth_queries_per_receiver,
+            row.jump_mse,
+            row.return_mse,
+            row.return_queries_per_receiver,
+            row.served_exact_per_receiver_last_smooth,
+            row.served_exact_per_receiver_return,
+            row.median_smooth_batch_us,
         );
-        rows.insert(m.name().into(), row);
+        rows.insert(m.name().into(), serde_json::to_value(&row)?);
     }
     summary["known_motion"] = rows.into();
 
