@@ -1,7 +1,7 @@
 //! Scoring probabilistic visibility predictions against exact 0/1 labels.
 
 /// BCE, Brier, accuracy and reliability of predictions `p` for labels `y`.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Scores {
     pub rows: usize,
     /// Binary cross-entropy in nats, with `p` clamped to `[1e-7, 1 - 1e-7]`.

@@ -286,25 +286,18 @@ fn e7(a: E7Args) -> Result<()> {
 }
 
 fn read_curve(dir: &Path) -> Result<Vec<(f64, f64, bool)>> {
-    let mut r = csv::Reader::from_path(dir.join("curve.csv"))?;
-    let mut out = Vec::new();
-    for rec in r.records() {
-        let rec = rec?;
-        out.push((rec[0].parse()?, rec[2].parse()?, &rec[5] == "1"));
-    }
-    Ok(out)
+    Ok(super::train::read_curve(dir)?.iter().map(|r| (r.epoch as f64, r.val_bce, r.selected == 1)).collect())
 }
 
 fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDataset) -> Result<Row> {
-    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("run.json"))?)?;
+    let run = super::train::RunReport::read(dir)?;
     let ck = super::checkpoint(Some(&dir.join("checkpoint.safetensors")))?;
     let recipe = match cfg.augment {
         Augment::None => "paper (no augmentation)",
         Augment::Reflections => "reflections",
         Augment::Symmetries => "symmetries (reflections x slot orders)",
     };
-    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-    let (tb, cb) = (f(&run["test"]["brier"]), f(&run["test_constant"]["brier"]));
+    let (tb, cb) = (run.test.brier, run.test_constant.brier);
     Ok(Row {
         run: name.into(),
         recipe: recipe.into(),
@@ -312,15 +305,15 @@ fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDatas
         train_ids: cfg.train_ids.to_string(),
         hidden: cfg.hidden.iter().map(|h| h.to_string()).collect::<Vec<_>>().join("-"),
         parameters: ck.parameters(),
-        selected_epoch: run["selected_epoch"].as_u64().unwrap_or(0) as usize,
+        selected_epoch: run.selected_epoch,
         epochs: cfg.epochs,
-        val_bce: f(&run["validation"]["bce"]),
-        test_bce: f(&run["test"]["bce"]),
+        val_bce: run.validation.bce,
+        test_bce: run.test.bce,
         test_brier: tb,
-        constant_test_bce: f(&run["test_constant"]["bce"]),
+        constant_test_bce: run.test_constant.bce,
         constant_test_brier: cb,
         brier_reduction_vs_constant: 1.0 - tb / cb,
-        train_seconds: f(&run["train_seconds"]),
+        train_seconds: run.train_seconds,
         infer_evals_per_second: throughput(&ck, &test.features),
     })
 }

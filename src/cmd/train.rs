@@ -129,6 +129,64 @@ pub fn config_from(a: &Args) -> Result<TrainConfig> {
 }
 
 /// Everything one training run leaves on disk, and its summary.
+/// `run.json`: what a finished run reports, written by `aureole train` and read back by the E7
+/// study. Keys are written sorted (through `serde_json::Value`), as every `run.json` so far.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct RunReport {
+    pub config: TrainConfig,
+    pub command: String,
+    pub architecture: String,
+    pub parameters: usize,
+    pub selected_epoch: usize,
+    pub epochs: usize,
+    pub train_seconds: f64,
+    pub epochs_run_in_last_process: usize,
+    pub train_rows: usize,
+    pub train_mean_visibility: f64,
+    /// Scores of the selected epoch on the validation split.
+    pub validation: ValidationScores,
+    pub test: infer::metrics::Scores,
+    pub test_constant: infer::metrics::Scores,
+    /// `Checkpoint::content_sha256` of the run's checkpoint.
+    pub checkpoint_sha256: String,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct ValidationScores {
+    pub bce: f64,
+    pub brier: f64,
+}
+
+impl RunReport {
+    /// Read a run directory's `run.json`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("run.json");
+        let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_slice(&bytes).with_context(|| format!("{} is not a run report", path.display()))
+    }
+}
+
+/// One row of `curve.csv`. Every column is parsed, so a damaged file is refused, though E7's
+/// figure reads only the epoch, the validation BCE and the selection mark.
+#[derive(serde::Deserialize)]
+#[allow(dead_code)]
+pub struct CurveRow {
+    pub epoch: usize,
+    pub train_bce: f64,
+    pub val_bce: f64,
+    pub val_brier: f64,
+    pub seconds: f64,
+    /// 1 on the epoch validation chose.
+    pub selected: u8,
+}
+
+/// Read a run directory's `curve.csv` by its column names.
+pub fn read_curve(dir: &Path) -> Result<Vec<CurveRow>> {
+    let path = dir.join("curve.csv");
+    let mut r = csv::Reader::from_path(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    r.deserialize().map(|row| row.with_context(|| format!("{}: a bad row", path.display()))).collect()
+}
+
 pub struct Finished {
     pub outcome: train::RunOutcome,
     pub test: infer::metrics::Scores,
@@ -184,23 +242,25 @@ pub fn run_into(
     // The checkpoint is written last: it is the commit marker of a finished run. An
     // interruption before it leaves the resume state, and the next run finishes from there.
     write_curve(out, &outcome)?;
-    let summary = serde_json::json!({
-        "config": c,
-        "command": c.command(),
-        "architecture": ck.metadata()["architecture"],
-        "parameters": ck.parameters(),
-        "selected_epoch": outcome.selected_epoch,
-        "epochs": c.epochs,
-        "train_seconds": outcome.train_seconds,
-        "epochs_run_in_last_process": outcome.epochs_run_here,
-        "train_rows": data.train.rows(),
-        "train_mean_visibility": data.train_mean_visibility,
-        "validation": {"bce": outcome.curve[outcome.selected_epoch - 1].val_bce, "brier": outcome.curve[outcome.selected_epoch - 1].val_brier},
-        "test": test,
-        "test_constant": test_constant,
-        "checkpoint_sha256": ck.content_sha256(),
-    });
-    datagen::tensorfile::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&summary)?.as_bytes(), true)?;
+    let selected = &outcome.curve[outcome.selected_epoch - 1];
+    let report = RunReport {
+        config: c.clone(),
+        command: c.command(),
+        architecture: ck.metadata()["architecture"].clone(),
+        parameters: ck.parameters(),
+        selected_epoch: outcome.selected_epoch,
+        epochs: c.epochs,
+        train_seconds: outcome.train_seconds,
+        epochs_run_in_last_process: outcome.epochs_run_here,
+        train_rows: data.train.rows(),
+        train_mean_visibility: data.train_mean_visibility,
+        validation: ValidationScores { bce: selected.val_bce, brier: selected.val_brier },
+        test: test.clone(),
+        test_constant: test_constant.clone(),
+        checkpoint_sha256: ck.content_sha256(),
+    };
+    let sorted = serde_json::to_value(&report)?;
+    datagen::tensorfile::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&sorted)?.as_bytes(), true)?;
     ck.save(&ck_path, true)?;
     std::fs::remove_dir_all(&state).ok();
     Ok(Some(Finished { outcome, test, test_constant }))
