@@ -414,6 +414,27 @@ fn study_shards_merge_to_the_single_run_records() {
     run(&["--shard", "0/2", "--out", &p("other")]);
     assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("other"), &p("s1"), &p("s2")]), "one split");
     assert_refused(&aureole(&["study", "merge", "--out", &p("m2"), &p("single")]), "not a shard directory");
+    // A shard made with other weights is another run, even with the same architecture,
+    // selected epoch and constant predictor: shard.json names the checkpoint's content hash.
+    let shipped =
+        infer::Checkpoint::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/checkpoints/prior.safetensors")))
+            .unwrap();
+    let mut layers = shipped.layers().to_vec();
+    layers[0].weight[0] += 1e-3;
+    infer::Checkpoint::new(
+        layers,
+        shipped.input_mean().to_vec(),
+        shipped.input_std().to_vec(),
+        shipped.metadata().clone(),
+    )
+    .unwrap()
+    .save(Path::new(&p("other.safetensors")), false)
+    .unwrap();
+    run(&["--shard", "1/3", "--checkpoint", &p("other.safetensors"), "--out", &p("other1")]);
+    assert_refused(
+        &aureole(&["study", "merge", "--out", &p("m2"), &p("s0"), &p("other1"), &p("s2")]),
+        "is a shard of another run",
+    );
 }
 
 /// Issue 14 (first part): a scene exported to a file renders the same image as the generated

@@ -15,11 +15,19 @@ use super::study::PhysicalArgs;
 use super::write_csv;
 use crate::figures::{self, Series};
 
-#[derive(Clone, Copy, PartialEq)]
+/// The physical studies (paper §29.5-29.7); the serde name is the study's name in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Which {
     E8,
     E9,
     E10,
+}
+
+impl std::fmt::Display for Which {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(plan(*self).name)
+    }
 }
 
 /// What each study runs and reports.
@@ -109,7 +117,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// (a shard writes it to `shard.json`; `aureole study merge` checks the shards agree on it).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunMeta {
-    pub study: String,
+    pub study: Which,
     pub scenes: SceneRange,
     pub replicates: u32,
     pub budgets: Vec<usize>,
@@ -166,7 +174,7 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     }
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
     let meta = RunMeta {
-        study: name.to_string(),
+        study: w,
         scenes,
         replicates: a.replicates,
         budgets: budgets.clone(),
@@ -302,12 +310,7 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<(
     if let Some(missing) = seen.iter().position(|s| !s) {
         bail!("shard {missing}/{count} is missing: every shard of the split is needed");
     }
-    let w = match meta.study.as_str() {
-        "e8" => Which::E8,
-        "e9" => Which::E9,
-        "e10" => Which::E10,
-        other => bail!("{other} is not a physical study"),
-    };
+    let w = meta.study;
     let plan = plan(w);
     if out.join("records.csv").exists() && !force {
         bail!("{} already holds {} results (pass --force to replace them)", out.display(), meta.study);
