@@ -199,6 +199,15 @@ impl Method {
     pub fn guarded(self) -> bool {
         self == Method::GuardedActive
     }
+    /// An unresolved term with an expired fact takes its control from the counterfactual head,
+    /// so the method's fact store keeps each fact's margin and geometry.
+    pub fn counterfactual_control(self) -> bool {
+        self == Method::CertificateEliminationCf
+    }
+    /// A negative control, wrong by design: reported, but never on a matched-time front.
+    pub fn negative_control(self) -> bool {
+        self == Method::UnsafeElimination
+    }
 }
 
 /// What a method may read when it freezes a receiver's control and proposal.

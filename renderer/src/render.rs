@@ -47,8 +47,8 @@ pub enum RenderError {
     Frames(usize),
     #[error("no method chosen")]
     NoMethod,
-    #[error("{} needs the counterfactual head, and none was given", Method::CertificateEliminationCf.name())]
-    NoCounterfactualHead,
+    #[error("{0} needs the counterfactual head, and none was given")]
+    NoCounterfactualHead(&'static str),
 }
 
 /// What to render.
@@ -132,8 +132,10 @@ impl RenderConfig {
         if self.methods.is_empty() {
             return Err(RenderError::NoMethod);
         }
-        if self.methods.contains(&Method::CertificateEliminationCf) && self.counterfactual.is_none() {
-            return Err(RenderError::NoCounterfactualHead);
+        if let Some(m) = self.methods.iter().find(|m| m.counterfactual_control())
+            && self.counterfactual.is_none()
+        {
+            return Err(RenderError::NoCounterfactualHead(m.name()));
         }
         Ok(())
     }
@@ -261,7 +263,7 @@ mod tests {
         assert!(matches!(cfg(vec![]).check(&scene), Err(RenderError::NoMethod)));
         assert!(matches!(
             cfg(vec![Method::CertificateEliminationCf]).check(&scene),
-            Err(RenderError::NoCounterfactualHead)
+            Err(RenderError::NoCounterfactualHead("certificate_elimination_cf"))
         ));
         let mut two = scene.clone();
         two.spheres.pop();

@@ -303,7 +303,7 @@ impl MethodState {
                     Some(Support::Certificates(rule)) => Some(rule),
                     _ => None,
                 };
-                if m == Method::CertificateEliminationCf { FactStore::with_margins(rule) } else { FactStore::new(rule) }
+                if m.counterfactual_control() { FactStore::with_margins(rule) } else { FactStore::new(rule) }
             },
             ledger: Ledger::new(&scene.spheres)?.with_guard(crate::certificate::FLOOR36_GUARD),
         })
@@ -589,7 +589,7 @@ fn certified_frame(
         // Certified terms leave the sampling problem: their weight is never read.
         let mut weights: Vec<f64> =
             (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
-        if m == Method::CertificateEliminationCf {
+        if m.counterfactual_control() {
             counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
         }
         let c = Certified { b, known, vhat, weights };

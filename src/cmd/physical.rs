@@ -619,7 +619,7 @@ fn known_motion_tables(
             .methods
             .iter()
             .zip(palette())
-            .filter(|(m, _)| **m != Method::UnsafeElimination)
+            .filter(|(m, _)| !m.negative_control())
             .map(|(&m, color)| Series {
                 name: m.name(),
                 points: pareto

@@ -187,7 +187,8 @@ pub fn run(a: Args) -> Result<()> {
     let prior = super::checkpoint(a.checkpoint.as_deref())?;
     let p_const = prior.train_mean_visibility()?;
     let counterfactual = methods
-        .contains(&Method::CertificateEliminationCf)
+        .iter()
+        .any(|m| m.counterfactual_control())
         .then(crate::embedded::counterfactual)
         .transpose()?
         .map(Arc::new);
