@@ -75,8 +75,9 @@ pub struct HeadData<'a> {
 /// symmetric. Returns the variants, variant-major (the identity first).
 pub fn augment_rows(x: &[f64], width: usize, blocks: &[usize]) -> Vec<f64> {
     let rows = x.len() / width;
-    let mut out = Vec::with_capacity(x.len() * 24);
     let orders = sphere_orders(SPHERES);
+    let variants = REFLECTIONS.len() * orders.len();
+    let mut out = Vec::with_capacity(x.len() * variants);
     for &(sx, sy) in &REFLECTIONS {
         for order in &orders {
             for r in x.chunks_exact(width) {
@@ -106,7 +107,7 @@ pub fn augment_rows(x: &[f64], width: usize, blocks: &[usize]) -> Vec<f64> {
             }
         }
     }
-    debug_assert_eq!(out.len(), rows * width * 24);
+    debug_assert_eq!(out.len(), rows * width * variants);
     out
 }
 
