@@ -156,8 +156,8 @@ fn global_margin(ledger: &Ledger, f: &Fact) -> f64 {
     f.expiry - ledger.global_at(f.geometry)
 }
 
-/// One adversarial trial.
-fn trial(rng: &mut SceneRng, t: &mut Tally) {
+/// One adversarial trial with `lo..lo + count` spheres near the segment.
+fn trial(rng: &mut SceneRng, t: &mut Tally, (lo, count): (usize, u64)) {
     t.trials += 1;
     let ordinary = rng.uniform() < 0.2;
     let size = if ordinary { 1.0 } else { 10f64.powf(rng.range(-6.0, 6.0)) };
@@ -166,7 +166,7 @@ fn trial(rng: &mut SceneRng, t: &mut Tally) {
     let p = offset + cube(rng) * size;
     let l = p + rng.unit_vector() * size * rng.range(0.2, 2.0);
     let dir = (l - p).normalize();
-    let n = 1 + rng.below(4) as usize;
+    let n = lo + rng.below(count) as usize;
     let spheres: Vec<Sphere> = (0..n)
         .map(|_| {
             // A sphere at clearance ±10^[-13, -2] size from a point of the segment's interior.
@@ -202,6 +202,17 @@ fn trial(rng: &mut SceneRng, t: &mut Tally) {
     let radius_share = if rng.uniform() < 0.3 { rng.range(0.0, 1.0) } else { 0.0 };
     let budget = margin * used * (1.0 - eta_share) / steps as f64;
     let mut now = spheres.clone();
+    // With many spheres, sometimes one sphere alone moves past its own clearance toward the
+    // segment (or away from it): the fact must fall, tracked sphere or not.
+    if count > 4 && rng.uniform() < 0.5 {
+        let k = rng.below(n as u64) as usize;
+        let s = &mut now[k];
+        let q = p + (l - p) * ((s.center - p).dot(l - p) / (l - p).length_squared()).clamp(0.0, 1.0);
+        let away = (s.center - q).normalize_or(rng.unit_vector());
+        let gap = (s.center - q).length() - s.radius;
+        s.center -= away * gap * rng.range(1.0, 3.0);
+        ledger.advance(&now).expect("adversarial motion stays in the domain");
+    }
     for _ in 0..steps {
         for s in &mut now {
             // Toward the unsafe side: a clear segment sees the sphere approach and grow, a
@@ -239,7 +250,13 @@ fn trial(rng: &mut SceneRng, t: &mut Tally) {
     }
 }
 
-fn run(trials: u64, tag: &str) -> Tally {
+/// 1-4 spheres per segment (the issue-12 suite; its figures are in docs/RELIABILITY.md).
+const FEW: (usize, u64) = (1, 4);
+/// 5-16 spheres per segment, all within 1e-2 sizes of it: more than a fact tracks by name
+/// (`TRACKED`), so the rest margin carries part of every clear fact.
+const MANY: (usize, u64) = (5, 12);
+
+fn run(trials: u64, tag: &str, spheres: (usize, u64)) -> Tally {
     const CHUNK: u64 = 10_000;
     let chunks = trials.div_ceil(CHUNK);
     (0..chunks)
@@ -248,7 +265,7 @@ fn run(trials: u64, tag: &str) -> Tally {
             let mut rng = SceneRng::new(&format!("tests/adversarial/{tag}/{c}"), Stream::Motion);
             let mut t = Tally::default();
             for _ in 0..CHUNK.min(trials - c * CHUNK) {
-                trial(&mut rng, &mut t);
+                trial(&mut rng, &mut t, spheres);
             }
             t
         })
@@ -282,7 +299,7 @@ fn report(t: &Tally) {
 /// The normal run: what fits the CI budget (see docs/RELIABILITY.md for the long run).
 #[test]
 fn certificates_never_accept_a_false_fact_on_adversarial_geometry() {
-    let t = run(1_000_000, "normal");
+    let t = run(1_000_000, "normal", FEW);
     report(&t);
     assert_eq!(t.false_accepts, [0; 3], "false accepts against exact arithmetic");
     assert_eq!(t.label_disagreements, 0, "the oracle's labels are exact");
@@ -297,13 +314,26 @@ fn certificates_never_accept_a_false_fact_on_adversarial_geometry() {
     }
 }
 
+/// Scenes with more spheres than a fact tracks by name (issue 14): the same adversarial
+/// motion, every sphere pushed toward the unsafe side, zero false accepts.
+#[test]
+fn certificates_with_untracked_spheres_never_accept_a_false_fact() {
+    let t = run(200_000, "many", MANY);
+    report(&t);
+    assert_eq!(t.false_accepts, [0; 3], "false accepts against exact arithmetic");
+    assert_eq!(t.label_disagreements, 0, "the oracle's labels are exact");
+    for k in 0..3 {
+        assert!(t.accepted[k] > t.trials / 20, "rule {k} accepts real work: {t:?}");
+    }
+}
+
 /// The long run (`cargo test --release --test adversarial -- --ignored`; trials from
 /// `AUREOLE_ADVERSARIAL_TRIALS`, default 1e8). Its figures are recorded in docs/RELIABILITY.md.
 #[test]
 #[ignore]
 fn long_run_certificates_never_accept_a_false_fact() {
     let trials = std::env::var("AUREOLE_ADVERSARIAL_TRIALS").ok().and_then(|s| s.parse().ok()).unwrap_or(100_000_000);
-    let t = run(trials, "long");
+    let t = run(trials, "long", FEW);
     report(&t);
     assert_eq!(t.false_accepts, [0; 3]);
     assert_eq!(t.label_disagreements, 0);

@@ -88,6 +88,76 @@ fn no_rule_ever_accepts_a_false_fact() {
     assert!(accepted.iter().all(|&a| a > checked / 20), "rules accept real work: {accepted:?} of {checked}");
 }
 
+/// Scenes of 1, 3, 30 and 300 moving spheres (issue 14): facts track at most
+/// [`TRACKED`](renderer::certificate::TRACKED) spheres by name and the rest by one margin, and
+/// no rule accepts a fact the independent quadratic oracle contradicts; past `TRACKED` spheres
+/// the rules still accept real work, and a fact's size does not depend on the scene.
+#[test]
+fn facts_stay_sound_and_bounded_with_many_moving_spheres() {
+    use renderer::certificate::{Fact, NO_SPHERE, TRACKED};
+    let mut rng = SceneRng::new("tests/certificates/many-spheres", Stream::Motion);
+    for n in [1usize, 3, 30, 300] {
+        let (mut accepted, mut checked, mut false_accepts) = ([0usize; 3], 0usize, 0usize);
+        // Radii shrink with the count so that a segment is neither always clear nor always blocked.
+        let radius = 1.2 / (n as f64).sqrt();
+        for trial in 0..6i32 {
+            let scale = 10f64.powi(2 * trial - 6);
+            let mut spheres: Vec<Sphere> = (0..n)
+                .map(|_| Sphere {
+                    center: v3(&mut rng, -3.0, 3.0) * scale,
+                    radius: rng.range(0.2, 1.0) * radius * scale,
+                })
+                .collect();
+            let mut ledger = Ledger::new(&spheres).unwrap().with_guard(1e-9 * scale);
+            let mut facts: Vec<(DVec3, DVec3, Fact)> = Vec::new();
+            for frame in 0..8 {
+                if frame > 0 {
+                    for s in &mut spheres {
+                        s.center += rng.unit_vector() * scale * rng.range(0.0, 0.01);
+                    }
+                    // One sphere jumps, tracked by a fact or not: the rest margin must notice.
+                    let k = rng.below(n as u64) as usize;
+                    spheres[k].center += rng.unit_vector() * scale * rng.range(0.3, 1.5);
+                    ledger.advance(&spheres).unwrap();
+                }
+                for _ in 0..40 {
+                    let p = v3(&mut rng, -4.0, 4.0) * scale;
+                    let l = v3(&mut rng, -4.0, 4.0) * scale;
+                    let f = ledger.record(p, l);
+                    let tracked = f.sphere_expiry.spheres.iter().filter(|&&s| s != NO_SPHERE).count();
+                    assert_eq!(tracked, n.min(TRACKED), "a fact names min(n, TRACKED) spheres");
+                    assert_eq!(f.sphere_expiry.spheres, f.margins.spheres);
+                    if n <= TRACKED {
+                        assert!(f.sphere_expiry.spheres[..n].iter().enumerate().all(|(k, &s)| s as usize == k));
+                    }
+                    facts.push((p, l, f));
+                }
+                for (p, l, f) in &facts {
+                    let truth = !spheres.iter().any(|s| blocked_by_quadratic(*p, *l, s));
+                    let d_now = clearance(*p, *l, &spheres);
+                    checked += 1;
+                    for (k, rule) in RULES.iter().enumerate() {
+                        if ledger.valid(f, 0.0, *rule) {
+                            accepted[k] += 1;
+                            // The quadratic oracle is trusted away from tangency only.
+                            if d_now.abs() > 1e-9 * scale && f.visible != truth {
+                                false_accepts += 1;
+                            }
+                            assert_eq!(f.visible, datagen::oracle::visible(*p, *l, &spheres), "{rule:?}, n {n}");
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(false_accepts, 0, "n = {n}: false certificates against the quadratic oracle");
+        assert!(
+            accepted.iter().all(|&a| a > checked / 8),
+            "n = {n}: rules accept real work: {accepted:?} of {checked}"
+        );
+    }
+    assert!(std::mem::size_of::<Fact>() <= 160, "a fact is a fixed, small record");
+}
+
 #[test]
 fn grazing_facts_are_never_certified_after_motion_but_identical_geometry_reuses_them() {
     for scale in [1e-6, 1.0, 1e6] {

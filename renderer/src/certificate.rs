@@ -14,6 +14,15 @@
 //!   and the current one, not by the path travelled, so each fact is checked against the
 //!   geometry snapshot of its frame: motion that returns restores the certificate.
 //!
+//! Any number of spheres: a fact names at most [`TRACKED`] of them (the smallest signed
+//! margins: the closest clear spheres, the deepest witnesses) and keeps one *rest margin*, the
+//! smallest margin of the others, which the per-sphere rule checks against the global ledger
+//! (it bounds every sphere's own path) and the snapshot rule against the largest snapshot
+//! distance of any sphere. A blocked fact needs one witness, so it drops the others. Per-fact
+//! memory is fixed; a scene of at most `TRACKED` spheres is certified as if every sphere had a
+//! slot (slot `s` is sphere `s`). `tests/adversarial.rs` runs 5-16 spheres per segment with one
+//! sphere at a time pushed past its clearance, tracked or not.
+//!
 //! Identical geometry and endpoints (the fact was made at the current ledger entry, `eta == 0`)
 //! allow direct reuse even with zero margin: then the stored bit *is* the current answer.
 //! "Unmoved" is entry identity (the path rules) or snapshot equality (the snapshot rule), never
@@ -72,8 +81,8 @@ pub enum GeometryError {
     /// A negative radius.
     #[error("sphere {sphere}: radius {value} is negative")]
     NegativeRadius { sphere: usize, value: f64 },
-    /// More spheres than a fact keeps inline.
-    #[error("{found} spheres; a ledger tracks at most {MAX_SPHERES}")]
+    /// More spheres than a ledger can name (fact slots hold `u32` sphere indices).
+    #[error("{found} spheres; a ledger tracks at most {MAX_LEDGER_SPHERES}")]
     TooManySpheres { found: usize },
     /// A frame with a different sphere count: births and removals need invalidation, not a ledger.
     #[error("{found} spheres after {expected}: births and removals need invalidation, not a ledger")]
@@ -103,9 +112,12 @@ pub struct Ledger {
     identical: Vec<bool>,
     /// Per current sphere: the largest coordinate magnitude of its centre (for the error bound).
     center_extent: Vec<f64>,
+    /// Per entry k: the largest `since_snapshot` of entry k over all spheres (what the snapshot
+    /// rule charges the spheres a fact does not track).
+    since_snapshot_max: Vec<f64>,
     /// The current entry's ledgers, read by every check.
     global_now: f64,
-    path_now: [f64; MAX_SPHERES],
+    path_now: Vec<f64>,
     /// A policy margin that can only enlarge each sphere's error bound (PROTOCOL §4).
     guard: f64,
 }
@@ -114,9 +126,51 @@ pub struct Ledger {
 /// enlarges the rigorous bound (about `1.7e-13` there), as [`Ledger::with_guard`] allows.
 pub const FLOOR36_GUARD: f64 = 1e-9 * 8.0;
 
-/// Most spheres a ledger tracks: facts keep per-sphere margins inline (no allocation per
-/// fact; floor36 has 3).
-pub const MAX_SPHERES: usize = 4;
+/// Spheres a fact tracks by name (inline, no allocation per fact; floor36 has 3). A scene with
+/// more spheres is certified too: a fact names the `TRACKED` spheres with the smallest signed
+/// margins (the closest clear ones, the deepest witnesses) and keeps one *rest margin* for all
+/// the others, checked against a bound that covers every sphere (the global path ledger, or the
+/// largest snapshot distance). So per-fact memory does not grow with the scene, and a scene of
+/// at most `TRACKED` spheres is certified exactly as when every sphere had a slot.
+pub const TRACKED: usize = 4;
+
+/// Most spheres a ledger accepts (sphere indices in a fact are `u32`; the snapshot table holds
+/// entries x spheres values).
+pub const MAX_LEDGER_SPHERES: usize = 1 << 24;
+
+/// An unused tracking slot.
+pub const NO_SPHERE: u32 = u32::MAX;
+
+/// What the per-sphere rule reads of a fact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereExpiries {
+    /// The tracked spheres (slot `s` is sphere `s` when the scene has at most [`TRACKED`]),
+    /// [`NO_SPHERE`] for unused slots.
+    pub spheres: [u32; TRACKED],
+    /// Per slot, the sphere's own path-ledger value the fact holds below: for a clear segment
+    /// every tracked sphere must stay below its own; for a blocked one any witness sphere
+    /// (negative margin) may; `-inf` where a sphere cannot carry the fact, `+inf` for unused
+    /// slots of a clear one, NaN for broken geometry.
+    pub expiry: [f64; TRACKED],
+    /// A clear fact's untracked spheres: the global ledger value they hold below (`B_k + m_rest`,
+    /// rounded down; `+inf` when every sphere is tracked). The global ledger bounds each
+    /// sphere's own path, so this covers them all. Unused for a blocked fact (`+inf`).
+    pub rest: f64,
+}
+
+/// What the snapshot rule reads of a fact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereMargins {
+    /// As [`SphereExpiries::spheres`].
+    pub spheres: [u32; TRACKED],
+    /// Per slot, the sphere's certified margin (module docs): its computed clearance moved
+    /// toward zero by the rigorous error bound (and the guard); 0 where they cover it, NaN for
+    /// broken input, `+inf` for unused slots.
+    pub margin: [f64; TRACKED],
+    /// A clear fact's smallest certified margin among untracked spheres (`+inf` when every
+    /// sphere is tracked); unused for a blocked fact (`+inf`).
+    pub rest: f64,
+}
 
 /// A stored exact fact about one segment (`Copy`, no allocation).
 ///
@@ -128,21 +182,17 @@ pub const MAX_SPHERES: usize = 4;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fact {
     pub visible: bool,
-    /// The computed clearance at record time (evidence; certification reads `margins`).
+    /// The computed clearance at record time (evidence; certification reads the margins).
     pub clearance: f64,
-    /// Each sphere's certified margin (module docs): its computed clearance moved toward zero by
-    /// the rigorous error bound (and the guard); 0 where they cover it, NaN for broken input.
-    /// Slots past the sphere count are `+inf`.
-    pub margins: [f64; MAX_SPHERES],
+    /// The tracked spheres' certified margins (the snapshot rule).
+    pub margins: SphereMargins,
     /// The ledger entry (geometry) the fact was made at.
     pub geometry: u32,
     /// Global ledger value the fact holds below: `B_k + m`, rounded down (NaN for broken
-    /// geometry, which never certifies).
+    /// geometry, which never certifies). `m` is over every sphere, tracked or not.
     pub expiry: f64,
-    /// Per-sphere ledger expiries: for a clear segment every sphere must stay below its own;
-    /// for a blocked one any witness sphere (negative margin) may; `-inf` where a sphere
-    /// cannot carry the fact, `+inf` for unused slots of a clear one.
-    pub sphere_expiry: [f64; MAX_SPHERES],
+    /// The tracked spheres' per-sphere ledger expiries (the per-sphere rule).
+    pub sphere_expiry: SphereExpiries,
 }
 
 /// What memory keeps for one term: the newest fact and the one before it if that was made
@@ -216,7 +266,7 @@ fn certified_margin(d: f64, bound: f64) -> f64 {
 
 /// Check geometry against the domain where the certificate's error bound is proven.
 pub fn check_geometry(spheres: &[Sphere]) -> Result<(), GeometryError> {
-    if spheres.len() > MAX_SPHERES {
+    if spheres.len() > MAX_LEDGER_SPHERES {
         return Err(GeometryError::TooManySpheres { found: spheres.len() });
     }
     for (sphere, s) in spheres.iter().enumerate() {
@@ -249,10 +299,11 @@ impl Ledger {
             per_sphere: vec![0.0; n],
             snapshots: spheres.to_vec(),
             since_snapshot: vec![0.0; n],
+            since_snapshot_max: vec![0.0],
             identical: vec![true],
             center_extent: Vec::new(),
             global_now: 0.0,
-            path_now: [0.0; MAX_SPHERES],
+            path_now: vec![0.0; n],
             guard: 0.0,
         };
         ledger.refresh();
@@ -270,7 +321,7 @@ impl Ledger {
     fn refresh(&mut self) {
         let now = self.entries() - 1;
         self.global_now = self.global[now];
-        self.path_now = std::array::from_fn(|s| if s < self.spheres { self.path(now)[s] } else { 0.0 });
+        self.path_now = self.path(now).to_vec();
         self.center_extent = self.current().iter().map(|s| max_abs(s.center)).collect();
     }
 
@@ -310,6 +361,10 @@ impl Ledger {
         self.since_snapshot = (0..entries)
             .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| motion_bound(a, b)).collect::<Vec<_>>())
             .collect();
+        let n = self.spheres;
+        self.since_snapshot_max =
+            self.since_snapshot.chunks(n.max(1)).map(|c| c.iter().fold(0.0f64, |a, &b| a.max(b))).collect();
+        self.since_snapshot_max.resize(entries, 0.0);
         self.refresh();
         Ok(true)
     }
@@ -345,44 +400,79 @@ impl Ledger {
         let endpoints = max_abs(p).max(max_abs(l));
         // Endpoints outside the proven domain (or NaN) leave every margin NaN: never certified.
         let in_domain = endpoints <= MAX_MAGNITUDE;
-        let mut margins = [f64::INFINITY; MAX_SPHERES];
-        // The oracle's minimum from the same per-sphere values (one distance per sphere, not two).
-        let mut min = f64::INFINITY;
-        for ((m, s), &extent) in margins.iter_mut().zip(self.current()).zip(&self.center_extent) {
+        let n = self.spheres;
+        // Tracked slots: spheres 0..n in order when they fit, else the TRACKED smallest signed
+        // margins (ties by index), kept sorted; `rest` is the smallest margin left out.
+        let mut spheres = [NO_SPHERE; TRACKED];
+        let mut margins = [f64::INFINITY; TRACKED];
+        let mut kept = 0usize;
+        let mut rest = f64::INFINITY;
+        // Over every sphere: the oracle's minimum (one distance per sphere, not two), the
+        // smallest margin and the deepest witness (the global rule's margin), broken input.
+        let (mut min, mut smallest, mut deepest, mut nan) = (f64::INFINITY, f64::INFINITY, 0.0f64, false);
+        for (id, (s, &extent)) in self.current().iter().zip(&self.center_extent).enumerate() {
             let d = seg.distance(s.center) - s.radius;
             min = if d < min || d.is_nan() { d } else { min };
             let bound = clearance_error_bound(endpoints.max(extent), s.radius).max(self.guard);
-            *m = if in_domain { certified_margin(d, bound) } else { f64::NAN };
+            let m = if in_domain { certified_margin(d, bound) } else { f64::NAN };
+            nan |= m.is_nan();
+            smallest = smallest.min(m);
+            if m < 0.0 {
+                deepest = deepest.max(-m);
+            }
+            if n <= TRACKED {
+                (spheres[id], margins[id]) = (id as u32, m);
+                continue;
+            }
+            // Insertion into the sorted slots; what falls off the end joins the rest.
+            let id = id as u32;
+            if kept < TRACKED {
+                kept += 1;
+            } else if m.total_cmp(&margins[TRACKED - 1]).is_lt() {
+                rest = rest.min(margins[TRACKED - 1]);
+            } else {
+                rest = rest.min(m);
+                continue;
+            }
+            let mut slot = kept - 1;
+            while slot > 0 && m.total_cmp(&margins[slot - 1]).is_lt() {
+                (margins[slot], spheres[slot]) = (margins[slot - 1], spheres[slot - 1]);
+                slot -= 1;
+            }
+            (margins[slot], spheres[slot]) = (m, id);
         }
         let clearance = seg.clearance_from_min(min, self.current());
         let visible = datagen::oracle::visible_from_clearance(clearance);
-        let ms = &margins[..self.spheres];
-        let broken = clearance.is_nan() || ms.iter().any(|m| m.is_nan());
+        let broken = clearance.is_nan() || nan;
         // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
         // its deepest certified witness (0 when none is certified).
-        let margin = if visible {
-            ms.iter().fold(f64::INFINITY, |a, &m| a.min(m))
-        } else {
-            ms.iter().filter(|&&m| m < 0.0).fold(0.0f64, |a, &m| a.max(-m))
-        };
+        let margin = if visible { smallest } else { deepest };
         let now = self.entries() - 1;
         let expiry = |margin: f64, ledger: f64| (ledger + margin).next_down();
-        let sphere_expiry = std::array::from_fn(|s| match s < self.spheres {
+        let used = n.min(TRACKED);
+        let sphere_expiry = std::array::from_fn(|s| match s < used {
             false if visible => f64::INFINITY,
             false => f64::NEG_INFINITY,
             true if broken => f64::NAN,
             true if (visible && margins[s] > 0.0) || (!visible && margins[s] < 0.0) => {
-                expiry(margins[s].abs(), self.path(now)[s])
+                expiry(margins[s].abs(), self.path(now)[spheres[s] as usize])
             }
             true => f64::NEG_INFINITY,
         });
+        // The untracked spheres matter only to a clear fact (a blocked one needs one witness).
+        let rest = match (broken, visible) {
+            (true, _) => f64::NAN,
+            (false, true) => rest,
+            (false, false) => f64::INFINITY,
+        };
+        let rest_expiry = if rest < f64::INFINITY { expiry(rest, self.global[now]) } else { rest };
         Fact {
             visible,
             clearance,
-            margins,
+            margins: SphereMargins { spheres, margin: margins, rest },
             geometry: self.geometry(),
             expiry: if broken { f64::NAN } else { expiry(margin, self.global[now]) },
-            sphere_expiry,
+            sphere_expiry: SphereExpiries { spheres, expiry: sphere_expiry, rest: rest_expiry },
         }
     }
 
@@ -409,46 +499,59 @@ impl Ledger {
     }
 
     /// The per-sphere dependency ledger on a fact's sphere expiries: a clear segment needs every
-    /// sphere below its own expiry, a blocked one any witness.
+    /// tracked sphere below its own expiry and the global ledger below the rest's, a blocked
+    /// one any tracked witness.
     #[inline]
-    pub fn per_sphere_valid(&self, visible: bool, sphere_expiry: &[f64; MAX_SPHERES], geometry: u32, eta: f64) -> bool {
+    pub fn per_sphere_valid(&self, visible: bool, e: &SphereExpiries, geometry: u32, eta: f64) -> bool {
         if !eta_in_domain(eta) {
             return false;
         }
-        let holds = |s: usize| (self.path_now[s] + eta).next_up() < sphere_expiry[s];
-        let n = self.spheres;
-        let by_margin = if visible { (0..n).all(holds) } else { (0..n).any(holds) };
+        let used = self.spheres.min(TRACKED);
+        // `get`: a slot naming no sphere of this ledger (a store that did not keep the fields)
+        // certifies nothing.
+        let holds = |s: usize| {
+            self.path_now.get(e.spheres[s] as usize).is_some_and(|&path| (path + eta).next_up() < e.expiry[s])
+        };
+        let by_margin = if visible {
+            (0..used).all(holds) && (self.global_now + eta).next_up() < e.rest
+        } else {
+            (0..used).any(holds)
+        };
         // NaN expiries (broken geometry) fail every comparison, so they never certify.
-        by_margin || (eta == 0.0 && geometry == self.geometry() && !sphere_expiry[..n].iter().any(|e| e.is_nan()))
+        by_margin
+            || (eta == 0.0
+                && geometry == self.geometry()
+                && !e.expiry[..used].iter().any(|x| x.is_nan())
+                && !e.rest.is_nan())
     }
 
     /// The snapshot-distance rule: each sphere's distance from the record's geometry, not its
-    /// path, bounds the change (C3 needs only the two geometries).
-    pub fn snapshot_valid(
-        &self,
-        visible: bool,
-        clearance: f64,
-        margins: &[f64; MAX_SPHERES],
-        geometry: u32,
-        eta: f64,
-    ) -> bool {
+    /// path, bounds the change (C3 needs only the two geometries); the untracked spheres of a
+    /// clear fact are charged the largest such distance.
+    pub fn snapshot_valid(&self, visible: bool, clearance: f64, m: &SphereMargins, geometry: u32, eta: f64) -> bool {
         let (k, n) = (geometry as usize, self.spheres);
-        if !eta_in_domain(eta) || clearance.is_nan() || k >= self.entries() || margins[..n].iter().any(|m| m.is_nan()) {
+        let used = n.min(TRACKED);
+        if !eta_in_domain(eta)
+            || clearance.is_nan()
+            || k >= self.entries()
+            || m.margin[..used].iter().any(|x| x.is_nan())
+            || m.rest.is_nan()
+        {
             return false; // broken geometry is never certified
         }
         if eta == 0.0 && self.identical[k] {
             return true;
         }
-        let need = |s: usize| {
-            let rho = self.since_snapshot[k * n + s];
-            if eta == 0.0 { rho } else { (rho + eta).next_up() }
+        let need = |rho: f64| if eta == 0.0 { rho } else { (rho + eta).next_up() };
+        let covers = |s: usize| {
+            let id = m.spheres[s] as usize;
+            id < n && m.margin[s].abs() > need(self.since_snapshot[k * n + id])
         };
-        let covers = |s: usize| margins[s].abs() > need(s);
         // A clear segment constrains every sphere; a blocked one needs one continuing witness.
         if visible {
-            (0..n).all(|s| margins[s] > 0.0 && covers(s))
+            (0..used).all(|s| m.margin[s] > 0.0 && covers(s)) && m.rest > need(self.since_snapshot_max[k])
         } else {
-            (0..n).any(|s| margins[s] < 0.0 && covers(s))
+            (0..used).any(|s| m.margin[s] < 0.0 && covers(s))
         }
     }
 }

@@ -13,7 +13,7 @@
 use datagen::scene::EMITTERS;
 use rustc_hash::FxHashMap as HashMap;
 
-use crate::certificate::{Fact, FactSlot, Ledger, MAX_SPHERES, Rule};
+use crate::certificate::{Fact, FactSlot, Ledger, NO_SPHERE, Rule, SphereExpiries, SphereMargins, TRACKED};
 
 /// Key of a term: `receiver * 36 + emitter`.
 pub type TermKey = u32;
@@ -128,15 +128,18 @@ pub struct FactBlock {
     geometry: [u32; EMITTERS],
     expiry: [f64; EMITTERS],
     /// Per-sphere rule only.
-    sphere_expiry: Option<Box<[[f64; MAX_SPHERES]; EMITTERS]>>,
-    /// Snapshot rule only: the overall clearance and the per-sphere certified margins.
-    margins: Option<Box<[(f64, [f64; MAX_SPHERES]); EMITTERS]>>,
+    sphere_expiry: Option<Box<[SphereExpiries; EMITTERS]>>,
+    /// Snapshot rule only: the overall clearance and the tracked spheres' certified margins.
+    margins: Option<Box<[(f64, SphereMargins); EMITTERS]>>,
     /// Snapshot rule only: the fact before the newest, made at another geometry.
     previous: Option<Box<[Option<Fact>; EMITTERS]>>,
 }
 
 /// Fields a store did not keep: NaN never certifies anything.
-const UNKNOWN: [f64; MAX_SPHERES] = [f64::NAN; MAX_SPHERES];
+const UNKNOWN_EXPIRIES: SphereExpiries =
+    SphereExpiries { spheres: [NO_SPHERE; TRACKED], expiry: [f64::NAN; TRACKED], rest: f64::NAN };
+const UNKNOWN_MARGINS: SphereMargins =
+    SphereMargins { spheres: [NO_SPHERE; TRACKED], margin: [f64::NAN; TRACKED], rest: f64::NAN };
 
 impl FactBlock {
     fn empty(rule: Option<Rule>, margins: bool) -> Self {
@@ -146,8 +149,9 @@ impl FactBlock {
             visible: 0,
             geometry: [0; EMITTERS],
             expiry: [f64::NAN; EMITTERS],
-            sphere_expiry: (rule == Some(Rule::PerSphere)).then(|| Box::new([UNKNOWN; EMITTERS])),
-            margins: (margins || rule == Some(Rule::Snapshot)).then(|| Box::new([(f64::NAN, UNKNOWN); EMITTERS])),
+            sphere_expiry: (rule == Some(Rule::PerSphere)).then(|| Box::new([UNKNOWN_EXPIRIES; EMITTERS])),
+            margins: (margins || rule == Some(Rule::Snapshot))
+                .then(|| Box::new([(f64::NAN, UNKNOWN_MARGINS); EMITTERS])),
             previous: (rule == Some(Rule::Snapshot)).then(|| Box::new([None; EMITTERS])),
         }
     }
@@ -159,7 +163,7 @@ impl FactBlock {
     }
     /// The term's facts as a [`FactSlot`] (fields this store does not keep are NaN).
     pub fn slot(&self, j: usize) -> Option<FactSlot> {
-        let (clearance, margins) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
+        let (clearance, margins) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
         self.has(j).then(|| FactSlot {
             newest: Fact {
                 visible: self.bit(j),
@@ -167,7 +171,7 @@ impl FactBlock {
                 margins,
                 geometry: self.geometry[j],
                 expiry: self.expiry[j],
-                sphere_expiry: self.sphere_expiry.as_ref().map_or(UNKNOWN, |e| e[j]),
+                sphere_expiry: self.sphere_expiry.as_ref().map_or(UNKNOWN_EXPIRIES, |e| e[j]),
             },
             previous: self.previous.as_ref().and_then(|p| p[j]),
         })
@@ -192,10 +196,10 @@ impl FactBlock {
         let ok = match rule {
             Rule::GlobalLedger => ledger.global_valid(self.expiry[j], g, 0.0),
             Rule::PerSphere => {
-                ledger.per_sphere_valid(v, self.sphere_expiry.as_ref().map_or(&UNKNOWN, |e| &e[j]), g, 0.0)
+                ledger.per_sphere_valid(v, self.sphere_expiry.as_ref().map_or(&UNKNOWN_EXPIRIES, |e| &e[j]), g, 0.0)
             }
             Rule::Snapshot => {
-                let (c, m) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN), |m| m[j]);
+                let (c, m) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
                 ledger.snapshot_valid(v, c, &m, g, 0.0)
             }
         };
