@@ -119,8 +119,40 @@ fn prior_features_refuse_other_sphere_counts() {
         s.spheres = three.iter().cycle().take(n).copied().collect();
         let e = s.canonical_spheres().unwrap_err();
         assert_eq!(e, datagen::error::SceneError::PriorSphereCount { found: n });
-        assert!(e.to_string().starts_with(&format!("{n} spheres; this version's prior features take exactly 3")));
+        assert!(
+            e.to_string().starts_with(&format!("{n} spheres; datasets and the canonical feature order take exactly 3"))
+        );
     }
+}
+
+/// Scenes of any count: the prior sees the 3 spheres nearest the segment (all 3 on floor36,
+/// exactly the canonical ones), the nearest repeated when there are fewer, nothing when none.
+#[test]
+fn the_prior_sees_the_nearest_spheres_of_any_scene() {
+    use datagen::oracle::{Sphere, segment_distance};
+    use datagen::scene::{nearest_prior_spheres, receiver_position};
+    let s = Scene::generate(7);
+    let (p, l) = (receiver_position(100), s.emitters[5].position);
+    assert_eq!(nearest_prior_spheres(p, l, &s.spheres), Some(s.canonical_spheres().unwrap()));
+    assert_eq!(nearest_prior_spheres(p, l, &[]), None);
+    let one = [s.spheres[1]];
+    assert_eq!(nearest_prior_spheres(p, l, &one), Some([one[0]; 3]));
+    // Many spheres: the chosen three have the smallest clearances, in canonical order.
+    let mut rng = datagen::rng::SceneRng::new("tests/datasets/nearest", datagen::rng::Stream::Motion);
+    let many: Vec<Sphere> = (0..40)
+        .map(|_| Sphere {
+            center: glam::DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.5, 3.0)),
+            radius: rng.range(0.1, 0.4),
+        })
+        .collect();
+    let got = nearest_prior_spheres(p, l, &many).unwrap();
+    let d = |x: &Sphere| segment_distance(p, l, x.center) - x.radius;
+    let mut all: Vec<f64> = many.iter().map(d).collect();
+    all.sort_by(f64::total_cmp);
+    let mut picked: Vec<f64> = got.iter().map(d).collect();
+    picked.sort_by(f64::total_cmp);
+    assert_eq!(picked, all[..3].to_vec());
+    assert_eq!(got.to_vec(), datagen::scene::canonical_order(&got));
 }
 
 fn expect_err(bytes: &[u8], want: &str) {

@@ -275,3 +275,52 @@ fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
     let b = render(&scene, &cfg, &prior, 0.64, || {}).unwrap();
     assert_eq!(a.methods[1].estimate, b.methods[1].estimate, "the same seed gives the same estimate");
 }
+
+/// Issue 14: scenes with 0, 1, 2, 5 and 30 spheres (a floor36 scene's receivers and lights with
+/// hand-placed spheres, through a scene file) render with every method: the prior sees the
+/// nearest spheres per segment (or none), certificates track any count, no sound method
+/// serves a false certificate, and certificate elimination reaches the exact image.
+#[test]
+fn scenes_with_any_sphere_count_render_with_every_method() {
+    use datagen::oracle::Sphere;
+    use datagen::scene::RECEIVERS;
+    use renderer::render::{RenderConfig, render};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
+    let mut rng = datagen::rng::SceneRng::new("tests/renderer/any-sphere-count", datagen::rng::Stream::Motion);
+    for n in [0usize, 1, 2, 5, 30] {
+        let mut scene = datagen::Scene::generate(104);
+        let radius = 1.0 / (1.0 + n as f64).sqrt();
+        scene.spheres = (0..n)
+            .map(|_| {
+                let r = radius * rng.range(0.5, 1.0);
+                let c = glam::DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(r, 3.0));
+                Sphere { center: c, radius: r }
+            })
+            .collect();
+        let text = datagen::scenefile::export(&scene, "hand-placed");
+        let scene = datagen::scenefile::parse(&text, std::path::Path::new("any.toml")).unwrap();
+        assert_eq!(scene.spheres.len(), n);
+        let all = RenderConfig {
+            methods: Method::ALL.to_vec(),
+            budget: 2,
+            frames: 2,
+            sampling_seed: "test/render/any".into(),
+            counterfactual: Some(std::sync::Arc::new(cf.clone())),
+        };
+        let out = render(&scene, &all, &prior, 0.64, || {}).unwrap();
+        for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
+            for f in &m.frames {
+                assert_eq!(f.false_accepts, 0, "{n} spheres, {:?} frame {}: false certificate", m.method, f.frame);
+                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{n} spheres, {:?}", m.method);
+            }
+        }
+        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames: 19, ..all };
+        let out = render(&scene, &cert, &prior, 0.64, || {}).unwrap();
+        let m = &out.methods[0];
+        assert_eq!(m.frames[18].queries, 0, "{n} spheres: a static scene is fully certified");
+        assert_eq!(m.frames[17].certified_terms, 34 * RECEIVERS as u64);
+        assert_eq!(m.estimate, out.reference, "{n} spheres: certified estimate is the exact image");
+    }
+}

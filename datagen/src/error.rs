@@ -13,7 +13,7 @@ pub enum SceneError {
     /// The prior's features describe exactly [`crate::scene::SPHERES`] spheres; another count is
     /// refused, never truncated or padded.
     #[error(
-        "{found} spheres; this version's prior features take exactly {} (any count: issue 14)",
+        "{found} spheres; datasets and the canonical feature order take exactly {} (rendering takes any count through `nearest_prior_spheres`; datasets of other counts: issue 14)",
         crate::scene::SPHERES
     )]
     PriorSphereCount { found: usize },

@@ -207,9 +207,6 @@ impl Scene {
         if self.emitters.len() != EMITTERS {
             return bad(format!("{} emitters, expected {EMITTERS}", self.emitters.len()));
         }
-        if self.spheres.is_empty() {
-            return bad("no spheres".into());
-        }
         if let Some(i) = self.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
             return bad(format!("albedo of receiver {i} is outside [0, 1] or not a number"));
         }
@@ -241,6 +238,43 @@ pub use crate::symmetry::canonical_order;
 pub fn prior_spheres(spheres: &[Sphere]) -> Result<[Sphere; SPHERES], SceneError> {
     let sorted = canonical_order(spheres);
     <[Sphere; SPHERES]>::try_from(sorted.as_slice()).map_err(|_| SceneError::PriorSphereCount { found: spheres.len() })
+}
+
+/// The spheres the prior is shown for the segment `p → l` of a scene with any sphere count
+/// (issue 14: one prior for any count), in canonical order:
+/// - exactly [`SPHERES`]: all of them ([`prior_spheres`], so floor36 features are unchanged);
+/// - more: the `SPHERES` nearest the segment (smallest clearance `dist - r`, ties by index),
+///   the ones that decide whether it is blocked;
+/// - fewer (but some): all of them, the nearest repeated. A duplicate sphere occludes exactly
+///   what the original does, so the features still describe a scene with the same visibility,
+///   not a zero-padded one;
+/// - none: `None`. Nothing can occlude, visibility is 1 and no model is needed.
+pub fn nearest_prior_spheres(p: DVec3, l: DVec3, spheres: &[Sphere]) -> Option<[Sphere; SPHERES]> {
+    if spheres.len() == SPHERES {
+        return prior_spheres(spheres).ok();
+    }
+    let seg = crate::oracle::Segment::new(p, l);
+    // The SPHERES smallest (clearance, index), kept sorted; no allocation.
+    let mut best: [(f64, usize); SPHERES] = [(f64::INFINITY, usize::MAX); SPHERES];
+    for (k, s) in spheres.iter().enumerate() {
+        let d = seg.distance(s.center) - s.radius;
+        let mut slot = SPHERES;
+        while slot > 0 && d.total_cmp(&best[slot - 1].0).is_lt() {
+            slot -= 1;
+        }
+        if slot < SPHERES {
+            best.copy_within(slot..SPHERES - 1, slot + 1);
+            best[slot] = (d, k);
+        }
+    }
+    let found = spheres.len().min(SPHERES);
+    if found == 0 {
+        return None;
+    }
+    let mut chosen: [Sphere; SPHERES] = std::array::from_fn(|k| spheres[best[if k < found { k } else { 0 }].1]);
+    let key = |s: &Sphere| [s.center.x, s.center.y, s.center.z, s.radius];
+    chosen.sort_by(|a, b| crate::symmetry::canonical_cmp(&key(a), &key(b)));
+    Some(chosen)
 }
 
 /// The prior's feature vector from raw geometry; `canonical` must already be sorted

@@ -4,8 +4,9 @@
 //! Invariants: `load(export(s)) == s` bit for bit (every f64 is written in its shortest
 //! round-tripping form); a file is refused, never silently adapted, when it has an unknown
 //! field, a wrong type, a non-finite or out-of-range number, or describes a scene this version
-//! of the stack cannot model (the floor36 receiver grid, 36 emitters, 3 spheres: issue 14 is
-//! lifting these); the error names the file, the line and the field.
+//! of the stack cannot model (the floor36 receiver grid and 36 emitters: issue 14 is lifting
+//! these; any sphere count up to [`MAX_SCENE_SPHERES`] is modelled); the error names the file,
+//! the line and the field.
 
 use std::ops::Range;
 use std::path::Path;
@@ -14,13 +15,15 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-use crate::error::SceneError;
 use crate::error::{DatagenError, Result};
 use crate::oracle::{MAX_MAGNITUDE, Sphere};
-use crate::scene::{COLS, EMITTERS, Emitter, FLOOR_X, FLOOR_Y, RECEIVERS, ROWS, Rgb, SPHERES, Scene};
+use crate::scene::{COLS, EMITTERS, Emitter, FLOOR_X, FLOOR_Y, RECEIVERS, ROWS, Rgb, Scene};
 
 /// The version this code writes and reads.
 pub const SCENE_FILE_VERSION: u32 = 1;
+/// Most spheres a scene file may hold (any count up to it is modelled: the prior sees the
+/// nearest ones per segment, certificates track any number).
+pub const MAX_SCENE_SPHERES: usize = 100_000;
 /// Scene files larger than this are refused before parsing.
 pub const MAX_SCENE_FILE_BYTES: u64 = 64 << 20;
 
@@ -211,8 +214,12 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     // Spheres.
     let sspan = file.spheres.span();
     let entries = file.spheres.into_inner();
-    if entries.len() != SPHERES {
-        return Err(err(Some(sspan), "spheres", SceneError::PriorSphereCount { found: entries.len() }.to_string()));
+    if entries.len() > MAX_SCENE_SPHERES {
+        return Err(err(
+            Some(sspan),
+            "spheres",
+            format!("{} spheres; a scene file holds at most {MAX_SCENE_SPHERES}", entries.len()),
+        ));
     }
     let mut spheres = Vec::with_capacity(entries.len());
     for (k, s) in entries.into_iter().enumerate() {

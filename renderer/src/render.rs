@@ -10,7 +10,9 @@
 //!
 //! Frame 0 is cold (no memory, no facts); later frames see the same scene again, so memories
 //! and certificates pay off there. The scene does not move: the announced-motion schedule of a
-//! user scene is issue 14's later part.
+//! user scene is issue 14's later part. Any sphere count renders: the prior is shown the
+//! nearest spheres of each segment ([`datagen::scene::nearest_prior_spheres`]) and the
+//! certificates track any number ([`crate::certificate::TRACKED`]).
 //!
 //! Invariants: the estimate is the frame code's, untouched; the reference is the exact sum over
 //! the engine's oracle; nothing here depends on the thread count (one method at a time, in
@@ -122,7 +124,6 @@ pub struct SceneRender {
 impl RenderConfig {
     fn check(&self, scene: &Scene) -> Result<(), RenderError> {
         scene.validate()?;
-        datagen::scene::prior_spheres(&scene.spheres)?;
         if !(1..=MAX_BUDGET).contains(&self.budget) {
             return Err(RenderError::Budget(self.budget));
         }
@@ -265,12 +266,12 @@ mod tests {
             cfg(vec![Method::CertificateEliminationCf]).check(&scene),
             Err(RenderError::NoCounterfactualHead("certificate_elimination_cf"))
         ));
-        let mut two = scene.clone();
-        two.spheres.pop();
-        assert!(matches!(
-            c.check(&two),
-            Err(RenderError::Scene(datagen::error::SceneError::PriorSphereCount { found: 2 }))
-        ));
+        // Any sphere count renders (the prior sees the nearest per segment).
+        for n in [0, 2] {
+            let mut fewer = scene.clone();
+            fewer.spheres.truncate(n);
+            assert!(c.check(&fewer).is_ok(), "{n} spheres");
+        }
         let mut bad = scene;
         bad.spheres[0].radius = f64::NAN;
         assert!(matches!(c.check(&bad), Err(RenderError::Scene(_))));

@@ -12,6 +12,7 @@ use datagen::Scene;
 use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
 use datagen::scene::{EMITTERS, luminance, receiver_position};
+use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::Rgb;
@@ -184,18 +185,33 @@ pub(crate) fn prior_rows(
     spheres: &[Sphere],
     receivers: &[usize],
 ) -> ViewPrior {
-    // Studies run floor36 and `render` refuses other counts at its border (RenderConfig::check).
-    let canonical = datagen::scene::prior_spheres(spheres).expect("a prior-shaped scene");
-    let feats: Vec<f64> = receivers
-        .iter()
-        .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
-        .flat_map(|(i, j)| datagen::scene::prior_features(receiver_position(i), scene.emitters[j].position, &canonical))
-        .collect();
     let mut out = vec![0.0f32; receivers.len() * EMITTERS];
-    prior.predict_into(&feats, &mut out);
+    if spheres.is_empty() {
+        // Nothing occludes: visibility is exactly 1 and no model is asked.
+        out.fill(1.0);
+    } else {
+        // floor36's canonical spheres once per geometry; other counts per segment (nearest).
+        let fixed = (spheres.len() == datagen::scene::SPHERES).then(|| prior_view(spheres, DVec3::ZERO, DVec3::ZERO));
+        let feats: Vec<f64> = receivers
+            .iter()
+            .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
+            .flat_map(|(i, j)| {
+                let (p, l) = (receiver_position(i), scene.emitters[j].position);
+                let view = fixed.unwrap_or_else(|| prior_view(spheres, p, l));
+                datagen::scene::prior_features(p, l, &view)
+            })
+            .collect();
+        prior.predict_into(&feats, &mut out);
+    }
     let p: Vec<[f32; EMITTERS]> = out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect();
     let shape = p.iter().map(|row| row.map(|v| residual_scale(v as f64))).collect();
     ViewPrior { p, shape }
+}
+
+/// The spheres the prior (and the counterfactual head) see for segment `p → l` of a geometry
+/// with at least one sphere ([`datagen::scene::nearest_prior_spheres`]).
+fn prior_view(spheres: &[Sphere], p: DVec3, l: DVec3) -> [Sphere; datagen::scene::SPHERES] {
+    datagen::scene::nearest_prior_spheres(p, l, spheres).expect("callers pass at least one sphere")
 }
 
 /// The scene state a frame is rendered at: E8 applies relight and the hidden change in place;
@@ -648,7 +664,11 @@ fn counterfactual_controls(
     weights: &mut [f64],
 ) {
     let (Some(cf), Some(block)) = (input.sampling.counterfactual, state.facts.receiver(i)) else { return };
-    let canonical = datagen::scene::prior_spheres(&input.scene.spheres).expect("a prior-shaped scene");
+    let spheres = &input.scene.spheres;
+    if spheres.is_empty() {
+        return; // the prior's control (exactly 1) needs no correction
+    }
+    let fixed = (spheres.len() == datagen::scene::SPHERES).then(|| prior_view(spheres, DVec3::ZERO, DVec3::ZERO));
     let mut terms = Vec::new();
     let mut feats = Vec::new();
     for j in (0..EMITTERS).filter(|&j| known[j].is_none()) {
@@ -660,12 +680,9 @@ fn counterfactual_controls(
                 motion: state.ledger.global() - state.ledger.global_at(geometry),
             };
             terms.push(j);
-            feats.extend(datagen::counterfactual::cf_features_sorted(
-                i,
-                input.scene.emitters[j].position,
-                &canonical,
-                &e,
-            ));
+            let l = input.scene.emitters[j].position;
+            let view = fixed.unwrap_or_else(|| prior_view(spheres, receiver_position(i), l));
+            feats.extend(datagen::counterfactual::cf_features_sorted(i, l, &view, &e));
         }
     }
     if terms.is_empty() {
