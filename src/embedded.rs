@@ -17,3 +17,12 @@ static COUNTERFACTUAL: &[u8] = include_bytes!("../checkpoints/heads/counterfactu
 pub fn counterfactual() -> Result<infer::Checkpoint, infer::CheckpointError> {
     infer::Checkpoint::from_bytes(Path::new("<embedded checkpoints/heads/counterfactual.safetensors>"), COUNTERFACTUAL)
 }
+
+/// `checkpoints/prior-varied.safetensors` at build time: the prior trained on the varied family
+/// (1-12 spheres), for the sphere-count ablation.
+static VARIED_PRIOR: &[u8] = include_bytes!("../checkpoints/prior-varied.safetensors");
+
+/// The embedded varied-family prior, validated like any file.
+pub fn varied_prior() -> Result<infer::Checkpoint, infer::CheckpointError> {
+    infer::Checkpoint::from_bytes(Path::new("<embedded checkpoints/prior-varied.safetensors>"), VARIED_PRIOR)
+}

@@ -131,6 +131,7 @@ pub struct Estimate {
 pub fn interval_panels(
     path: &Path,
     title: &str,
+    y_label: &str,
     groups: &[&str],
     items: &[(&str, RGBColor)],
     values: &[Vec<Estimate>],
@@ -174,7 +175,7 @@ pub fn interval_panels(
             let mut mesh = chart.configure_mesh();
             mesh.disable_x_mesh().x_labels(0).label_style(("sans-serif", 12));
             if g == 0 {
-                mesh.y_desc("log10 expected MSE");
+                mesh.y_desc(y_label);
             } else {
                 mesh.y_labels(0);
             }

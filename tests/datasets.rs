@@ -72,14 +72,14 @@ fn invalid_scenes_are_refused() {
 
 #[test]
 fn labelled_terms_are_distinct_and_cover_the_domain() {
-    let t = labelled_terms(5, RAYS_PER_SCENE);
+    let t = labelled_terms(datagen::Family::Floor36, 5, RAYS_PER_SCENE);
     let mut u = t.clone();
     u.sort();
     u.dedup();
     assert_eq!(u.len(), RAYS_PER_SCENE, "no duplicate pairs within a scene");
     assert!(t.iter().all(|&k| (k as usize) < TERMS));
     // All of the domain when asked for all of it.
-    let mut all = labelled_terms(5, TERMS);
+    let mut all = labelled_terms(datagen::Family::Floor36, 5, TERMS);
     all.sort();
     assert!(all.iter().enumerate().all(|(k, &v)| k as u32 == v));
 }
@@ -356,4 +356,31 @@ fn shard_then_merge_equals_the_single_run() {
     for bad in ["3/3", "1/0", "x/2", "2"] {
         assert!(bad.parse::<Shard>().is_err(), "{bad}");
     }
+}
+
+/// The varied family (issue 14): 1-12 spheres per scene, rows whose features show the 3
+/// spheres nearest each ray, files that name their family and round-trip; floor36 is unchanged
+/// and a file is never read as another family's.
+#[test]
+fn varied_family_datasets_name_their_family_and_round_trip() {
+    use datagen::Family;
+    let range = SceneRange::new(0, 11).unwrap();
+    let counts: Vec<usize> = range.ids().map(|id| Family::Varied.generate(id).spheres.len()).collect();
+    assert!(counts.iter().all(|&n| (1..=datagen::family::VARIED_MAX_SPHERES).contains(&n)));
+    assert!(counts.iter().any(|&n| n != 3), "varied counts: {counts:?}");
+    let d = RayDataset::generate_family(Family::Varied, "val", range, 32, || {}).unwrap();
+    assert_eq!(d.family, Family::Varied);
+    let bytes = d.to_bytes();
+    let back = RayDataset::from_bytes(Path::new("mem"), &bytes, Some(Split::Val)).unwrap();
+    assert_eq!(back, d);
+    let f36 = RayDataset::generate("val", range, 32, || {}).unwrap();
+    assert_eq!(f36.family, Family::Floor36);
+    assert_ne!(f36.features, d.features);
+    assert!(RayDataset::merge(vec![d, f36]).unwrap_err().to_string().contains("cannot merge"));
+    assert_eq!("varied".parse::<Family>(), Ok(Family::Varied));
+    assert!("floor37".parse::<Family>().unwrap_err().contains("known: floor36, varied"));
+    assert_eq!(
+        datagen::dataset_path(Path::new("d"), Family::Varied, Split::Val),
+        Path::new("d/varied-val.safetensors")
+    );
 }

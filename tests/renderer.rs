@@ -324,3 +324,32 @@ fn scenes_with_any_sphere_count_render_with_every_method() {
         assert_eq!(m.estimate, out.reference, "{n} spheres: certified estimate is the exact image");
     }
 }
+
+/// Issue 14's sphere-count ablation: records are deterministic, the shipped
+/// `studies/sphere-counts/records.csv` rows are what the code computes (one scene per count
+/// here; `aureole study sphere-counts` runs all), and the summary's intervals hold their points.
+#[test]
+fn the_sphere_count_ablation_reproduces_its_shipped_records() {
+    use renderer::sphere_counts::{COUNTS, Record, run, summarise};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let shipped: Vec<Record> = csv::Reader::from_path(root.join("studies/sphere-counts/records.csv"))
+        .unwrap()
+        .deserialize()
+        .map(|r| r.unwrap())
+        .collect();
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior-varied.safetensors")).unwrap();
+    let p_const = prior.train_mean_visibility().unwrap();
+    let scenes = datagen::SceneRange::new(56, 56).unwrap();
+    let a = run("varied", &prior, p_const, scenes, &COUNTS, || {}).unwrap();
+    assert_eq!(a, run("varied", &prior, p_const, scenes, &COUNTS, || {}).unwrap(), "deterministic");
+    for r in &a {
+        let s = shipped.iter().find(|s| s.prior == "varied" && s.spheres == r.spheres && s.scene == r.scene);
+        assert_eq!(Some(r), s, "shipped record of {} spheres, scene {}", r.spheres, r.scene);
+    }
+    for row in summarise(&shipped) {
+        for i in [row.brier_neural, row.mse_neural, row.brier_reduction, row.mse_reduction] {
+            assert!(i.lo <= i.point && i.point <= i.hi, "{row:?}");
+        }
+        assert_eq!(row.scenes, 8);
+    }
+}

@@ -194,16 +194,21 @@ fn bad_configurations_are_refused() {
 }
 
 /// The shipped checkpoints are what `aureole train --preset …` makes, byte for byte (flex).
-/// The improved run takes about a minute on 2 cores.
+/// The improved runs take about a minute each on 2 cores.
 #[test]
 fn slow_shipped_checkpoints_reproduce_byte_for_byte() {
-    for (file, cfg) in
-        [("prior-paper.safetensors", TrainConfig::paper()), ("prior.safetensors", TrainConfig::improved())]
-    {
+    let varied = TrainConfig { family: datagen::Family::Varied, ..TrainConfig::improved() };
+    for (file, cfg) in [
+        ("prior-paper.safetensors", TrainConfig::paper()),
+        ("prior.safetensors", TrainConfig::improved()),
+        ("prior-varied.safetensors", varied),
+    ] {
         let shipped = std::fs::read(format!("{}/checkpoints/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
         let plan = SplitPlan::new(cfg.train_ids, cfg.val_ids, SplitPlan::default().range(Split::Test)).unwrap();
-        let tr = RayDataset::generate("train", plan.range(Split::Train), cfg.rays_per_scene, || {}).unwrap();
-        let va = RayDataset::generate("val", plan.range(Split::Val), cfg.rays_per_scene, || {}).unwrap();
+        let gen_split = |split: Split| {
+            RayDataset::generate_family(cfg.family, split.name(), plan.range(split), cfg.rays_per_scene, || {}).unwrap()
+        };
+        let (tr, va) = (gen_split(Split::Train), gen_split(Split::Val));
         let data = TrainingData::new(&tr, &va, cfg.augment);
         let ck = run(&cfg, &data, None, None).unwrap().checkpoint;
         assert!(ck.to_bytes() == shipped, "{file} is not reproduced by `{}`", cfg.command());

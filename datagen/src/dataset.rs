@@ -13,8 +13,9 @@ use std::path::Path;
 use safetensors::Dtype;
 
 use crate::error::{DatagenError, Result};
+use crate::family::Family;
 use crate::rng::{SceneRng, Stream};
-use crate::scene::{self, EMITTERS, FAMILY, GENERATOR_VERSION, Scene, TERMS};
+use crate::scene::{self, EMITTERS, TERMS};
 use crate::splits::{SceneRange, Split};
 use crate::tensorfile::{self, Tensor, Values};
 
@@ -27,6 +28,8 @@ pub const FEATURES: usize = 16;
 /// A labelled ray dataset of one split, in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RayDataset {
+    /// The generator the scenes came from.
+    pub family: Family,
     pub split: String,
     pub scenes: SceneRange,
     pub rays_per_scene: usize,
@@ -39,9 +42,10 @@ pub struct RayDataset {
     pub emitter_id: Vec<u32>,
 }
 
-/// The file a split's dataset has inside a dataset directory: `floor36-<split>.safetensors`.
-pub fn dataset_path(dir: &Path, split: Split) -> std::path::PathBuf {
-    dir.join(format!("{FAMILY}-{split}.safetensors"))
+/// The file a split's dataset has inside a dataset directory: `<family>-<split>.safetensors`
+/// (e.g. `floor36-train.safetensors`).
+pub fn dataset_path(dir: &Path, family: Family, split: Split) -> std::path::PathBuf {
+    dir.join(format!("{family}-{split}.safetensors"))
 }
 
 /// Most rows a dataset may have (about 5 GB in memory at 149 bytes a row): larger requests
@@ -66,11 +70,11 @@ pub fn checked_rows(scenes: SceneRange, rays_per_scene: usize) -> std::result::R
     }
 }
 
-/// The pairs labelled in one scene: `n` distinct term indices `i * 36 + j` in draw order
-/// (a partial Fisher-Yates shuffle over all 73,728 terms).
-pub fn labelled_terms(scene_id: u32, n: usize) -> Vec<u32> {
+/// The pairs labelled in one scene of `family`: `n` distinct term indices `i * 36 + j` in draw
+/// order (a partial Fisher-Yates shuffle over all 73,728 terms).
+pub fn labelled_terms(family: Family, scene_id: u32, n: usize) -> Vec<u32> {
     assert!(n <= TERMS, "a scene has only {TERMS} distinct terms");
-    let mut rng = SceneRng::new(&format!("{GENERATOR_VERSION}/scene/{scene_id}"), Stream::Labels);
+    let mut rng = SceneRng::new(&format!("{}/scene/{scene_id}", family.generator_version()), Stream::Labels);
     let mut pool: Vec<u32> = (0..TERMS as u32).collect();
     for k in 0..n {
         let pick = k + rng.below((TERMS - k) as u64) as usize;
@@ -78,6 +82,57 @@ pub fn labelled_terms(scene_id: u32, n: usize) -> Vec<u32> {
     }
     pool.truncate(n);
     pool
+}
+
+/// One scene's labelled rows (term order of [`labelled_terms`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneRows {
+    /// Term indices `i * 36 + j`.
+    pub terms: Vec<u32>,
+    /// Row-major [rows, 16].
+    pub features: Vec<f64>,
+    pub label: Vec<u8>,
+    pub clearance: Vec<f64>,
+}
+
+/// The labelled rows of `scene` as `family`'s datasets make them: `rays_per_scene` distinct
+/// terms drawn from the family's label stream, each with its 16 prior features (floor36: the
+/// scene's canonical spheres; other families: the 3 nearest the segment,
+/// [`scene::nearest_prior_spheres`], the same on a 3-sphere scene), its exact label and its
+/// signed clearance. A scene without spheres has no prior features: an error.
+pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -> Result<SceneRows> {
+    scene.validate()?;
+    if rays_per_scene > TERMS {
+        return Err(DatagenError::BadSize { why: format!("rays per scene must be at most {TERMS}") });
+    }
+    let canonical = if family.is_floor36() { Some(scene.canonical_spheres()?) } else { None };
+    if scene.spheres.is_empty() {
+        return Err(crate::SceneError::PriorSphereCount { found: 0 }.into());
+    }
+    let terms = labelled_terms(family, scene.id, rays_per_scene);
+    let clearance = scene.clearances_of(terms.iter().map(|&t| t as usize));
+    let mut features = Vec::with_capacity(terms.len() * FEATURES);
+    for &t in &terms {
+        let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
+        let (p, l) = (scene::receiver_position(i), scene.emitters[j].position);
+        let spheres = match canonical {
+            Some(c) => c,
+            None => scene::nearest_prior_spheres(p, l, &scene.spheres).expect("at least one sphere"),
+        };
+        features.extend_from_slice(&scene::prior_features(p, l, &spheres));
+    }
+    let label = clearance.iter().map(|&m| crate::oracle::visible_from_clearance(m) as u8).collect();
+    Ok(SceneRows { terms, features, label, clearance })
+}
+
+/// What the `sphere_order` metadata says about a family's feature rows.
+pub fn sphere_order(family: Family) -> &'static str {
+    match family {
+        Family::Floor36 => "ascending centre x, ties by y, z, radius",
+        Family::Varied => {
+            "the 3 spheres nearest the segment (fewer: the nearest repeated), ascending centre x, ties by y, z, radius"
+        }
+    }
 }
 
 impl RayDataset {
@@ -90,10 +145,24 @@ impl RayDataset {
         self.label.iter().map(|&v| v as f64).sum::<f64>() / self.rows().max(1) as f64
     }
 
-    /// Generate the dataset of `scenes`; `tick` is called once per finished scene.
-    pub fn generate(split: &str, scenes: SceneRange, rays_per_scene: usize, mut tick: impl FnMut()) -> Result<Self> {
+    /// Generate the floor36 dataset of `scenes`; `tick` is called once per finished scene.
+    pub fn generate(split: &str, scenes: SceneRange, rays_per_scene: usize, tick: impl FnMut()) -> Result<Self> {
+        Self::generate_family(Family::Floor36, split, scenes, rays_per_scene, tick)
+    }
+
+    /// Generate the dataset of `family`'s `scenes`. Floor36 rows carry each scene's canonical
+    /// spheres; other families' rows the 3 spheres nearest each segment
+    /// ([`scene::nearest_prior_spheres`]: the same on a 3-sphere scene).
+    pub fn generate_family(
+        family: Family,
+        split: &str,
+        scenes: SceneRange,
+        rays_per_scene: usize,
+        mut tick: impl FnMut(),
+    ) -> Result<Self> {
         let rows = checked_rows(scenes, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
         let mut d = RayDataset {
+            family,
             split: split.into(),
             scenes,
             rays_per_scene,
@@ -105,20 +174,16 @@ impl RayDataset {
             emitter_id: Vec::with_capacity(rows),
         };
         for id in scenes.ids() {
-            let scene = Scene::generate(id);
-            scene.validate()?;
-            let canonical = scene.canonical_spheres()?;
-            let terms = labelled_terms(id, rays_per_scene);
-            let margins = scene.clearances_of(terms.iter().map(|&t| t as usize));
-            for (&t, m) in terms.iter().zip(margins) {
-                let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
-                d.features.extend_from_slice(&scene.features(i, j, &canonical));
-                d.label.push(crate::oracle::visible_from_clearance(m) as u8);
-                d.clearance.push(m);
+            let scene = family.generate(id);
+            let rows = scene_rows(family, &scene, rays_per_scene)?;
+            for (&t, &label) in rows.terms.iter().zip(&rows.label) {
+                d.label.push(label);
                 d.scene_id.push(id);
-                d.receiver_id.push(i as u32);
-                d.emitter_id.push(j as u32);
+                d.receiver_id.push(t / EMITTERS as u32);
+                d.emitter_id.push(t % EMITTERS as u32);
             }
+            d.features.extend(rows.features);
+            d.clearance.extend(rows.clearance);
             tick();
         }
         Ok(d)
@@ -131,9 +196,12 @@ impl RayDataset {
         let merge_err = |why: String| DatagenError::Merge { why };
         parts.sort_by_key(|d| d.scenes.first);
         let Some(first) = parts.first() else { return Err(merge_err("no datasets given".into())) };
-        let (split, rays) = (first.split.clone(), first.rays_per_scene);
+        let (family, split, rays) = (first.family, first.split.clone(), first.rays_per_scene);
         for w in parts.windows(2) {
             let (a, b) = (&w[0], &w[1]);
+            if b.family != family {
+                return Err(merge_err(format!("a {} and a {} dataset cannot merge", a.family, b.family)));
+            }
             if b.split != split || b.rays_per_scene != rays {
                 return Err(merge_err(format!(
                     "{} ({} rays per scene) and {} ({} rays per scene) differ",
@@ -150,6 +218,7 @@ impl RayDataset {
         let scenes = SceneRange::new(first.scenes.first, parts.last().expect("non-empty").scenes.last)?;
         checked_rows(scenes, rays).map_err(merge_err)?;
         let mut out = RayDataset {
+            family,
             split,
             scenes,
             rays_per_scene: rays,
@@ -177,14 +246,14 @@ impl RayDataset {
         let mut put = |k: &str, v: String| m.insert(k.to_string(), v);
         put("format", FORMAT.into());
         put("format_version", FORMAT_VERSION.into());
-        put("family", FAMILY.into());
-        put("generator_version", GENERATOR_VERSION.into());
+        put("family", self.family.name().into());
+        put("generator_version", self.family.generator_version().into());
         put("split", self.split.clone());
         put("scene_ids", self.scenes.to_string());
         put("rays_per_scene", self.rays_per_scene.to_string());
         put("rows", self.rows().to_string());
         put("feature_names", serde_json::to_string(&scene::FEATURE_NAMES).expect("strings"));
-        put("sphere_order", "ascending centre x, ties by y, z, radius".into());
+        put("sphere_order", sphere_order(self.family).into());
         put("label", "1 = visible (signed clearance > 0), tangency blocked".into());
         m
     }
@@ -235,8 +304,13 @@ impl RayDataset {
         };
         require("format", FORMAT)?;
         require("format_version", FORMAT_VERSION)?;
-        require("family", FAMILY)?;
-        require("generator_version", GENERATOR_VERSION)?;
+        let family: Family = get("family").and_then(|f| f.parse().ok()).ok_or_else(|| DatagenError::Metadata {
+            path: path.into(),
+            key: "family".into(),
+            expected: Family::ALL.map(Family::name).join(" or "),
+            found: get("family"),
+        })?;
+        require("generator_version", family.generator_version())?;
         let split = get("split").unwrap_or_default();
         if let Some(s) = expect_split {
             require("split", s.name())?;
@@ -286,6 +360,7 @@ impl RayDataset {
         let f64s = |b: &[u8]| b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect::<Vec<_>>();
         let u32s = |b: &[u8]| b.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect::<Vec<_>>();
         let d = RayDataset {
+            family,
             split,
             scenes,
             rays_per_scene,

@@ -30,6 +30,7 @@ pub mod counterfactual;
 pub mod dataset;
 pub mod error;
 pub mod exact;
+pub mod family;
 pub mod image;
 pub mod motion;
 pub mod oracle;
@@ -44,5 +45,6 @@ pub mod tensorfile;
 
 pub use dataset::{RayDataset, dataset_path};
 pub use error::{DatagenError, SceneError};
+pub use family::Family;
 pub use scene::Scene;
 pub use splits::{SceneRange, Shard, Split, SplitPlan};

@@ -90,9 +90,16 @@ impl Scene {
     /// The scene `id` of the floor36 family.
     pub fn generate(id: u32) -> Scene {
         let tag = format!("{GENERATOR_VERSION}/scene/{id}");
+        // Spheres (PROTOCOL §1 ranges); z keeps every sphere clear of the floor.
+        let spheres = place_spheres(&mut SceneRng::new(&tag, Stream::Spheres), SPHERES, 1.0);
+        Scene::lit(id, &tag, spheres)
+    }
 
+    /// A scene with the floor36 receivers, emitters and albedo drawn from the streams of `tag`,
+    /// and the given spheres; intensities normalised as floor36's.
+    pub(crate) fn lit(id: u32, tag: &str, spheres: Vec<Sphere>) -> Scene {
         // Emitters: 6 x 6 grid over x in [-2.5, 2.5], y in [-4.5, 4.5], jittered by U(-0.2, 0.2).
-        let mut rng = SceneRng::new(&tag, Stream::Emitters);
+        let mut rng = SceneRng::new(tag, Stream::Emitters);
         let base = [rng.range(0.6, 1.0), rng.range(0.6, 1.0), rng.range(0.6, 1.0)];
         let mut emitters = Vec::with_capacity(EMITTERS);
         for ix in 0..6 {
@@ -104,19 +111,7 @@ impl Scene {
             }
         }
 
-        // Spheres (PROTOCOL §1 ranges); z keeps every sphere clear of the floor.
-        let mut rng = SceneRng::new(&tag, Stream::Spheres);
-        let spheres = (0..SPHERES)
-            .map(|_| {
-                let r = rng.range(0.6, 1.2);
-                let x = rng.range(-1.6, 1.6);
-                let y = rng.range(-3.4, 3.4);
-                let z = rng.range(f64::max(0.9, r + 0.05), f64::max(1.8, r + 0.1));
-                Sphere { center: DVec3::new(x, y, z), radius: r }
-            })
-            .collect();
-
-        let albedo = albedo_texture(&mut SceneRng::new(&tag, Stream::Appearance));
+        let albedo = albedo_texture(&mut SceneRng::new(tag, Stream::Appearance));
         let mut scene = Scene { id, albedo, emitters, spheres };
         scene.normalise_intensity();
         scene
@@ -307,6 +302,21 @@ pub const FEATURE_NAMES: [&str; 16] = [
     "sphere2_cz",
     "sphere2_r",
 ];
+
+/// `n` spheres in PROTOCOL §1's ranges (floor36: `radius_scale` 1), radii scaled by
+/// `radius_scale`; z keeps every sphere clear of the floor. The draw order (r, x, y, z per
+/// sphere) is floor36's, so floor36 scenes are unchanged.
+pub(crate) fn place_spheres(rng: &mut SceneRng, n: usize, radius_scale: f64) -> Vec<Sphere> {
+    (0..n)
+        .map(|_| {
+            let r = rng.range(0.6, 1.2) * radius_scale;
+            let x = rng.range(-1.6, 1.6);
+            let y = rng.range(-3.4, 3.4);
+            let z = rng.range(f64::max(0.9, r + 0.05), f64::max(1.8, r + 0.1));
+            Sphere { center: DVec3::new(x, y, z), radius: r }
+        })
+        .collect()
+}
 
 /// Only IEEE-exact operations (+, -, *, /, sqrt) are used in generation, so scenes are
 /// bit-identical on every platform.

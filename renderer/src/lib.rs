@@ -30,6 +30,7 @@ pub mod memory;
 pub mod methods;
 pub mod render;
 pub mod schedule;
+pub mod sphere_counts;
 pub mod stats;
 pub mod study;
 pub mod transfer;

@@ -41,6 +41,8 @@ pub const MAX_BUDGET: usize = 1 << 10;
 pub enum RenderError {
     #[error("invalid scene: {0}")]
     Scene(#[from] datagen::error::SceneError),
+    #[error(transparent)]
+    Data(#[from] datagen::DatagenError),
     #[error("the certificate ledger cannot track this scene: {0}")]
     Geometry(#[from] crate::certificate::GeometryError),
     #[error("budget {0} rays per receiver is out of range (1..={MAX_BUDGET})")]

@@ -6,6 +6,27 @@ use datagen::rng::{SceneRng, Stream};
 /// PROTOCOL §6's resample count: every study interval uses it (one place to read it from).
 pub const RESAMPLES: usize = 10_000;
 
+/// A point estimate with its 95% scene-bootstrap interval (what typed study summaries carry).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interval {
+    pub point: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Interval {
+    /// [`mean_interval`] with [`RESAMPLES`] resamples.
+    pub fn mean(a: &[f64], seed: &str) -> Self {
+        let (point, lo, hi) = mean_interval(a, RESAMPLES, seed);
+        Interval { point, lo, hi }
+    }
+    /// [`reduction_interval`] with [`RESAMPLES`] resamples.
+    pub fn reduction(a: &[f64], b: &[f64], seed: &str) -> Self {
+        let (point, lo, hi) = reduction_interval(a, b, RESAMPLES, seed);
+        Interval { point, lo, hi }
+    }
+}
+
 /// Mean of per-scene values and its 95% percentile scene-bootstrap interval.
 pub fn mean_interval(a: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
     bootstrap(a, a, resamples, seed, |sa, _, n| sa / n as f64)

@@ -5,7 +5,8 @@ use anyhow::{Context, Result, bail};
 use datagen::dataset::RAYS_PER_SCENE;
 use datagen::{DatagenError, RayDataset, SceneRange, Shard, Split, SplitPlan, dataset_path};
 
-/// Write labelled ray datasets: one safetensors file per split, `DIR/floor36-<split>.safetensors`.
+/// Write labelled ray datasets: one safetensors file per split, `DIR/<family>-<split>.safetensors`
+/// (`floor36-train.safetensors` for the paper's family).
 ///
 /// Each row is a uniformly drawn (receiver, emitter) pair of one scene, without duplicates, with
 /// its 16 prior features, its exact oracle label and signed clearance, and its scene, receiver
@@ -22,6 +23,10 @@ use datagen::{DatagenError, RayDataset, SceneRange, Shard, Split, SplitPlan, dat
 /// (docs/SCALE-OUT.md has job files).
 #[derive(clap::Args)]
 pub struct Args {
+    /// Scene family to label: floor36 (the paper's, default) or varied (1-12 spheres,
+    /// features from the 3 spheres nearest each ray).
+    #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
+    family: datagen::Family,
     /// Which split to write.
     #[arg(long, value_enum, default_value_t = SplitArg::All)]
     split: SplitArg,
@@ -61,13 +66,13 @@ pub enum SplitArg {
 }
 
 /// The file of shard `s` of a split in `dir`.
-fn shard_path(dir: &std::path::Path, split: Split, s: Shard) -> PathBuf {
-    dir.join(format!("{}-{split}.shard-{}-of-{}.safetensors", datagen::scene::FAMILY, s.index, s.count))
+fn shard_path(dir: &std::path::Path, family: datagen::Family, split: Split, s: Shard) -> PathBuf {
+    dir.join(format!("{family}-{split}.shard-{}-of-{}.safetensors", s.index, s.count))
 }
 
 /// The shards of `split` in `dir`: all `n` of one count, or an error naming what is missing.
-fn find_shards(dir: &std::path::Path, split: Split) -> Result<Vec<PathBuf>> {
-    let prefix = format!("{}-{split}.shard-", datagen::scene::FAMILY);
+fn find_shards(dir: &std::path::Path, family: datagen::Family, split: Split) -> Result<Vec<PathBuf>> {
+    let prefix = format!("{family}-{split}.shard-");
     let mut counts = std::collections::BTreeSet::new();
     for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
         let name = e?.file_name().to_string_lossy().into_owned();
@@ -82,7 +87,7 @@ fn find_shards(dir: &std::path::Path, split: Split) -> Result<Vec<PathBuf>> {
         1 => *counts.first().expect("one"),
         _ => bail!("{} holds shards of {split} from different counts {counts:?}", dir.display()),
     };
-    Ok((0..n).map(|i| shard_path(dir, split, Shard { index: i, count: n })).collect())
+    Ok((0..n).map(|i| shard_path(dir, family, split, Shard { index: i, count: n })).collect())
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -98,8 +103,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let target = |s: Split| match a.shard {
-        Some(sh) => shard_path(&a.out, s, sh),
-        None => dataset_path(&a.out, s),
+        Some(sh) => shard_path(&a.out, a.family, s, sh),
+        None => dataset_path(&a.out, a.family, s),
     };
     // Refuse before generating anything, so a refused run leaves no partial output.
     for &s in &splits {
@@ -126,7 +131,7 @@ pub fn run(a: Args) -> Result<()> {
         };
         let t0 = Instant::now();
         let pb = super::progress(range.len() as u64, s.name());
-        let d = RayDataset::generate(s.name(), range, a.rays_per_scene, || pb.inc(1))?;
+        let d = RayDataset::generate_family(a.family, s.name(), range, a.rays_per_scene, || pb.inc(1))?;
         pb.finish_and_clear();
         let path = target(s);
         d.save(&path, a.force)?;
@@ -148,7 +153,7 @@ pub fn run(a: Args) -> Result<()> {
 fn merge(a: &Args, plan: &SplitPlan, splits: &[Split]) -> Result<()> {
     for &s in splits {
         let t0 = Instant::now();
-        let shards = find_shards(&a.out, s)?;
+        let shards = find_shards(&a.out, a.family, s)?;
         let mut parts = Vec::new();
         for p in &shards {
             if !p.exists() {
@@ -166,7 +171,7 @@ fn merge(a: &Args, plan: &SplitPlan, splits: &[Split]) -> Result<()> {
                 a.rays_per_scene
             );
         }
-        let path = dataset_path(&a.out, s);
+        let path = dataset_path(&a.out, a.family, s);
         d.save(&path, a.force)?;
         println!(
             "{:<6} merged {} shards: {} rows, scenes {}, {:.2}s  {}",

@@ -18,6 +18,10 @@ pub struct Args {
     /// train, val or test.
     #[arg(long, default_value = "test")]
     split: String,
+    /// Scene family of the split's scenes: floor36 (the paper's, default) or varied (1-12 spheres,
+    /// features from the 3 spheres nearest each ray).
+    #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
+    family: datagen::Family,
     /// Read the split's dataset from this directory instead of generating it.
     #[arg(long)]
     data: Option<PathBuf>,
@@ -44,7 +48,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     .unwrap_or_else(|| SplitPlan::default().range(split));
     let p_const = ck.train_mean_visibility()?;
-    let ds = super::dataset(a.data.as_deref(), split, range, datagen::dataset::RAYS_PER_SCENE)?;
+    let ds = super::dataset(a.data.as_deref(), a.family, split, range, datagen::dataset::RAYS_PER_SCENE)?;
     let prior = score(&ck.predict(&ds.features), &ds.label);
     let constant = score(&vec![p_const as f32; ds.rows()], &ds.label);
     println!(

@@ -9,6 +9,7 @@ pub mod render;
 pub mod report;
 pub mod reproduce;
 pub mod scene;
+pub mod sphere_counts;
 pub mod study;
 pub mod train;
 pub mod transfer;
@@ -28,18 +29,22 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
-/// The dataset of `split` over `range`: loaded (and verified) from `dir` when given, else
-/// generated in memory; both give identical rows.
+/// The dataset of `family`'s `split` over `range`: loaded (and verified) from `dir` when
+/// given, else generated in memory; both give identical rows.
 pub fn dataset(
     dir: Option<&std::path::Path>,
+    family: ::datagen::Family,
     split: ::datagen::Split,
     range: ::datagen::SceneRange,
     rays: usize,
 ) -> anyhow::Result<::datagen::RayDataset> {
     match dir {
         Some(d) => {
-            let path = ::datagen::dataset_path(d, split);
+            let path = ::datagen::dataset_path(d, family, split);
             let ds = ::datagen::RayDataset::load(&path, Some(split))?;
+            if ds.family != family {
+                anyhow::bail!("{} holds {} scenes, but this run needs {family}", path.display(), ds.family);
+            }
             if ds.scenes != range || ds.rays_per_scene != rays {
                 anyhow::bail!(
                     "{} covers scenes {} with {} rays each, but this run needs {} with {}",
@@ -52,7 +57,7 @@ pub fn dataset(
             }
             Ok(ds)
         }
-        None => Ok(::datagen::RayDataset::generate(split.name(), range, rays, || {})?),
+        None => Ok(::datagen::RayDataset::generate_family(family, split.name(), range, rays, || {})?),
     }
 }
 

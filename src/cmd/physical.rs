@@ -473,6 +473,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
     figures::interval_panels(
         &out.join("mse-intervals.png"),
         &format!("{}: expected MSE per method and phase, 95% scene-bootstrap intervals", name.to_uppercase()),
+        "log10 expected MSE",
         &groups,
         &items,
         &values,

@@ -160,6 +160,7 @@ fn plan(quick: bool) -> Result<Vec<Job>> {
     job("e11", st("e11", &[]), &["--scenes", "600-601"], (2.0, 1.0), &[], "scenes 600-601");
     job("ft", st("ft", &[]), &[], (200.0, 2.0), FUTURE_HEADS, "the shipped head checkpoints evaluated, not retrained");
     job("cf", st("cf", &[]), &[], (70.0, 4.0), CF_HEAD, "the shipped head checkpoint evaluated, not retrained");
+    job("sphere-counts", st("sphere-counts", &[]), &[], (45.0, 45.0), &[], "");
     Ok(jobs)
 }
 

@@ -88,6 +88,13 @@ pub enum Study {
     /// receiver with the constant, the prior or the head as control). Writes the checkpoint,
     /// table.md, budgeted-e11.csv and budgeted-e11.png. About 2 minutes with training.
     Cf(HeadStudyArgs),
+    /// Issue 14's ablation: neural vs constant prior on scenes with 1, 3, 10 and 30 spheres
+    /// (the varied family's generator with the count fixed, test ids 56-63), for the shipped
+    /// floor36 prior and the prior trained on the varied family (1-12 spheres): test Brier and
+    /// the renderer's cold-frame expected MSE (certificate elimination at budget 2), with 95%
+    /// scene-bootstrap intervals. Writes records.csv, summary.json, table.md, brier.png and
+    /// mse.png to studies/sphere-counts. A few seconds.
+    SphereCounts(super::sphere_counts::Args),
     Merge(MergeArgs),
 }
 
@@ -115,6 +122,7 @@ pub fn run(s: Study) -> Result<()> {
         Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
         Study::E11(a) => super::transfer::run(a),
         Study::Merge(a) => super::physical::merge(&a.out, &a.shards, a.force),
+        Study::SphereCounts(a) => super::sphere_counts::run_study(a),
         Study::E1(a) => super::witness::atlas(a, false),
         Study::E2(a) => super::witness::atlas(a, true),
         Study::E3(a) => super::witness::e3(a),

@@ -54,6 +54,10 @@ pub struct Args {
     test_ids: String,
     #[arg(long)]
     rays_per_scene: Option<usize>,
+    /// Scene family of the datasets: floor36 (the paper's, default) or varied (1-12 spheres,
+    /// features from the 3 spheres nearest each ray).
+    #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
+    family: datagen::Family,
     /// Read datasets from this directory (written by `aureole datagen`) instead of generating
     /// them in memory; they are verified and must match the requested scene ranges.
     #[arg(long)]
@@ -125,6 +129,7 @@ pub fn config_from(a: &Args) -> Result<TrainConfig> {
     if let Some(v) = a.rays_per_scene {
         c.rays_per_scene = v;
     }
+    c.family = a.family;
     Ok(c)
 }
 
@@ -216,9 +221,9 @@ pub fn run_into(
     }
     std::fs::create_dir_all(&state).with_context(|| format!("cannot create {}", state.display()))?;
 
-    let train_ds = super::dataset(data_dir, Split::Train, plan.range(Split::Train), c.rays_per_scene)?;
-    let val_ds = super::dataset(data_dir, Split::Val, plan.range(Split::Val), c.rays_per_scene)?;
-    let test_ds = super::dataset(data_dir, Split::Test, plan.range(Split::Test), c.rays_per_scene)?;
+    let train_ds = super::dataset(data_dir, c.family, Split::Train, plan.range(Split::Train), c.rays_per_scene)?;
+    let val_ds = super::dataset(data_dir, c.family, Split::Val, plan.range(Split::Val), c.rays_per_scene)?;
+    let test_ds = super::dataset(data_dir, c.family, Split::Test, plan.range(Split::Test), c.rays_per_scene)?;
     let data = TrainingData::new(&train_ds, &val_ds, c.augment);
 
     let pb = super::progress(c.epochs as u64, "epochs");
@@ -296,6 +301,9 @@ fn write_curve(out: &Path, o: &train::RunOutcome) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if a.head.is_some() && !a.family.is_floor36() {
+        bail!("--head trains on floor36 motion sequences only; --family {} is for the prior", a.family);
+    }
     match a.head {
         None => {}
         Some(ExtraHead::FutureTeacher) => {

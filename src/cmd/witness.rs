@@ -456,6 +456,7 @@ pub fn e6(a: WitnessArgs) -> Result<()> {
     figures::interval_panels(
         &out.join("risk.png"),
         "E6: predicted vs measured posterior risk",
+        "log10 expected MSE",
         &["correct joint", "independence assumed", "decorrelated (§15)"],
         &[("predicted", figures::BLUE), ("measured", figures::ORANGE)],
         &[

@@ -75,7 +75,50 @@ pub const STUDIES: &[StudyDir] = &[
     },
     StudyDir { dir: "ft", title: "The future-teacher head (§11, P3)", done_file: "table.md", extract: ft },
     StudyDir { dir: "cf", title: "The counterfactual head (§12, eq. 13)", done_file: "table.md", extract: cf },
+    StudyDir {
+        dir: "sphere-counts",
+        title: "One prior for any sphere count: neural vs constant by count (ours, issue 14)",
+        done_file: "summary.json",
+        extract: sphere_counts,
+    },
 ];
+
+/// `sphere-counts.<prior>.<n>.<metric>`: per prior and sphere count, the neural prior's test
+/// Brier and both reductions against the constant, with their scene-bootstrap intervals.
+fn sphere_counts(s: &mut Sink) -> Result<()> {
+    let rows: Vec<renderer::sphere_counts::Row> = s.json("summary.json")?;
+    let ci = |i: renderer::stats::Interval| Interval::with_ci(i.point, i.lo, i.hi);
+    for r in rows {
+        let (p, n) = (r.prior.as_str(), r.spheres);
+        let key = |m: &str| format!("{p}.{n}.{m}");
+        let what = |m: &str| format!("{p} prior, {n} sphere(s): {m}");
+        s.push(
+            &key("brier_neural"),
+            &what("test Brier"),
+            Format::Fixed(4),
+            Nature::Estimate,
+            ci(r.brier_neural),
+            "summary.json",
+        );
+        s.push(
+            &key("brier_reduction"),
+            &what("test Brier reduction vs the constant"),
+            Format::Percent(1),
+            Nature::Estimate,
+            ci(r.brier_reduction),
+            "summary.json",
+        );
+        s.push(
+            &key("mse_reduction"),
+            &what("renderer expected-MSE reduction vs the constant (cold frame, budget 2)"),
+            Format::Percent(1),
+            Nature::Estimate,
+            ci(r.mse_reduction),
+            "summary.json",
+        );
+    }
+    Ok(())
+}
 
 impl StudyDir {
     pub fn get(dir: &str) -> Option<&'static StudyDir> {

@@ -63,6 +63,10 @@ pub struct TrainConfig {
     pub train_ids: SceneRange,
     pub val_ids: SceneRange,
     pub rays_per_scene: usize,
+    /// The scene family of the datasets (floor36 unless said; omitted from files then, so
+    /// floor36 runs' records are what they were).
+    #[serde(default, skip_serializing_if = "datagen::Family::is_floor36")]
+    pub family: datagen::Family,
 }
 
 impl TrainConfig {
@@ -81,6 +85,7 @@ impl TrainConfig {
             train_ids: SceneRange { first: 0, last: 47 },
             val_ids: SceneRange { first: 48, last: 55 },
             rays_per_scene: datagen::dataset::RAYS_PER_SCENE,
+            family: datagen::Family::Floor36,
         }
     }
 
@@ -94,8 +99,9 @@ impl TrainConfig {
     /// the checkpoint).
     pub fn command(&self) -> String {
         let hidden: Vec<String> = self.hidden.iter().map(|h| h.to_string()).collect();
+        let family = if self.family.is_floor36() { String::new() } else { format!(" --family {}", self.family) };
         format!(
-            "aureole train --preset {} --seed {} --epochs {} --batch-size {} --learning-rate {} --hidden {} --augment {} --backend {} --train-ids {} --val-ids {} --rays-per-scene {}",
+            "aureole train{family} --preset {} --seed {} --epochs {} --batch-size {} --learning-rate {} --hidden {} --augment {} --backend {} --train-ids {} --val-ids {} --rays-per-scene {}",
             self.preset,
             self.seed,
             self.epochs,

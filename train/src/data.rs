@@ -30,6 +30,8 @@ impl PreparedSplit {
 /// Training and validation inputs plus the standardisation that produced them.
 #[derive(Clone, Debug)]
 pub struct TrainingData {
+    /// The scene family of both splits.
+    pub family: datagen::Family,
     pub train: PreparedSplit,
     pub val: PreparedSplit,
     pub mean: Vec<f32>,
@@ -117,9 +119,14 @@ pub fn prepare(d: &RayDataset, augment: Augment, mean: &[f32], std: &[f32], sha:
 
 impl TrainingData {
     /// Standardise with training statistics; augment the training split only.
+    ///
+    /// # Panics
+    /// If the splits come from different families (loaders check this at the border).
     pub fn new(train: &RayDataset, val: &RayDataset, augment: Augment) -> Self {
+        assert_eq!(train.family, val.family, "training and validation splits of one family");
         let (mean, std) = standardisation(train);
         TrainingData {
+            family: train.family,
             train: prepare(train, augment, &mean, &std, train.checksum()),
             val: prepare(val, Augment::None, &mean, &std, val.checksum()),
             train_mean_visibility: train.mean_visibility(),

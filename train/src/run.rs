@@ -280,10 +280,10 @@ fn make_checkpoint(
     let mut put = |k: &str, v: String| m.insert(k.to_string(), v);
     put("head", "visibility-prior".into());
     put("activation", "relu hidden layers, one logit, sigmoid output".into());
-    put("family", datagen::scene::FAMILY.into());
-    put("generator_version", datagen::scene::GENERATOR_VERSION.into());
+    put("family", data.family.name().into());
+    put("generator_version", data.family.generator_version().into());
     put("feature_names", serde_json::to_string(&datagen::scene::FEATURE_NAMES).expect("strings"));
-    put("sphere_order", "ascending centre x, ties by y, z, radius".into());
+    put("sphere_order", datagen::dataset::sphere_order(data.family).into());
     put(
         "standardization",
         "z = (float32(x) - input.mean) / input.std, statistics of the unaugmented training split".into(),
