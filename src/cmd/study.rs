@@ -93,7 +93,7 @@ pub enum Study {
     /// floor36 prior and the prior trained on the varied family (1-12 spheres): test Brier and
     /// the renderer's cold-frame expected MSE (certificate elimination at budget 2), with 95%
     /// scene-bootstrap intervals. Writes records.csv, summary.json, table.md, brier.png and
-    /// mse.png to studies/sphere-counts. A few seconds.
+    /// mse.png to studies/sphere-counts. About 45 s on 2 cores.
     SphereCounts(super::sphere_counts::Args),
     Merge(MergeArgs),
 }
