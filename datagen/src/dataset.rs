@@ -105,20 +105,20 @@ pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -
     if rays_per_scene > TERMS {
         return Err(DatagenError::BadSize { why: format!("rays per scene must be at most {TERMS}") });
     }
-    let canonical = if family.is_floor36() { Some(scene.canonical_spheres()?) } else { None };
+    if family.is_floor36() {
+        scene.canonical_spheres()?; // floor36 rows describe exactly its 3 spheres
+    }
     if scene.spheres.is_empty() {
         return Err(crate::SceneError::PriorSphereCount { found: 0 }.into());
     }
     let terms = labelled_terms(family, scene.id, rays_per_scene);
     let clearance = scene.clearances_of(terms.iter().map(|&t| t as usize));
+    let view = scene::PriorView::new(&scene.spheres);
     let mut features = Vec::with_capacity(terms.len() * FEATURES);
     for &t in &terms {
         let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
         let (p, l) = (scene::receiver_position(i), scene.emitters[j].position);
-        let spheres = match canonical {
-            Some(c) => c,
-            None => scene::nearest_prior_spheres(p, l, &scene.spheres).expect("at least one sphere"),
-        };
+        let spheres = view.spheres_for(p, l).expect("at least one sphere");
         features.extend_from_slice(&scene::prior_features(p, l, &spheres));
     }
     let label = clearance.iter().map(|&m| crate::oracle::visible_from_clearance(m) as u8).collect();

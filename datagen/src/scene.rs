@@ -272,6 +272,26 @@ pub fn nearest_prior_spheres(p: DVec3, l: DVec3, spheres: &[Sphere]) -> Option<[
     Some(chosen)
 }
 
+/// [`nearest_prior_spheres`] for many segments of one geometry: the canonical spheres of a
+/// 3-sphere geometry are sorted once, not per segment.
+#[derive(Clone, Copy, Debug)]
+pub struct PriorView<'a> {
+    spheres: &'a [Sphere],
+    fixed: Option<[Sphere; SPHERES]>,
+}
+
+impl<'a> PriorView<'a> {
+    pub fn new(spheres: &'a [Sphere]) -> Self {
+        let fixed = (spheres.len() == SPHERES).then(|| prior_spheres(spheres).ok()).flatten();
+        PriorView { spheres, fixed }
+    }
+    /// The spheres the prior sees for `p → l` (None: the geometry has no sphere).
+    #[inline]
+    pub fn spheres_for(&self, p: DVec3, l: DVec3) -> Option<[Sphere; SPHERES]> {
+        self.fixed.or_else(|| nearest_prior_spheres(p, l, self.spheres))
+    }
+}
+
 /// The prior's feature vector from raw geometry; `canonical` must already be sorted
 /// ([`prior_spheres`]).
 pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere; SPHERES]) -> [f64; 16] {

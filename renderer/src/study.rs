@@ -11,8 +11,7 @@ use std::time::Instant;
 use datagen::Scene;
 use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::{EMITTERS, luminance, receiver_position};
-use glam::DVec3;
+use datagen::scene::{EMITTERS, PriorView, luminance, receiver_position};
 use rayon::prelude::*;
 
 use crate::Rgb;
@@ -191,14 +190,14 @@ pub(crate) fn prior_rows(
         out.fill(1.0);
     } else {
         // floor36's canonical spheres once per geometry; other counts per segment (nearest).
-        let fixed = (spheres.len() == datagen::scene::SPHERES).then(|| prior_view(spheres, DVec3::ZERO, DVec3::ZERO));
+        let view = PriorView::new(spheres);
         let feats: Vec<f64> = receivers
             .iter()
             .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
             .flat_map(|(i, j)| {
                 let (p, l) = (receiver_position(i), scene.emitters[j].position);
-                let view = fixed.unwrap_or_else(|| prior_view(spheres, p, l));
-                datagen::scene::prior_features(p, l, &view)
+                let seen = view.spheres_for(p, l).expect("at least one sphere");
+                datagen::scene::prior_features(p, l, &seen)
             })
             .collect();
         prior.predict_into(&feats, &mut out);
@@ -206,12 +205,6 @@ pub(crate) fn prior_rows(
     let p: Vec<[f32; EMITTERS]> = out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect();
     let shape = p.iter().map(|row| row.map(|v| residual_scale(v as f64))).collect();
     ViewPrior { p, shape }
-}
-
-/// The spheres the prior (and the counterfactual head) see for segment `p → l` of a geometry
-/// with at least one sphere ([`datagen::scene::nearest_prior_spheres`]).
-fn prior_view(spheres: &[Sphere], p: DVec3, l: DVec3) -> [Sphere; datagen::scene::SPHERES] {
-    datagen::scene::nearest_prior_spheres(p, l, spheres).expect("callers pass at least one sphere")
 }
 
 /// The scene state a frame is rendered at: E8 applies relight and the hidden change in place;
@@ -668,7 +661,7 @@ fn counterfactual_controls(
     if spheres.is_empty() {
         return; // the prior's control (exactly 1) needs no correction
     }
-    let fixed = (spheres.len() == datagen::scene::SPHERES).then(|| prior_view(spheres, DVec3::ZERO, DVec3::ZERO));
+    let view = PriorView::new(spheres);
     let mut terms = Vec::new();
     let mut feats = Vec::new();
     for j in (0..EMITTERS).filter(|&j| known[j].is_none()) {
@@ -681,8 +674,8 @@ fn counterfactual_controls(
             };
             terms.push(j);
             let l = input.scene.emitters[j].position;
-            let view = fixed.unwrap_or_else(|| prior_view(spheres, receiver_position(i), l));
-            feats.extend(datagen::counterfactual::cf_features_sorted(i, l, &view, &e));
+            let seen = view.spheres_for(receiver_position(i), l).expect("at least one sphere");
+            feats.extend(datagen::counterfactual::cf_features_sorted(i, l, &seen, &e));
         }
     }
     if terms.is_empty() {
