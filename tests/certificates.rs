@@ -277,6 +277,56 @@ fn c2_two_draw_risk_matches_enumeration_of_all_ordered_pairs_and_is_unbiased() {
     }
 }
 
+/// Above `ENUMERATED_SECOND_DRAW` open terms the C2 two-draw risk takes the linear-time form;
+/// it must be the enumerated quantity (to rounding) on problems of every size, including ones
+/// with near-perfect controls (small variance against a large sum: where cancellation would
+/// show), and the whole risk must stay the paper's closed form there.
+#[test]
+fn c2_linear_time_second_draw_risk_equals_the_enumerated_one() {
+    use renderer::elimination::{ENUMERATED_SECOND_DRAW, second_draw_forms};
+    let mut rng = SceneRng::new("tests/certificates/c2-linear", Stream::Labels);
+    let mut worst = 0.0f64;
+    for (trial, k) in [3usize, 5, 10, 36, 65, 200, 1000].into_iter().cycle().take(28).enumerate() {
+        let (mut c, truth) = random_certified(&mut rng, k, trial % 3);
+        if trial % 4 == 3 {
+            // Nearly exact controls: residuals tiny against the contributions.
+            for (v, &t) in c.vhat.iter_mut().zip(&truth) {
+                *v = t as u8 as f64 + rng.range(-1e-3, 1e-3);
+            }
+        }
+        if c.unresolved().len() <= 2 {
+            continue; // budget 2 resolves these exactly; `risk` never asks for a second draw
+        }
+        for ch in 0..3 {
+            let (enumerated, linear) = second_draw_forms(&c, &truth, ch);
+            let rel = (enumerated - linear).abs() / enumerated.abs().max(1e-300);
+            worst = worst.max(rel);
+            assert!(rel <= 1e-9, "k {k}, trial {trial}, channel {ch}: enumerated {enumerated:e} vs linear {linear:e}");
+        }
+    }
+    eprintln!("worst relative gap between the two second-draw forms: {worst:.2e}");
+    // Through `risk`: a problem past the threshold uses the linear form and still matches the
+    // closed form of the paper.
+    let (c, truth) = random_certified(&mut rng, 4 * ENUMERATED_SECOND_DRAW, 5);
+    let r = two_draw_risk(&c, &truth);
+    let open: Vec<usize> = (0..c.b.len()).filter(|&j| c.known[j].is_none()).collect();
+    let total: f64 = open.iter().map(|&j| c.weights[j]).sum();
+    let q: Vec<f64> = open.iter().map(|&j| c.weights[j] / total).collect();
+    let closed: f64 = (0..3)
+        .map(|ch| {
+            let rr: Vec<f64> = open.iter().map(|&j| c.b[j][ch] * (truth[j] as u8 as f64 - c.vhat[j])).collect();
+            let s: f64 = rr.iter().zip(&q).map(|(r, q)| r * r / q).sum();
+            let rsum: f64 = rr.iter().sum();
+            let a: f64 = rr.iter().map(|r| r * r).sum();
+            let t: f64 = rr.iter().zip(&q).map(|(r, q)| r * q).sum();
+            let q2: f64 = q.iter().map(|x| x * x).sum();
+            ((s - rsum * rsum) + (s * (1.0 - q2) - a - rsum * rsum + 2.0 * rsum * t)) / 4.0
+        })
+        .sum::<f64>()
+        / 3.0;
+    assert!((closed - r).abs() <= 1e-8 * r, "closed form {closed:e} vs linear-time risk {r:e}");
+}
+
 #[test]
 fn c2_exact_branch_is_chosen_by_support_size_alone() {
     let mut rng = SceneRng::new("tests/certificates/exact", Stream::Labels);
@@ -612,7 +662,7 @@ fn block_certificate_checks_equal_the_per_term_checks() {
             ledger.advance(&spheres).unwrap();
             for i in 0..40 {
                 let block = store.receiver(i).expect("receiver has facts");
-                let all = block.certify_all(&ledger, rule);
+                let all = block.certify_all(&ledger, rule, EMITTERS);
                 for (j, got) in all.iter().enumerate() {
                     assert_eq!(*got, block.certified(j, &ledger, rule), "{rule:?}, frame {frame}, term ({i}, {j})");
                     certified += got.is_some() as usize;

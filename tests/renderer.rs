@@ -281,15 +281,16 @@ fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
 /// nearest spheres per segment (or none), certificates track any count, no sound method
 /// serves a false certificate, and certificate elimination reaches the exact image.
 #[test]
-fn scenes_with_any_sphere_count_render_with_every_method() {
+fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
     use datagen::oracle::Sphere;
-    use datagen::scene::RECEIVERS;
+    use datagen::scene::{Emitter, RECEIVERS};
     use renderer::render::{RenderConfig, render};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
     let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
     let mut rng = datagen::rng::SceneRng::new("tests/renderer/any-sphere-count", datagen::rng::Stream::Motion);
-    for n in [0usize, 1, 2, 5, 30] {
+    // (spheres, emitters): 70 emitters is more than one 64-bit word of a receiver's terms.
+    for (n, emitters) in [(0usize, 36usize), (1, 36), (2, 36), (5, 36), (30, 36), (4, 1), (5, 7), (3, 70)] {
         let mut scene = datagen::Scene::generate(104);
         let radius = 1.0 / (1.0 + n as f64).sqrt();
         scene.spheres = (0..n)
@@ -299,9 +300,18 @@ fn scenes_with_any_sphere_count_render_with_every_method() {
                 Sphere { center: c, radius: r }
             })
             .collect();
+        if emitters != scene.emitters.len() {
+            let scale = 36.0 / emitters as f64;
+            scene.emitters = (0..emitters)
+                .map(|_| Emitter {
+                    position: glam::DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(1.5, 4.5)),
+                    intensity: [0; 3].map(|_| scale * rng.range(1.0, 3.0)),
+                })
+                .collect();
+        }
         let text = datagen::scenefile::export(&scene, "hand-placed");
         let scene = datagen::scenefile::parse(&text, std::path::Path::new("any.toml")).unwrap();
-        assert_eq!(scene.spheres.len(), n);
+        assert_eq!((scene.spheres.len(), scene.emitters.len()), (n, emitters));
         let all = RenderConfig {
             methods: Method::ALL.to_vec(),
             budget: 2,
@@ -309,19 +319,24 @@ fn scenes_with_any_sphere_count_render_with_every_method() {
             sampling_seed: "test/render/any".into(),
             counterfactual: Some(std::sync::Arc::new(cf.clone())),
         };
+        let case = format!("{n} spheres, {emitters} emitters");
         let out = render(&scene, &all, &prior, 0.64, || {}).unwrap();
         for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
             for f in &m.frames {
-                assert_eq!(f.false_accepts, 0, "{n} spheres, {:?} frame {}: false certificate", m.method, f.frame);
-                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{n} spheres, {:?}", m.method);
+                assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
+                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{case}, {:?}", m.method);
             }
         }
-        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames: 19, ..all };
+        // Two new terms a frame: every term is certified after emitters / 2 frames.
+        let frames = emitters.div_ceil(2) + 1;
+        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames, ..all };
         let out = render(&scene, &cert, &prior, 0.64, || {}).unwrap();
         let m = &out.methods[0];
-        assert_eq!(m.frames[18].queries, 0, "{n} spheres: a static scene is fully certified");
-        assert_eq!(m.frames[17].certified_terms, 34 * RECEIVERS as u64);
-        assert_eq!(m.estimate, out.reference, "{n} spheres: certified estimate is the exact image");
+        assert_eq!(m.frames[frames - 1].queries, 0, "{case}: a static scene is fully certified");
+        if emitters % 2 == 0 {
+            assert_eq!(m.frames[frames - 2].certified_terms, (emitters as u64 - 2) * RECEIVERS as u64, "{case}");
+        }
+        assert_eq!(m.estimate, out.reference, "{case}: certified estimate is the exact image");
     }
 }
 

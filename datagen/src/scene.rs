@@ -18,11 +18,17 @@ use crate::rng::{SceneRng, Stream};
 pub const ROWS: usize = 32;
 pub const COLS: usize = 64;
 pub const RECEIVERS: usize = ROWS * COLS;
+/// Emitters of a floor36 (and varied-family) scene. A scene loaded from a file has any count
+/// in `1..=`[`MAX_EMITTERS`]; code that serves every scene reads `scene.emitters.len()`.
 pub const EMITTERS: usize = 36;
+/// Most emitters one scene may hold: a render keeps a few words per term (`RECEIVERS` x
+/// emitters of them), so this bounds a frame's memory to a few hundred MiB.
+pub const MAX_EMITTERS: usize = 10_000;
 /// Spheres per floor36 scene, and the spheres the prior's 16 features describe
 /// ([`prior_spheres`] refuses any other count).
 pub const SPHERES: usize = 3;
-/// Every (receiver, emitter) pair is one term of the direct-light sum.
+/// Every (receiver, emitter) pair is one term of the direct-light sum: a floor36 scene's count
+/// ([`Scene::terms`] for any scene).
 pub const TERMS: usize = RECEIVERS * EMITTERS;
 pub const FLOOR_X: (f64, f64) = (-2.0, 2.0);
 pub const FLOOR_Y: (f64, f64) = (-4.0, 4.0);
@@ -121,7 +127,7 @@ impl Scene {
     fn normalise_intensity(&mut self) {
         let mut total = 0.0;
         for i in 0..RECEIVERS {
-            for j in 0..EMITTERS {
+            for j in 0..self.emitters.len() {
                 total += self.unoccluded(i, j).iter().sum::<f64>();
             }
         }
@@ -149,27 +155,39 @@ impl Scene {
         oracle::visible_from_clearance(self.clearance(i, j))
     }
 
-    /// Signed clearance of each of `terms` (`i * EMITTERS + j`), in order: [`Scene::clearance`]
+    /// Number of terms: receivers x emitters. Term `t` is `(t / emitters, t % emitters)`.
+    pub fn terms(&self) -> usize {
+        self.albedo.len() * self.emitters.len()
+    }
+
+    /// Receiver and emitter of term `t` ([`Scene::terms`]).
+    #[inline]
+    pub fn term(&self, t: usize) -> (usize, usize) {
+        (t / self.emitters.len(), t % self.emitters.len())
+    }
+
+    /// Signed clearance of each of `terms` (`i * emitters + j`), in order: [`Scene::clearance`]
     /// bit for bit, through the structure-of-arrays batch oracle
     /// ([`oracle::SegmentBatch`]), several times faster when many terms are asked at once.
     pub fn clearances_of(&self, terms: impl IntoIterator<Item = usize>) -> Vec<f64> {
         let terms = terms.into_iter();
         let mut batch = oracle::SegmentBatch::with_capacity(terms.size_hint().0);
         for t in terms {
-            batch.push(receiver_position(t / EMITTERS), self.emitters[t % EMITTERS].position);
+            let (i, j) = self.term(t);
+            batch.push(receiver_position(i), self.emitters[j].position);
         }
         batch.clearances(&self.spheres)
     }
 
-    /// Exact visibility of every term, indexed `i * EMITTERS + j`.
+    /// Exact visibility of every term, indexed `i * emitters + j`.
     pub fn visibility(&self) -> Vec<bool> {
-        self.clearances_of(0..RECEIVERS * EMITTERS).into_iter().map(oracle::visible_from_clearance).collect()
+        self.clearances_of(0..self.terms()).into_iter().map(oracle::visible_from_clearance).collect()
     }
 
     /// True linear radiance `I_ic = Σ_j b_ijc v_ij` of receiver `i`.
     pub fn radiance(&self, i: usize) -> Rgb {
         let mut out = [0.0; 3];
-        for j in 0..EMITTERS {
+        for j in 0..self.emitters.len() {
             if self.visible(i, j) {
                 let b = self.unoccluded(i, j);
                 for c in 0..3 {
@@ -199,8 +217,8 @@ impl Scene {
         if self.albedo.len() != RECEIVERS {
             return bad(format!("{} albedo entries, expected {RECEIVERS}", self.albedo.len()));
         }
-        if self.emitters.len() != EMITTERS {
-            return bad(format!("{} emitters, expected {EMITTERS}", self.emitters.len()));
+        if self.emitters.is_empty() || self.emitters.len() > MAX_EMITTERS {
+            return bad(format!("{} emitters, expected 1..={MAX_EMITTERS}", self.emitters.len()));
         }
         if let Some(i) = self.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
             return bad(format!("albedo of receiver {i} is outside [0, 1] or not a number"));

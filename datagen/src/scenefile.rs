@@ -4,9 +4,9 @@
 //! Invariants: `load(export(s)) == s` bit for bit (every f64 is written in its shortest
 //! round-tripping form); a file is refused, never silently adapted, when it has an unknown
 //! field, a wrong type, a non-finite or out-of-range number, or describes a scene this version
-//! of the stack cannot model (the floor36 receiver grid and 36 emitters: issue 14 is lifting
-//! these; any sphere count up to [`MAX_SCENE_SPHERES`] is modelled); the error names the file,
-//! the line and the field.
+//! of the stack cannot model (receivers other than the floor36 grid: issue 14 is lifting that;
+//! any sphere count up to [`MAX_SCENE_SPHERES`] and any emitter count in `1..=`
+//! [`MAX_EMITTERS`] are modelled); the error names the file, the line and the field.
 
 use std::ops::Range;
 use std::path::Path;
@@ -17,7 +17,7 @@ use toml::Spanned;
 
 use crate::error::{DatagenError, Result};
 use crate::oracle::{MAX_MAGNITUDE, Sphere};
-use crate::scene::{COLS, EMITTERS, Emitter, FLOOR_X, FLOOR_Y, RECEIVERS, ROWS, Rgb, Scene};
+use crate::scene::{COLS, Emitter, FLOOR_X, FLOOR_Y, MAX_EMITTERS, RECEIVERS, ROWS, Rgb, Scene};
 
 /// The version this code writes and reads.
 pub const SCENE_FILE_VERSION: u32 = 1;
@@ -45,8 +45,17 @@ struct Receivers {
     y: [f64; 2],
     z: f64,
     normal: [f64; 3],
-    /// Per-receiver RGB albedo in [0, 1], row-major (receiver `r * cols + c`).
-    albedo: Vec<[f64; 3]>,
+    /// RGB albedo in [0, 1]: one triple for every receiver, or one per receiver, row-major
+    /// (receiver `r * cols + c`).
+    albedo: Albedo,
+}
+
+/// A uniform albedo (what a hand-written scene usually wants) or a texture.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum Albedo {
+    Uniform([f64; 3]),
+    PerReceiver(Vec<[f64; 3]>),
 }
 
 #[derive(Serialize, Deserialize)]
@@ -102,7 +111,7 @@ pub fn export(scene: &Scene, family: &str) -> String {
             y: [FLOOR_Y.0, FLOOR_Y.1],
             z: 0.0,
             normal: [0.0, 0.0, 1.0],
-            albedo: scene.albedo.clone(),
+            albedo: Albedo::PerReceiver(scene.albedo.clone()),
         },
         emitters: scene
             .emitters
@@ -161,18 +170,22 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             ),
         ));
     }
-    if r.albedo.len() != RECEIVERS {
-        return Err(err(
-            Some(rspan),
-            "receivers.albedo",
-            format!("{} entries, expected rows x cols = {RECEIVERS}", r.albedo.len()),
-        ));
-    }
-    if let Some(i) = r.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
+    let albedo = match r.albedo {
+        Albedo::Uniform(a) => vec![a; RECEIVERS],
+        Albedo::PerReceiver(v) if v.len() == RECEIVERS => v,
+        Albedo::PerReceiver(v) => {
+            return Err(err(
+                Some(rspan),
+                "receivers.albedo",
+                format!("{} entries, expected one RGB triple or rows x cols = {RECEIVERS}", v.len()),
+            ));
+        }
+    };
+    if let Some(i) = albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
         return Err(err(
             Some(rspan),
             &format!("receivers.albedo[{i}]"),
-            format!("{:?} is outside [0, 1] or not a number", r.albedo[i]),
+            format!("{:?} is outside [0, 1] or not a number", albedo[i]),
         ));
     }
     // Emitters.
@@ -181,14 +194,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     if entries.is_empty() {
         return Err(err(Some(espan), "emitters", "a scene needs at least one emitter".into()));
     }
-    if entries.len() != EMITTERS {
+    if entries.len() > MAX_EMITTERS {
         return Err(err(
             Some(espan),
             "emitters",
-            format!(
-                "{} emitters; this version's renderer and studies take exactly {EMITTERS} (any count: issue 14)",
-                entries.len()
-            ),
+            format!("{} emitters; a scene holds at most {MAX_EMITTERS}", entries.len()),
         ));
     }
     let mut emitters = Vec::with_capacity(entries.len());
@@ -252,7 +262,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         }
         spheres.push(Sphere { center: DVec3::from_array(s.center), radius: s.radius });
     }
-    let scene = Scene { id: file.id, albedo: r.albedo, emitters, spheres };
+    let scene = Scene { id: file.id, albedo, emitters, spheres };
     scene.validate().map_err(|e| err(None, "scene", e.to_string()))?;
     Ok(scene)
 }
@@ -285,6 +295,22 @@ mod tests {
                 assert_eq!(a.center.to_array().map(f64::to_bits), b.center.to_array().map(f64::to_bits));
             }
         }
+    }
+
+    #[test]
+    fn the_hand_written_example_loads_with_its_own_counts_and_a_uniform_albedo() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/atrium.toml");
+        let scene = load(&path).unwrap();
+        assert_eq!((scene.spheres.len(), scene.emitters.len()), (5, 7));
+        assert!(scene.albedo.iter().all(|a| *a == [0.6, 0.55, 0.5]) && scene.albedo.len() == RECEIVERS);
+        let text = std::fs::read_to_string(&path).unwrap();
+        refused(
+            &text.replace("albedo = [0.6, 0.55, 0.5]", "albedo = [[0.6, 0.55, 0.5], [0.1, 0.1, 0.1]]"),
+            &["receivers.albedo", "2 entries", "one RGB triple"],
+        );
+        refused(&text.replace("albedo = [0.6, 0.55, 0.5]", "albedo = [1.6, 0.55, 0.5]"), &["albedo", "outside [0, 1]"]);
+        // Exported and read back: the same scene.
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
     }
 
     fn refused(text: &str, want: &[&str]) {

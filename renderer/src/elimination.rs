@@ -169,6 +169,62 @@ impl Certified {
     }
 }
 
+impl Certified {
+    /// `E V2`: the one-draw variance of the second C2 draw, averaged over the first draw's term
+    /// `j ~ q` (`Σ_j q_j V(open minus j)`). Up to [`ENUMERATED_SECOND_DRAW`] open terms it is
+    /// enumerated in centred form (every floor36 record is computed so: at most 36 terms), above
+    /// it the linear-time form ([`Certified::second_draw_linear`]).
+    fn second_draw(&self, truth: &[bool], open: &[usize], ch: usize) -> f64 {
+        if open.len() <= ENUMERATED_SECOND_DRAW {
+            self.second_draw_enumerated(truth, open, ch)
+        } else {
+            self.second_draw_linear(truth, open, ch)
+        }
+    }
+
+    fn second_draw_enumerated(&self, truth: &[bool], open: &[usize], ch: usize) -> f64 {
+        let total: f64 = open.iter().map(|&k| self.weights[k]).sum();
+        open.iter()
+            .map(|&j| {
+                let rest: Vec<usize> = open.iter().copied().filter(|&k| k != j).collect();
+                self.weights[j] / total * self.one_draw(truth, &rest, ch)
+            })
+            .sum()
+    }
+
+    /// The same quantity in O(n) instead of O(n²): with `W = Σ w`, `R = Σ r` and `S = Σ r²/w`
+    /// over the open set, `V(open minus j) = (W - w_j)(S - r_j²/w_j) - (R - r_j)²` (the
+    /// uncentred form of the same sum, algebraically identical; clamped at 0 against
+    /// cancellation), so a 1,000-emitter scene is audited in linear time.
+    fn second_draw_linear(&self, truth: &[bool], open: &[usize], ch: usize) -> f64 {
+        let total: f64 = open.iter().map(|&k| self.weights[k]).sum();
+        let (mut r_sum, mut s_sum) = (0.0, 0.0);
+        for &k in open {
+            let r = self.residual(truth, k, ch);
+            r_sum += r;
+            s_sum += r * r / self.weights[k];
+        }
+        open.iter()
+            .map(|&j| {
+                let (w, r) = (self.weights[j], self.residual(truth, j, ch));
+                let v = (total - w) * (s_sum - r * r / w) - (r_sum - r).powi(2);
+                w / total * v.max(0.0)
+            })
+            .sum()
+    }
+}
+
+/// Open sets up to this size get the enumerated (centred) second-draw risk; larger ones the
+/// linear-time form.
+pub const ENUMERATED_SECOND_DRAW: usize = 64;
+
+/// Both forms of the second-draw risk of `c`'s unresolved terms, (enumerated, linear): the
+/// test that they agree is what licenses the linear form above [`ENUMERATED_SECOND_DRAW`].
+pub fn second_draw_forms(c: &Certified, truth: &[bool], ch: usize) -> (f64, f64) {
+    let open = c.unresolved();
+    (c.second_draw_enumerated(truth, &open, ch), c.second_draw_linear(truth, &open, ch))
+}
+
 /// How a recorded risk was obtained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -198,15 +254,7 @@ pub fn risk(c: &Certified, truth: &[bool], n: usize, sequential: bool, traced: &
         } else if !sequential || n == 1 {
             c.one_draw(truth, &open, ch) / n as f64
         } else if n == 2 {
-            let ev2: f64 = open
-                .iter()
-                .map(|&j| {
-                    let rest: Vec<usize> = open.iter().copied().filter(|&k| k != j).collect();
-                    let q = c.weights[j] / open.iter().map(|&k| c.weights[k]).sum::<f64>();
-                    q * c.one_draw(truth, &rest, ch)
-                })
-                .sum();
-            (c.one_draw(truth, &open, ch) + ev2) / 4.0
+            (c.one_draw(truth, &open, ch) + c.second_draw(truth, &open, ch)) / 4.0
         } else {
             kind = RiskKind::Path;
             let mut set = open.clone();

@@ -1,8 +1,10 @@
 //! World memory, the certified fact store, and screen history (paper §6.1, §19.7, §19.9).
 //!
 //! Both memories are sparse at receiver granularity: a receiver gets one contiguous block of
-//! 36 term slots the first time any of its terms is observed, so a receiver's batch reads one
-//! cache-resident block instead of 36 scattered hash entries. World memory holds one record per
+//! term slots (one per emitter, grown to the highest emitter observed) the first time any of
+//! its terms is observed, so a receiver's batch reads one cache-resident block instead of a
+//! hash entry per emitter. Nothing here knows a scene's emitter count: a slot past the end of a
+//! block is simply unknown. World memory holds one record per
 //! (receiver, emitter) term ever observed, holding the
 //! exact visibility seen last and the trust epoch it was accepted in. Nothing else is stored:
 //! unoccluded contributions, albedo and intensities belong to the engine and are recomputed
@@ -10,16 +12,20 @@
 //! the epoch (the contradiction guard) distrusts every record at once while keeping the values
 //! as fallible controls.
 
-use datagen::scene::EMITTERS;
 use rustc_hash::FxHashMap as HashMap;
 
 use crate::certificate::{Fact, FactSlot, Ledger, NO_SPHERE, Rule, SphereExpiries, SphereMargins, TRACKED};
 
-/// Key of a term: `receiver * 36 + emitter`.
-pub type TermKey = u32;
+/// Key of a term: its receiver and emitter (any counts up to `u32::MAX` each).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TermKey {
+    pub receiver: u32,
+    pub emitter: u32,
+}
 
 pub fn key(receiver: usize, emitter: usize) -> TermKey {
-    (receiver * EMITTERS + emitter) as TermKey
+    debug_assert!(receiver <= u32::MAX as usize && emitter <= u32::MAX as usize);
+    TermKey { receiver: receiver as u32, emitter: emitter as u32 }
 }
 
 /// What memory knows of one term.
@@ -45,7 +51,7 @@ impl<B> Default for Receivers<B> {
 
 /// `(receiver, emitter)` of a term key.
 fn split(k: TermKey) -> (u32, usize) {
-    (k / EMITTERS as u32, k as usize % EMITTERS)
+    (k.receiver, k.emitter as usize)
 }
 
 impl<B> Receivers<B> {
@@ -62,9 +68,10 @@ impl<B> Receivers<B> {
     }
 }
 
-/// Slots of the receivers touched so far: one block of 36 per receiver, allocated on first use.
+/// Slots of the receivers touched so far: one block per receiver, allocated on first use and
+/// grown to the highest emitter stored.
 #[derive(Clone, Debug)]
-pub struct Blocks<T: Copy>(Receivers<[Option<T>; EMITTERS]>);
+pub struct Blocks<T: Copy>(Receivers<Vec<Option<T>>>);
 
 impl<T: Copy> Default for Blocks<T> {
     fn default() -> Self {
@@ -75,16 +82,21 @@ impl<T: Copy> Default for Blocks<T> {
 impl<T: Copy> Blocks<T> {
     pub fn get(&self, k: TermKey) -> Option<&T> {
         let (r, j) = split(k);
-        self.0.receiver(r as usize)?[j].as_ref()
+        self.0.receiver(r as usize)?.get(j)?.as_ref()
     }
-    /// The 36 slots of one receiver (None if it was never touched).
-    pub fn receiver(&self, receiver: usize) -> Option<&[Option<T>; EMITTERS]> {
-        self.0.receiver(receiver)
+    /// The slots of one receiver (None if it was never touched); slot `j` is emitter `j`, and
+    /// emitters past the end were never stored.
+    pub fn receiver(&self, receiver: usize) -> Option<&[Option<T>]> {
+        self.0.receiver(receiver).map(|b| b.as_slice())
     }
     /// Insert `fresh` or update the slot in place.
     pub fn upsert(&mut self, k: TermKey, fresh: T, update: impl FnOnce(&mut T)) {
         let (r, j) = split(k);
-        let slot = &mut self.0.block_mut(r, || [None; EMITTERS])[j];
+        let block = self.0.block_mut(r, Vec::new);
+        if block.len() <= j {
+            block.resize(j + 1, None);
+        }
+        let slot = &mut block[j];
         let added = match slot {
             Some(v) => {
                 update(v);
@@ -116,24 +128,31 @@ pub struct WorldMemory {
     epoch: u32,
 }
 
-/// One receiver's facts, laid out by field: a check under the global ledger reads 12 bytes
-/// per term (expiry, geometry), so a receiver's batch touches a few cache lines. What only
-/// the per-sphere or snapshot rule reads is kept only for them.
+/// One receiver's facts, laid out by field and indexed by emitter: a check under the global
+/// ledger reads 13 bytes per term (flags, expiry, geometry), so a receiver's batch touches a
+/// few cache lines. What only the per-sphere or snapshot rule reads is kept only for them.
+/// Every field has the same length, grown to the highest emitter stored; a slot past the end
+/// holds no fact.
 #[derive(Clone, Debug)]
 pub struct FactBlock {
-    present: u64,
-    /// Terms whose `previous` is set (so a miss never touches the cold array).
-    has_previous: u64,
-    visible: u64,
-    geometry: [u32; EMITTERS],
-    expiry: [f64; EMITTERS],
+    /// [`PRESENT`], [`VISIBLE`] and [`HAS_PREVIOUS`] bits per term.
+    flags: Vec<u8>,
+    geometry: Vec<u32>,
+    expiry: Vec<f64>,
     /// Per-sphere rule only.
-    sphere_expiry: Option<Box<[SphereExpiries; EMITTERS]>>,
+    sphere_expiry: Option<Vec<SphereExpiries>>,
     /// Snapshot rule only: the overall clearance and the tracked spheres' certified margins.
-    margins: Option<Box<[(f64, SphereMargins); EMITTERS]>>,
+    margins: Option<Vec<(f64, SphereMargins)>>,
     /// Snapshot rule only: the fact before the newest, made at another geometry.
-    previous: Option<Box<[Option<Fact>; EMITTERS]>>,
+    previous: Option<Vec<Option<Fact>>>,
 }
+
+/// The term has a fact.
+const PRESENT: u8 = 1;
+/// The newest fact says visible.
+const VISIBLE: u8 = 2;
+/// The term's `previous` is set (so a miss never touches the cold array).
+const HAS_PREVIOUS: u8 = 4;
 
 /// Fields a store did not keep: NaN never certifies anything.
 const UNKNOWN_EXPIRIES: SphereExpiries =
@@ -144,27 +163,50 @@ const UNKNOWN_MARGINS: SphereMargins =
 impl FactBlock {
     fn empty(rule: Option<Rule>, margins: bool) -> Self {
         FactBlock {
-            present: 0,
-            has_previous: 0,
-            visible: 0,
-            geometry: [0; EMITTERS],
-            expiry: [f64::NAN; EMITTERS],
-            sphere_expiry: (rule == Some(Rule::PerSphere)).then(|| Box::new([UNKNOWN_EXPIRIES; EMITTERS])),
-            margins: (margins || rule == Some(Rule::Snapshot))
-                .then(|| Box::new([(f64::NAN, UNKNOWN_MARGINS); EMITTERS])),
-            previous: (rule == Some(Rule::Snapshot)).then(|| Box::new([None; EMITTERS])),
+            flags: Vec::new(),
+            geometry: Vec::new(),
+            expiry: Vec::new(),
+            sphere_expiry: (rule == Some(Rule::PerSphere)).then(Vec::new),
+            margins: (margins || rule == Some(Rule::Snapshot)).then(Vec::new),
+            previous: (rule == Some(Rule::Snapshot)).then(Vec::new),
         }
     }
+    /// Make room for emitter `j` (new slots hold no fact).
+    fn grow(&mut self, j: usize) {
+        if j < self.flags.len() {
+            return;
+        }
+        let n = j + 1;
+        self.flags.resize(n, 0);
+        self.geometry.resize(n, 0);
+        self.expiry.resize(n, f64::NAN);
+        if let Some(e) = &mut self.sphere_expiry {
+            e.resize(n, UNKNOWN_EXPIRIES);
+        }
+        if let Some(m) = &mut self.margins {
+            m.resize(n, (f64::NAN, UNKNOWN_MARGINS));
+        }
+        if let Some(p) = &mut self.previous {
+            p.resize(n, None);
+        }
+    }
+    #[inline]
+    fn flag(&self, j: usize, bit: u8) -> bool {
+        self.flags.get(j).is_some_and(|f| f & bit != 0)
+    }
     fn has(&self, j: usize) -> bool {
-        self.present >> j & 1 == 1
+        self.flag(j, PRESENT)
     }
     fn bit(&self, j: usize) -> bool {
-        self.visible >> j & 1 == 1
+        self.flag(j, VISIBLE)
     }
     /// The term's facts as a [`FactSlot`] (fields this store does not keep are NaN).
     pub fn slot(&self, j: usize) -> Option<FactSlot> {
+        if !self.has(j) {
+            return None;
+        }
         let (clearance, margins) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
-        self.has(j).then(|| FactSlot {
+        Some(FactSlot {
             newest: Fact {
                 visible: self.bit(j),
                 clearance,
@@ -206,40 +248,39 @@ impl FactBlock {
         if ok {
             return Some(v);
         }
-        if self.has_previous >> j & 1 == 0 {
+        if !self.flag(j, HAS_PREVIOUS) {
             return None;
         }
         self.previous.as_ref()?[j].filter(|f| ledger.valid(f, 0.0, rule)).map(|f| f.visible)
     }
-    /// [`FactBlock::certified`] for all 36 terms at once (one pass over the block).
-    pub fn certify_all(&self, ledger: &Ledger, rule: Rule) -> [Option<bool>; EMITTERS] {
+    /// [`FactBlock::certified`] for emitters `0..emitters` at once (one pass over the block).
+    pub fn certify_all(&self, ledger: &Ledger, rule: Rule, emitters: usize) -> Vec<Option<bool>> {
         if rule != Rule::GlobalLedger {
-            return std::array::from_fn(|j| self.certified(j, ledger, rule));
+            return (0..emitters).map(|j| self.certified(j, ledger, rule)).collect();
         }
-        // The global ledger's check (`Ledger::global_valid` at eta = 0) as a bitmask over the
-        // block, branch-free: the ledger side is the same for every term, so it is computed
-        // once. Terms that fail and have an older fact take the general path.
+        // The global ledger's check (`Ledger::global_valid` at eta = 0), branch-free per term:
+        // the ledger side is the same for every term, so it is computed once. Terms that fail
+        // and have an older fact take the general path.
         let (bound, now) = (ledger.global().next_up(), ledger.geometry());
-        let mut ok = 0u64;
-        for j in 0..EMITTERS {
-            let (e, g) = (self.expiry[j], self.geometry[j]);
-            ok |= ((bound < e) as u64 | ((g == now) & !e.is_nan()) as u64) << j;
-        }
-        ok &= self.present;
-        std::array::from_fn(|j| {
-            if ok >> j & 1 == 1 {
-                Some(self.bit(j))
-            } else if self.has_previous >> j & 1 == 1 {
+        let stored = self.flags.len().min(emitters);
+        let mut out = Vec::with_capacity(emitters);
+        for j in 0..stored {
+            let (f, e, g) = (self.flags[j], self.expiry[j], self.geometry[j]);
+            let ok = (f & PRESENT != 0) & ((bound < e) | ((g == now) & !e.is_nan()));
+            out.push(if ok {
+                Some(f & VISIBLE != 0)
+            } else if f & HAS_PREVIOUS != 0 {
                 self.certified(j, ledger, rule)
             } else {
                 None
-            }
-        })
+            });
+        }
+        out.resize(emitters, None);
+        out
     }
     fn set(&mut self, j: usize, slot: FactSlot) {
+        self.grow(j);
         let f = slot.newest;
-        self.present |= 1 << j;
-        self.visible = (self.visible & !(1 << j)) | ((f.visible as u64) << j);
         self.geometry[j] = f.geometry;
         self.expiry[j] = f.expiry;
         if let Some(e) = &mut self.sphere_expiry {
@@ -255,7 +296,7 @@ impl FactBlock {
             }
             None => false,
         };
-        self.has_previous = (self.has_previous & !(1 << j)) | ((keep as u64) << j);
+        self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
     }
 }
 
@@ -317,8 +358,9 @@ impl WorldMemory {
     pub fn get(&self, k: TermKey) -> Option<Record> {
         self.records.get(k).copied()
     }
-    /// The 36 records of one receiver, read once per receiver by the methods.
-    pub fn receiver(&self, receiver: usize) -> Option<&[Option<Record>; EMITTERS]> {
+    /// The records of one receiver by emitter (shorter than the scene's emitter count where the
+    /// highest emitters were never observed), read once per receiver by the methods.
+    pub fn receiver(&self, receiver: usize) -> Option<&[Option<Record>]> {
         self.records.receiver(receiver)
     }
     /// Is `r` accepted in the current trust epoch?

@@ -5,7 +5,7 @@
 //! problem and use stored values only as fallible controls; *certified* methods (E10) delete
 //! terms whose stored fact is exact by a validity rule and sample only the unresolved rest.
 
-use datagen::scene::{EMITTERS, luminance};
+use datagen::scene::luminance;
 
 use crate::Rgb;
 use crate::certificate::Rule;
@@ -214,18 +214,18 @@ impl Method {
 pub struct OnlineState<'a> {
     pub memory: &'a WorldMemory,
     pub screen: &'a ScreenHistory,
-    /// Prior visibility of the receiver's 36 terms (E8/E9: at the initial geometry; E10: at the
-    /// frame's announced geometry).
+    /// Prior visibility of the receiver's terms, one per emitter (E8/E9: at the initial
+    /// geometry; E10: at the frame's announced geometry).
     pub prior: &'a [f32],
     pub p_const: f64,
 }
 
 /// The visibility guesses `vhat_j` (control `h_j = b_j vhat_j`) of one receiver.
-pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> [f64; EMITTERS] {
+pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> Vec<f64> {
     let block = s.memory.receiver(receiver);
-    std::array::from_fn(|j| {
+    let control = |j: usize| {
         let k = key(receiver, j);
-        let stored = block.and_then(|b| b[j]).map(|r| r.visible as u8 as f64);
+        let stored = block.and_then(|b| b.get(j).copied().flatten()).map(|r| r.visible as u8 as f64);
         let prior = s.prior[j] as f64;
         match m {
             Method::RawImportance => 0.0,
@@ -245,21 +245,24 @@ pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> [f64; EMITTER
             | Method::CertificateEliminationCf
             | Method::UnsafeElimination => prior,
         }
-    })
+    };
+    (0..s.prior.len()).map(control).collect()
 }
 
 /// Unnormalised proposal weights of one receiver. Every term with `b != 0` keeps positive mass.
-pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> [f64; EMITTERS] {
-    let base: [f64; EMITTERS] = std::array::from_fn(|j| luminance(b[j]));
+pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> Vec<f64> {
+    let base: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
     match m {
         Method::ActiveWorldCv | Method::GuardedActive => {
             let block = s.memory.receiver(receiver);
-            let trusted = |j: usize| block.and_then(|b| b[j]).is_some_and(|r| s.memory.is_trusted(&r));
-            let open: [f64; EMITTERS] = std::array::from_fn(|j| if trusted(j) { 0.0 } else { base[j] });
+            let trusted =
+                |j: usize| block.and_then(|b| b.get(j).copied().flatten()).is_some_and(|r| s.memory.is_trusted(&r));
+            let open: Vec<f64> = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).collect();
             let open_sum: f64 = open.iter().sum();
             let base_sum: f64 = base.iter().sum();
-            let (value, vsum) = if open_sum > 0.0 { (open, open_sum) } else { (base, base_sum) };
-            std::array::from_fn(|j| 0.9 * value[j] / vsum + 0.1 / EMITTERS as f64)
+            let (value, vsum) = if open_sum > 0.0 { (&open, open_sum) } else { (&base, base_sum) };
+            let terms = base.len() as f64;
+            value.iter().map(|&v| 0.9 * v / vsum + 0.1 / terms).collect()
         }
         _ => base,
     }

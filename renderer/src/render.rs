@@ -22,7 +22,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use datagen::Scene;
-use datagen::scene::{EMITTERS, RECEIVERS};
+use datagen::scene::RECEIVERS;
 
 use crate::Rgb;
 use crate::elimination::RiskKind;
@@ -34,7 +34,7 @@ use crate::study::{FrameInput, MethodState, Sampling, Unoccluded, prior_rows, re
 pub const MAX_FRAMES: usize = 1_000;
 /// Most physical queries per receiver and frame one render may ask for. A frame holds its
 /// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
-/// cap), and 1,024 rays per receiver is far past where a 36-term sum needs sampling.
+/// cap), and 1,024 rays per receiver is far past where a floor36 receiver's 36-term sum needs sampling.
 pub const MAX_BUDGET: usize = 1 << 10;
 
 #[derive(Debug, thiserror::Error)]
@@ -175,10 +175,11 @@ pub fn render(
         counterfactual: cfg.counterfactual.as_deref(),
     };
     let truth = scene.visibility();
+    let emitters = scene.emitters.len();
     let reference: Vec<Rgb> = (0..RECEIVERS)
         .map(|i| {
             let mut sum = [0.0; 3];
-            for j in (0..EMITTERS).filter(|&j| truth[i * EMITTERS + j]) {
+            for j in (0..emitters).filter(|&j| truth[i * emitters + j]) {
                 let b = unoccluded.row(i)[j];
                 (0..3).for_each(|c| sum[c] += b[c]);
             }

@@ -11,7 +11,7 @@ use std::time::Instant;
 use datagen::Scene;
 use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::{EMITTERS, PriorView, luminance, receiver_position};
+use datagen::scene::{PriorView, luminance, receiver_position};
 use rayon::prelude::*;
 
 use crate::Rgb;
@@ -164,16 +164,25 @@ pub struct StudyOutput {
 }
 
 /// The prior's visibility for each term of each viewport receiver (slot order), with the
-/// proposal shape it induces (`residual_scale(p)`, computed with the prior, not per batch).
+/// proposal shape it induces (`residual_scale(p)`, computed with the prior, not per batch);
+/// one row of `emitters` terms per slot.
 pub(crate) struct ViewPrior {
-    p: Vec<[f32; EMITTERS]>,
-    shape: Vec<[f64; EMITTERS]>,
+    emitters: usize,
+    p: Vec<f32>,
+    shape: Vec<f64>,
+}
+
+impl ViewPrior {
+    /// The proposal shape of slot `slot`'s terms.
+    pub(crate) fn shape(&self, slot: usize) -> &[f64] {
+        &self.shape[slot * self.emitters..(slot + 1) * self.emitters]
+    }
 }
 
 impl std::ops::Index<usize> for ViewPrior {
-    type Output = [f32; EMITTERS];
-    fn index(&self, slot: usize) -> &[f32; EMITTERS] {
-        &self.p[slot]
+    type Output = [f32];
+    fn index(&self, slot: usize) -> &[f32] {
+        &self.p[slot * self.emitters..(slot + 1) * self.emitters]
     }
 }
 
@@ -184,27 +193,27 @@ pub(crate) fn prior_rows(
     spheres: &[Sphere],
     receivers: &[usize],
 ) -> ViewPrior {
-    let mut out = vec![0.0f32; receivers.len() * EMITTERS];
+    let emitters = scene.emitters.len();
+    let mut p = vec![0.0f32; receivers.len() * emitters];
     if spheres.is_empty() {
         // Nothing occludes: visibility is exactly 1 and no model is asked.
-        out.fill(1.0);
+        p.fill(1.0);
     } else {
         // floor36's canonical spheres once per geometry; other counts per segment (nearest).
         let view = PriorView::new(spheres);
         let feats: Vec<f64> = receivers
             .iter()
-            .flat_map(|&i| (0..EMITTERS).map(move |j| (i, j)))
+            .flat_map(|&i| (0..emitters).map(move |j| (i, j)))
             .flat_map(|(i, j)| {
                 let (p, l) = (receiver_position(i), scene.emitters[j].position);
                 let seen = view.spheres_for(p, l).expect("at least one sphere");
                 datagen::scene::prior_features(p, l, &seen)
             })
             .collect();
-        prior.predict_into(&feats, &mut out);
+        prior.predict_into(&feats, &mut p);
     }
-    let p: Vec<[f32; EMITTERS]> = out.chunks_exact(EMITTERS).map(|c| c.try_into().expect("36 terms")).collect();
-    let shape = p.iter().map(|row| row.map(|v| residual_scale(v as f64))).collect();
-    ViewPrior { p, shape }
+    let shape = p.iter().map(|&v| residual_scale(v as f64)).collect();
+    ViewPrior { emitters, p, shape }
 }
 
 /// The scene state a frame is rendered at: E8 applies relight and the hidden change in place;
@@ -359,12 +368,14 @@ pub(crate) struct FrameInput<'a> {
 pub(crate) struct Unoccluded {
     emitters: Vec<datagen::scene::Emitter>,
     albedo: Vec<Rgb>,
-    b: Vec<[Rgb; EMITTERS]>,
+    /// `b[i * emitters + j]`.
+    b: Vec<Rgb>,
 }
 
 impl Unoccluded {
     pub(crate) fn of(scene: &Scene) -> Self {
-        let b = (0..scene.albedo.len()).map(|i| std::array::from_fn(|j| scene.unoccluded(i, j))).collect();
+        let emitters = scene.emitters.len();
+        let b = (0..scene.albedo.len()).flat_map(|i| (0..emitters).map(move |j| scene.unoccluded(i, j))).collect();
         Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b }
     }
     /// Recompute if the scene's lighting (emitters or albedo) is not the one tabulated.
@@ -373,8 +384,10 @@ impl Unoccluded {
             *self = Unoccluded::of(scene);
         }
     }
-    pub(crate) fn row(&self, i: usize) -> &[Rgb; EMITTERS] {
-        &self.b[i]
+    /// Receiver `i`'s contributions, one per emitter.
+    pub(crate) fn row(&self, i: usize) -> &[Rgb] {
+        let n = self.emitters.len();
+        &self.b[i * n..(i + 1) * n]
     }
 }
 
@@ -546,7 +559,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     if audit_on {
         // Offline audit, after the frame: exact contributions of the current scene.
         for (&i, (frozen, y)) in receivers.iter().zip(&online) {
-            let exact: Vec<Rgb> = (0..EMITTERS)
+            let exact: Vec<Rgb> = (0..scene.emitters.len())
                 .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
                 .collect();
             t.expected +=
@@ -580,24 +593,25 @@ fn certified_frame(
         state.facts.clear();
     }
     let us_all = uniforms(input, receivers.len());
-    let const_shape = [residual_scale(input.p_const); EMITTERS];
+    let emitters = scene.emitters.len();
+    let const_shape = vec![residual_scale(input.p_const); emitters];
     let mut online: Vec<(Certified, Eliminated)> = Vec::with_capacity(receivers.len());
     let mut pending: Vec<(TermKey, Fact)> = Vec::with_capacity(receivers.len() * n);
     for (slot, &i) in receivers.iter().enumerate() {
         let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
         let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
-            (None, _) => vec![None; EMITTERS],
-            (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule).to_vec(),
-            (Some(block), Support::Reset | Support::Unsafe) => (0..EMITTERS).map(|j| block.newest_visible(j)).collect(),
+            (None, _) => vec![None; emitters],
+            (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
+            (Some(block), Support::Reset | Support::Unsafe) => (0..emitters).map(|j| block.newest_visible(j)).collect(),
         };
-        let (mut vhat, shape): (Vec<f64>, &[f64; EMITTERS]) = if m.constant_prior() {
-            (vec![input.p_const; EMITTERS], &const_shape)
+        let (mut vhat, shape): (Vec<f64>, &[f64]) = if m.constant_prior() {
+            (vec![input.p_const; emitters], &const_shape)
         } else {
-            (input.prior[slot].iter().map(|&p| p as f64).collect(), &input.prior.shape[slot])
+            (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
         };
         // Certified terms leave the sampling problem: their weight is never read.
         let mut weights: Vec<f64> =
-            (0..EMITTERS).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
+            (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
         if m.counterfactual_control() {
             counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
         }
@@ -618,7 +632,7 @@ fn certified_frame(
         let spheres = &scene.spheres;
         for (&i, (c, out)) in receivers.iter().zip(&online) {
             let p = receiver_position(i);
-            let truth: Vec<bool> = (0..EMITTERS).map(|j| scene.visible(i, j)).collect();
+            let truth: Vec<bool> = (0..emitters).map(|j| scene.visible(i, j)).collect();
             let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
             t.expected += r;
             t.path_risk |= kind == RiskKind::Path;
@@ -630,7 +644,7 @@ fn certified_frame(
                         (v != datagen::quadratic::visible(p, scene.emitters[j].position, spheres)) as u64;
                 }
             }
-            let exact: Vec<Rgb> = (0..EMITTERS).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
+            let exact: Vec<Rgb> = (0..emitters).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
             let reference = audit::exact_sum(&exact);
             t.observed += audit::squared_error(out.estimate, reference);
             t.shown.push((out.estimate, reference));
@@ -664,7 +678,7 @@ fn counterfactual_controls(
     let view = PriorView::new(spheres);
     let mut terms = Vec::new();
     let mut feats = Vec::new();
-    for j in (0..EMITTERS).filter(|&j| known[j].is_none()) {
+    for j in (0..known.len()).filter(|&j| known[j].is_none()) {
         if let Some((v, clearance, geometry)) = block.newest_evidence(j) {
             let e = datagen::counterfactual::Evidence {
                 visible: v,

@@ -2,7 +2,6 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use datagen::image::{contact_sheet, render};
-use datagen::scene::{EMITTERS, RECEIVERS};
 use datagen::tensorfile::write_atomic;
 use datagen::{Scene, SceneRange, Split, SplitPlan};
 
@@ -52,10 +51,10 @@ pub struct Args {
 /// Every term of `scene` with the oracle's clearance, one CSV row each.
 fn terms_csv(scene: &Scene) -> String {
     use std::fmt::Write;
-    let clearance = scene.clearances_of(0..RECEIVERS * EMITTERS);
+    let clearance = scene.clearances_of(0..scene.terms());
     let mut out = String::from("receiver,emitter,px,py,pz,lx,ly,lz,clearance,visible\n");
     for (t, d) in clearance.into_iter().enumerate() {
-        let (i, j) = (t / EMITTERS, t % EMITTERS);
+        let (i, j) = scene.term(t);
         let (p, l) = (datagen::scene::receiver_position(i), scene.emitters[j].position);
         let v = datagen::oracle::visible_from_clearance(d) as u8;
         writeln!(out, "{i},{j},{},{},{},{},{},{},{d},{v}", p.x, p.y, p.z, l.x, l.y, l.z).expect("String writes");
@@ -73,8 +72,8 @@ fn describe(s: &Scene) {
     println!(
         "scene {:>4}: mean visibility {:.4} over {} terms; spheres {}",
         s.id,
-        vis as f64 / (RECEIVERS * EMITTERS) as f64,
-        RECEIVERS * EMITTERS,
+        vis as f64 / s.terms() as f64,
+        s.terms(),
         spheres.join(" ")
     );
 }
@@ -120,7 +119,7 @@ fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
         let [scene] = scenes.as_slice() else { bail!("--terms writes one scene: give --id N or --file FILE") };
         scene.validate()?;
         write_atomic(path, terms_csv(scene).as_bytes(), a.force)?;
-        println!("wrote {} ({} terms)", path.display(), RECEIVERS * EMITTERS);
+        println!("wrote {} ({} terms)", path.display(), scene.terms());
     }
     let scale = a.scale.unwrap_or(if single { 8 } else { 2 });
     if !(1..=64).contains(&scale) {
