@@ -551,3 +551,108 @@ fn render_a_hand_edited_scene_file_with_several_methods() {
     assert_refused(&aureole(&["render", "--id", "5", "--method", "no-such", "--out", "x"]), "unknown method");
     assert_refused(&aureole(&["render", "--id", "5", "--budget", "0", "--out", "x"]), "--budget");
 }
+
+/// Issue 14's chain on a user's own scenes: a directory of scene files (sphere and emitter
+/// counts other than 3 and 36) goes through `datagen --scenes-dir`, `train --family files` and
+/// `render --checkpoint` with every method and no false certificate; a directory that would
+/// leak (the same scene in two splits, under another id), has an id gap or lacks a split is
+/// refused before anything is written.
+#[test]
+fn your_own_scene_files_go_through_datagen_train_and_render() {
+    use datagen::scene::Emitter;
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("scenes");
+    let p = |s: &str| tmp.path().join(s).to_str().unwrap().to_string();
+    let mut rng = datagen::rng::SceneRng::new("tests/cli/own-scenes", datagen::rng::Stream::Motion);
+    let mut write = |split: &str, id: u32| {
+        let mut s = datagen::Family::Varied.generate(id).unwrap();
+        let n = 2 + rng.below(11) as usize; // 2-12 emitters
+        s.emitters = (0..n)
+            .map(|_| Emitter {
+                position: glam::DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(2.0, 4.5)),
+                intensity: [0; 3].map(|_| rng.range(1.0, 3.0) * 36.0 / n as f64),
+            })
+            .collect();
+        std::fs::create_dir_all(root.join(split)).unwrap();
+        let path = root.join(split).join(format!("room-{id}.toml"));
+        std::fs::write(&path, datagen::scenefile::export(&s, "hand")).unwrap();
+        path
+    };
+    (1..=6).for_each(|id| drop(write("train", id)));
+    (7..=8).for_each(|id| drop(write("val", id)));
+    let test_file = write("test", 9);
+    let data = p("data");
+    let scenes = root.to_str().unwrap();
+    let o = aureole(&["datagen", "--scenes-dir", scenes, "--out", &data, "--rays-per-scene", "256"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let train_ds = datagen::RayDataset::load(&tmp.path().join("data/files-train.safetensors"), None).unwrap();
+    assert_eq!((train_ds.family, train_ds.rows()), (datagen::Family::Files, 6 * 256));
+    assert!(train_ds.emitter_id.iter().any(|&j| j >= 3) && train_ds.emitter_id.iter().all(|&j| j < 12));
+    let o = aureole(&[
+        "train",
+        "--family",
+        "files",
+        "--data",
+        &data,
+        "--train-ids",
+        "1-6",
+        "--val-ids",
+        "7-8",
+        "--test-ids",
+        "9-9",
+        "--rays-per-scene",
+        "256",
+        "--epochs",
+        "3",
+        "--out",
+        &p("run"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = aureole(&["eval", "--family", "files", "--data", &data, "--checkpoint", &p("run/checkpoint.safetensors")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("test (scenes 9-9, 256 rays)"), "{}", stderr(&o));
+    let hand = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/atrium.toml");
+    let o = aureole(&[
+        "render",
+        "--scene",
+        hand.to_str().unwrap(),
+        "--method",
+        "all",
+        "--frames",
+        "2",
+        "--checkpoint",
+        &p("run/checkpoint.safetensors"),
+        "--out",
+        &p("render"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(table.contains("7 emitters, 5 spheres"), "{table}");
+    for line in table.lines().filter(|l| l.trim_start().starts_with("certificate-elimination ")) {
+        assert!(line.trim_end().ends_with(" 0"), "a false certificate: {line}");
+    }
+    // Refusals, with nothing written.
+    let refuse = |want: &str| {
+        let out = p("refused");
+        assert_refused(&aureole(&["datagen", "--scenes-dir", scenes, "--out", &out]), want);
+        assert!(!Path::new(&out).join("files-train.safetensors").exists(), "{want}: nothing written");
+    };
+    let copy = std::fs::read_to_string(root.join("train/room-2.toml")).unwrap().replacen("id = 2", "id = 10", 1);
+    std::fs::write(root.join("test/room-10.toml"), copy).unwrap();
+    refuse("the same scene as");
+    std::fs::remove_file(root.join("test/room-10.toml")).unwrap();
+    let far = std::fs::read_to_string(&test_file).unwrap().replacen("id = 9", "id = 11", 1);
+    std::fs::write(
+        root.join("test/room-11.toml"),
+        far.replacen("position = ", "position = [0.125, 0.5, 3.0] # was ", 1),
+    )
+    .unwrap();
+    refuse("have a gap (no scene 10)");
+    std::fs::remove_dir_all(root.join("test")).unwrap();
+    refuse("cannot read the test folder");
+    assert_refused(
+        &aureole(&["datagen", "--scenes-dir", scenes, "--family", "varied", "--out", &p("x")]),
+        "cannot be used",
+    );
+    assert_refused(&aureole(&["datagen", "--family", "files", "--out", &p("x")]), "--scenes-dir");
+}

@@ -72,14 +72,14 @@ fn invalid_scenes_are_refused() {
 
 #[test]
 fn labelled_terms_are_distinct_and_cover_the_domain() {
-    let t = labelled_terms(datagen::Family::Floor36, 5, RAYS_PER_SCENE);
+    let t = labelled_terms(datagen::Family::Floor36, 5, TERMS, RAYS_PER_SCENE);
     let mut u = t.clone();
     u.sort();
     u.dedup();
     assert_eq!(u.len(), RAYS_PER_SCENE, "no duplicate pairs within a scene");
     assert!(t.iter().all(|&k| (k as usize) < TERMS));
     // All of the domain when asked for all of it.
-    let mut all = labelled_terms(datagen::Family::Floor36, 5, TERMS);
+    let mut all = labelled_terms(datagen::Family::Floor36, 5, TERMS, TERMS);
     all.sort();
     assert!(all.iter().enumerate().all(|(k, &v)| k as u32 == v));
 }
@@ -365,7 +365,7 @@ fn shard_then_merge_equals_the_single_run() {
 fn varied_family_datasets_name_their_family_and_round_trip() {
     use datagen::Family;
     let range = SceneRange::new(0, 11).unwrap();
-    let counts: Vec<usize> = range.ids().map(|id| Family::Varied.generate(id).spheres.len()).collect();
+    let counts: Vec<usize> = range.ids().map(|id| Family::Varied.generate(id).unwrap().spheres.len()).collect();
     assert!(counts.iter().all(|&n| (1..=datagen::family::VARIED_MAX_SPHERES).contains(&n)));
     assert!(counts.iter().any(|&n| n != 3), "varied counts: {counts:?}");
     let d = RayDataset::generate_family(Family::Varied, "val", range, 32, || {}).unwrap();

@@ -15,7 +15,7 @@ use safetensors::Dtype;
 use crate::error::{DatagenError, Result};
 use crate::family::Family;
 use crate::rng::{SceneRng, Stream};
-use crate::scene::{self, EMITTERS, TERMS};
+use crate::scene::{self, MAX_EMITTERS, TERMS};
 use crate::splits::{SceneRange, Split};
 use crate::tensorfile::{self, Tensor, Values};
 
@@ -54,11 +54,21 @@ pub const MAX_ROWS: usize = 1 << 25;
 /// Largest dataset file read: `MAX_ROWS` rows plus header room.
 pub const MAX_FILE_BYTES: u64 = (MAX_ROWS as u64) * 160 + (1 << 20);
 
+/// Most terms a scene of `family` has: floor36's 73,728 for the generators, the largest scene
+/// file's for [`Family::Files`] (each file scene is checked against its own count).
+pub fn max_terms(family: Family) -> usize {
+    match family {
+        Family::Floor36 | Family::Varied => TERMS,
+        Family::Files => scene::RECEIVERS * MAX_EMITTERS,
+    }
+}
+
 /// Rows of `scenes` x `rays_per_scene`, or why that is not a dataset this build makes.
-pub fn checked_rows(scenes: SceneRange, rays_per_scene: usize) -> std::result::Result<usize, String> {
-    if rays_per_scene == 0 || rays_per_scene > TERMS {
+pub fn checked_rows(family: Family, scenes: SceneRange, rays_per_scene: usize) -> std::result::Result<usize, String> {
+    let terms = max_terms(family);
+    if rays_per_scene == 0 || rays_per_scene > terms {
         return Err(format!(
-            "rays per scene must be 1..={TERMS} (a scene has {TERMS} distinct terms), got {rays_per_scene}"
+            "rays per scene must be 1..={terms} (a {family} scene has at most {terms} distinct terms), got {rays_per_scene}"
         ));
     }
     match scenes.len().checked_mul(rays_per_scene) {
@@ -70,14 +80,15 @@ pub fn checked_rows(scenes: SceneRange, rays_per_scene: usize) -> std::result::R
     }
 }
 
-/// The pairs labelled in one scene of `family`: `n` distinct term indices `i * 36 + j` in draw
-/// order (a partial Fisher-Yates shuffle over all 73,728 terms).
-pub fn labelled_terms(family: Family, scene_id: u32, n: usize) -> Vec<u32> {
-    assert!(n <= TERMS, "a scene has only {TERMS} distinct terms");
+/// The pairs labelled in one scene of `family` with `terms` terms (receivers x emitters): `n`
+/// distinct term indices `i * emitters + j` in draw order (a partial Fisher-Yates shuffle over
+/// all of them; floor36: 73,728).
+pub fn labelled_terms(family: Family, scene_id: u32, terms: usize, n: usize) -> Vec<u32> {
+    assert!(n <= terms && terms <= u32::MAX as usize, "a scene has only {terms} distinct terms");
     let mut rng = SceneRng::new(&format!("{}/scene/{scene_id}", family.generator_version()), Stream::Labels);
-    let mut pool: Vec<u32> = (0..TERMS as u32).collect();
+    let mut pool: Vec<u32> = (0..terms as u32).collect();
     for k in 0..n {
-        let pick = k + rng.below((TERMS - k) as u64) as usize;
+        let pick = k + rng.below((terms - k) as u64) as usize;
         pool.swap(k, pick);
     }
     pool.truncate(n);
@@ -87,7 +98,7 @@ pub fn labelled_terms(family: Family, scene_id: u32, n: usize) -> Vec<u32> {
 /// One scene's labelled rows (term order of [`labelled_terms`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneRows {
-    /// Term indices `i * 36 + j`.
+    /// Term indices `i * emitters + j`.
     pub terms: Vec<u32>,
     /// Row-major [rows, 16].
     pub features: Vec<f64>,
@@ -102,8 +113,10 @@ pub struct SceneRows {
 /// signed clearance. A scene without spheres has no prior features: an error.
 pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -> Result<SceneRows> {
     scene.validate()?;
-    if rays_per_scene > TERMS {
-        return Err(DatagenError::BadSize { why: format!("rays per scene must be at most {TERMS}") });
+    if rays_per_scene > scene.terms() {
+        return Err(DatagenError::BadSize {
+            why: format!("rays per scene must be at most {}, the terms of scene {}", scene.terms(), scene.id),
+        });
     }
     if family.is_floor36() {
         scene.canonical_spheres()?; // floor36 rows describe exactly its 3 spheres
@@ -111,12 +124,12 @@ pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -
     if scene.spheres.is_empty() {
         return Err(crate::SceneError::PriorSphereCount { found: 0 }.into());
     }
-    let terms = labelled_terms(family, scene.id, rays_per_scene);
+    let terms = labelled_terms(family, scene.id, scene.terms(), rays_per_scene);
     let clearance = scene.clearances_of(terms.iter().map(|&t| t as usize));
     let view = scene::PriorView::new(&scene.spheres);
     let mut features = Vec::with_capacity(terms.len() * FEATURES);
     for &t in &terms {
-        let (i, j) = (t as usize / EMITTERS, t as usize % EMITTERS);
+        let (i, j) = scene.term(t as usize);
         let (p, l) = (scene::receiver_position(i), scene.emitters[j].position);
         let spheres = view.spheres_for(p, l).expect("at least one sphere");
         features.extend_from_slice(&scene::prior_features(p, l, &spheres));
@@ -129,7 +142,7 @@ pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -
 pub fn sphere_order(family: Family) -> &'static str {
     match family {
         Family::Floor36 => "ascending centre x, ties by y, z, radius",
-        Family::Varied => {
+        Family::Varied | Family::Files => {
             "the 3 spheres nearest the segment (fewer: the nearest repeated), ascending centre x, ties by y, z, radius"
         }
     }
@@ -152,19 +165,38 @@ impl RayDataset {
 
     /// Generate the dataset of `family`'s `scenes`. Floor36 rows carry each scene's canonical
     /// spheres; other families' rows the 3 spheres nearest each segment
-    /// ([`scene::nearest_prior_spheres`]: the same on a 3-sphere scene).
+    /// ([`scene::nearest_prior_spheres`]: the same on a 3-sphere scene). [`Family::Files`] has
+    /// no generator: [`RayDataset::from_scenes`] makes its datasets.
     pub fn generate_family(
         family: Family,
         split: &str,
         scenes: SceneRange,
         rays_per_scene: usize,
+        tick: impl FnMut(),
+    ) -> Result<Self> {
+        checked_rows(family, scenes, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
+        if family.generate(scenes.first).is_none() {
+            return Err(DatagenError::NoGenerator { family: family.name().into() });
+        }
+        let generated = scenes.ids().map(move |id| family.generate(id).expect("the family has a generator"));
+        Self::from_scenes(family, split, scenes, generated, rays_per_scene, tick)
+    }
+
+    /// The dataset of `scenes` (the scenes of the ids of `range`, in id order: checked), as
+    /// `family`'s datasets make them.
+    pub fn from_scenes(
+        family: Family,
+        split: &str,
+        range: SceneRange,
+        scenes: impl IntoIterator<Item = scene::Scene>,
+        rays_per_scene: usize,
         mut tick: impl FnMut(),
     ) -> Result<Self> {
-        let rows = checked_rows(scenes, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
+        let rows = checked_rows(family, range, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
         let mut d = RayDataset {
             family,
             split: split.into(),
-            scenes,
+            scenes: range,
             rays_per_scene,
             features: Vec::with_capacity(rows * FEATURES),
             label: Vec::with_capacity(rows),
@@ -173,18 +205,27 @@ impl RayDataset {
             receiver_id: Vec::with_capacity(rows),
             emitter_id: Vec::with_capacity(rows),
         };
-        for id in scenes.ids() {
-            let scene = family.generate(id);
+        let mut ids = range.ids();
+        for scene in scenes {
+            let Some(id) = ids.next().filter(|&id| id == scene.id) else {
+                return Err(DatagenError::BadSize {
+                    why: format!("scene {} is not the next id of {range} (scenes must cover it in order)", scene.id),
+                });
+            };
             let rows = scene_rows(family, &scene, rays_per_scene)?;
             for (&t, &label) in rows.terms.iter().zip(&rows.label) {
+                let (i, j) = scene.term(t as usize);
                 d.label.push(label);
                 d.scene_id.push(id);
-                d.receiver_id.push(t / EMITTERS as u32);
-                d.emitter_id.push(t % EMITTERS as u32);
+                d.receiver_id.push(i as u32);
+                d.emitter_id.push(j as u32);
             }
             d.features.extend(rows.features);
             d.clearance.extend(rows.clearance);
             tick();
+        }
+        if let Some(missing) = ids.next() {
+            return Err(DatagenError::BadSize { why: format!("no scene for id {missing} of {range}") });
         }
         Ok(d)
     }
@@ -216,7 +257,7 @@ impl RayDataset {
             }
         }
         let scenes = SceneRange::new(first.scenes.first, parts.last().expect("non-empty").scenes.last)?;
-        checked_rows(scenes, rays).map_err(merge_err)?;
+        checked_rows(family, scenes, rays).map_err(merge_err)?;
         let mut out = RayDataset {
             family,
             split,
@@ -326,8 +367,8 @@ impl RayDataset {
         let rays_per_scene: usize = get("rays_per_scene")
             .and_then(|s| s.parse().ok())
             .ok_or_else(|| meta_err("rays_per_scene", "a positive integer"))?;
-        let rows =
-            checked_rows(scenes, rays_per_scene).map_err(|why| DatagenError::Content { path: path.into(), why })?;
+        let rows = checked_rows(family, scenes, rays_per_scene)
+            .map_err(|why| DatagenError::Content { path: path.into(), why })?;
         require("rows", &rows.to_string())?;
 
         let expected: [(&str, Dtype, Vec<usize>); 6] = [
@@ -393,7 +434,9 @@ impl RayDataset {
             if !self.scenes.contains(self.scene_id[r]) {
                 return bad(format!("scene id {} at row {r} is outside {}", self.scene_id[r], self.scenes));
             }
-            if self.receiver_id[r] as usize >= scene::RECEIVERS || self.emitter_id[r] as usize >= EMITTERS {
+            if self.receiver_id[r] as usize >= scene::RECEIVERS
+                || self.emitter_id[r] as usize >= max_terms(self.family) / scene::RECEIVERS
+            {
                 return bad(format!("receiver or emitter id at row {r} is out of range"));
             }
         }

@@ -25,6 +25,15 @@ pub enum DatagenError {
     /// A scene file that is malformed or describes a scene this version cannot hold.
     #[error("{path}{}: {field}: {why}", line.map_or(String::new(), |l| format!(":{l}")))]
     SceneFile { path: PathBuf, line: Option<usize>, field: String, why: String },
+    /// A directory of scene files that is not a family's splits (missing folders, an id twice,
+    /// the same scene in two files, ids with gaps).
+    #[error("{path}: {why}")]
+    SceneDir { path: PathBuf, why: String },
+    /// A family without a generator asked to generate scenes.
+    #[error(
+        "the {family} family has no generator: make its datasets from scene files (`aureole datagen --scenes-dir DIR`)"
+    )]
+    NoGenerator { family: String },
     /// An I/O failure, with the path it concerned.
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },

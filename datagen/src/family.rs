@@ -8,6 +8,9 @@
 //!   comparable to floor36's. It exists to train one prior for any sphere count (issue 14):
 //!   its features show the 3 spheres nearest each segment ([`crate::scene::nearest_prior_spheres`]),
 //!   which on a 3-sphere scene are floor36's canonical features.
+//! - [`Family::Files`]: scenes a user brings as scene files ([`crate::scenedir`]: a directory
+//!   with `train/`, `val/` and `test/` folders), any sphere and emitter count. It has no
+//!   generator: its datasets are made from the files and its scene ids are the files' ids.
 //!
 //! Invariants: a scene is a pure function of `(family, id)`; families draw from streams keyed
 //! by their own generator version, so scene `k` of one family shares nothing random with
@@ -31,16 +34,19 @@ pub enum Family {
     Floor36,
     /// floor36's floor and lights with 1-12 spheres (radii scaled by sqrt(3/n)).
     Varied,
+    /// Scene files a user brings (no generator; datasets are made from the files).
+    Files,
 }
 
 impl Family {
-    pub const ALL: [Family; 2] = [Family::Floor36, Family::Varied];
+    pub const ALL: [Family; 3] = [Family::Floor36, Family::Varied, Family::Files];
 
     /// The name files carry (`family` metadata, file names).
     pub fn name(self) -> &'static str {
         match self {
             Family::Floor36 => scene::FAMILY,
             Family::Varied => "varied",
+            Family::Files => "files",
         }
     }
 
@@ -49,6 +55,8 @@ impl Family {
         match self {
             Family::Floor36 => scene::GENERATOR_VERSION,
             Family::Varied => "varied/v1",
+            // Keys the label draws of a file scene by its id, as a generator version would.
+            Family::Files => "files/v1",
         }
     }
 
@@ -56,9 +64,9 @@ impl Family {
         *self == Family::Floor36
     }
 
-    /// The family's scene `id`.
-    pub fn generate(self, id: u32) -> Scene {
-        match self {
+    /// The family's scene `id`; None for [`Family::Files`], which has no generator.
+    pub fn generate(self, id: u32) -> Option<Scene> {
+        Some(match self {
             Family::Floor36 => Scene::generate(id),
             Family::Varied => {
                 let tag = format!("{}/scene/{id}", self.generator_version());
@@ -66,7 +74,8 @@ impl Family {
                 let n = 1 + rng.below(VARIED_MAX_SPHERES as u64) as usize;
                 varied_scene(id, &tag, n, &mut rng)
             }
-        }
+            Family::Files => return None,
+        })
     }
 
     /// Scene `id` of the varied family's generator with exactly `n` spheres (the ablation's

@@ -37,6 +37,7 @@ pub mod oracle;
 pub mod quadratic;
 pub mod rng;
 pub mod scene;
+pub mod scenedir;
 pub mod scenefile;
 pub mod simd;
 pub mod splits;

@@ -21,12 +21,21 @@ use datagen::{DatagenError, RayDataset, SceneRange, Shard, Split, SplitPlan, dat
 /// `floor36-<split>.shard-<i>-of-<n>.safetensors`; `--merge` then checks that all n shards are
 /// there and writes `floor36-<split>.safetensors`, byte for byte the single run's file
 /// (docs/SCALE-OUT.md has job files).
+///
+/// Your own scenes: `--scenes-dir DIR` labels the scene files in `DIR/train/`, `DIR/val/` and
+/// `DIR/test/` (any sphere and emitter counts; each split's ids contiguous, no scene twice)
+/// as the `files` family: `files-<split>.safetensors`, for `aureole train --family files`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Scene family to label: floor36 (the paper's, default) or varied (1-12 spheres,
-    /// features from the 3 spheres nearest each ray).
+    /// features from the 3 spheres nearest each ray). The files family is made with
+    /// --scenes-dir.
     #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
     family: datagen::Family,
+    /// Label your own scene files: DIR/train/*.toml, DIR/val/*.toml and DIR/test/*.toml
+    /// (docs/SCENES.md). The splits' ids come from the files.
+    #[arg(long, conflicts_with_all = ["family", "train_ids", "val_ids", "test_ids", "shard", "merge"])]
+    scenes_dir: Option<PathBuf>,
     /// Which split to write.
     #[arg(long, value_enum, default_value_t = SplitArg::All)]
     split: SplitArg,
@@ -91,20 +100,32 @@ fn find_shards(dir: &std::path::Path, family: datagen::Family, split: Split) -> 
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let plan = SplitPlan::new(a.train_ids.parse()?, a.val_ids.parse()?, a.test_ids.parse()?)?;
+    let (family, plan, scene_dir) = match &a.scenes_dir {
+        Some(d) => {
+            let dir = datagen::scenedir::load(d)?;
+            (datagen::Family::Files, dir.plan, Some(dir))
+        }
+        None => {
+            if a.family == datagen::Family::Files {
+                bail!("the files family is made from scene files: pass --scenes-dir DIR");
+            }
+            (a.family, SplitPlan::new(a.train_ids.parse()?, a.val_ids.parse()?, a.test_ids.parse()?)?, None)
+        }
+    };
     let splits = match a.split {
         SplitArg::All => Split::ALL.to_vec(),
         SplitArg::Train => vec![Split::Train],
         SplitArg::Val => vec![Split::Val],
         SplitArg::Test => vec![Split::Test],
     };
-    if a.rays_per_scene == 0 || a.rays_per_scene > datagen::scene::TERMS {
-        anyhow::bail!("--rays-per-scene must be in 1..={}", datagen::scene::TERMS);
+    let most = datagen::dataset::max_terms(family);
+    if a.rays_per_scene == 0 || a.rays_per_scene > most {
+        anyhow::bail!("--rays-per-scene must be in 1..={most}");
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let target = |s: Split| match a.shard {
-        Some(sh) => shard_path(&a.out, a.family, s, sh),
-        None => dataset_path(&a.out, a.family, s),
+        Some(sh) => shard_path(&a.out, family, s, sh),
+        None => dataset_path(&a.out, family, s),
     };
     // Refuse before generating anything, so a refused run leaves no partial output.
     for &s in &splits {
@@ -131,7 +152,15 @@ pub fn run(a: Args) -> Result<()> {
         };
         let t0 = Instant::now();
         let pb = super::progress(range.len() as u64, s.name());
-        let d = RayDataset::generate_family(a.family, s.name(), range, a.rays_per_scene, || pb.inc(1))?;
+        let d = match &scene_dir {
+            Some(dir) => {
+                let part = dir.split(s);
+                RayDataset::from_scenes(family, s.name(), range, part.scenes.iter().cloned(), a.rays_per_scene, || {
+                    pb.inc(1)
+                })?
+            }
+            None => RayDataset::generate_family(family, s.name(), range, a.rays_per_scene, || pb.inc(1))?,
+        };
         pb.finish_and_clear();
         let path = target(s);
         d.save(&path, a.force)?;

@@ -18,8 +18,9 @@ pub struct Args {
     /// train, val or test.
     #[arg(long, default_value = "test")]
     split: String,
-    /// Scene family of the split's scenes: floor36 (the paper's, default) or varied (1-12 spheres,
-    /// features from the 3 spheres nearest each ray).
+    /// Scene family of the split's scenes: floor36 (the paper's, default), varied (1-12 spheres,
+    /// features from the 3 spheres nearest each ray) or files (your own scene files, labelled by
+    /// `aureole datagen --scenes-dir`: pass --data; the split's ids and rays are the file's).
     #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
     family: datagen::Family,
     /// Read the split's dataset from this directory instead of generating it.
@@ -48,7 +49,21 @@ pub fn run(a: Args) -> Result<()> {
     }
     .unwrap_or_else(|| SplitPlan::default().range(split));
     let p_const = ck.train_mean_visibility()?;
-    let ds = super::dataset(a.data.as_deref(), a.family, split, range, datagen::dataset::RAYS_PER_SCENE)?;
+    let ds = if a.family == datagen::Family::Files {
+        // A user's scene files: the dataset says which ids and how many rays it labelled.
+        let Some(dir) = a.data.as_deref() else {
+            anyhow::bail!("--family files scores datasets made by `aureole datagen --scenes-dir`: pass --data DIR");
+        };
+        let path = datagen::dataset_path(dir, a.family, split);
+        let ds = datagen::RayDataset::load(&path, Some(split))?;
+        if ds.family != a.family {
+            anyhow::bail!("{} holds {} scenes, not files", path.display(), ds.family);
+        }
+        ds
+    } else {
+        super::dataset(a.data.as_deref(), a.family, split, range, datagen::dataset::RAYS_PER_SCENE)?
+    };
+    let range = ds.scenes;
     let prior = score(&ck.predict(&ds.features), &ds.label);
     let constant = score(&vec![p_const as f32; ds.rows()], &ds.label);
     println!(

@@ -54,8 +54,9 @@ pub struct Args {
     test_ids: String,
     #[arg(long)]
     rays_per_scene: Option<usize>,
-    /// Scene family of the datasets: floor36 (the paper's, default) or varied (1-12 spheres,
-    /// features from the 3 spheres nearest each ray).
+    /// Scene family of the datasets: floor36 (the paper's, default), varied (1-12 spheres,
+    /// features from the 3 spheres nearest each ray) or files (your own scene files, labelled by
+    /// `aureole datagen --scenes-dir`; pass --data and the ids it printed).
     #[arg(long, value_enum, default_value_t = datagen::Family::Floor36)]
     family: datagen::Family,
     /// Read datasets from this directory (written by `aureole datagen`) instead of generating

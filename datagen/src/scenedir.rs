@@ -1,0 +1,122 @@
+//! A directory of scene files as the splits of [`Family::Files`](crate::Family::Files):
+//! `DIR/train/*.toml`, `DIR/val/*.toml` and `DIR/test/*.toml`, one scene per file
+//! ([`crate::scenefile`]).
+//!
+//! Invariants (each refused with the path and the reason, before any dataset is made):
+//! - all three folders exist and each holds at least one scene file;
+//! - a split's scene ids form one contiguous range (datasets and checkpoints record splits as
+//!   ranges, as for the generated families), and the three ranges are disjoint from each other
+//!   and from the study and reserved ranges ([`SplitPlan::new`]);
+//! - no scene appears twice, in the same split or across splits, under the same id or another:
+//!   identity is the id *and* the content (receivers, emitters, spheres), so a renamed copy of
+//!   a training scene cannot sit in the test split;
+//! - at most [`MAX_SCENES_PER_SPLIT`] files per split.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use crate::error::{DatagenError, Result};
+use crate::scene::Scene;
+use crate::splits::{SceneRange, Split, SplitPlan};
+
+/// Most scene files one split may hold.
+pub const MAX_SCENES_PER_SPLIT: usize = 100_000;
+
+/// The scenes of one split, in id order, with the files they came from.
+#[derive(Clone, Debug)]
+pub struct SplitScenes {
+    pub range: SceneRange,
+    pub scenes: Vec<Scene>,
+    pub files: Vec<PathBuf>,
+}
+
+/// A loaded scene directory: its three splits and their plan.
+#[derive(Clone, Debug)]
+pub struct SceneDir {
+    pub root: PathBuf,
+    pub plan: SplitPlan,
+    splits: BTreeMap<Split, SplitScenes>,
+}
+
+impl SceneDir {
+    pub fn split(&self, s: Split) -> &SplitScenes {
+        &self.splits[&s]
+    }
+}
+
+/// SHA-256 of everything a scene holds but its id (every f64 by its bits).
+fn content_digest(s: &Scene) -> [u8; 32] {
+    let mut h = Sha256::new();
+    let mut put = |xs: &[f64]| xs.iter().for_each(|x| h.update(x.to_bits().to_le_bytes()));
+    for a in &s.albedo {
+        put(a);
+    }
+    put(&[f64::from_bits(s.emitters.len() as u64)]);
+    for e in &s.emitters {
+        put(&e.position.to_array());
+        put(&e.intensity);
+    }
+    put(&[f64::from_bits(s.spheres.len() as u64)]);
+    for sp in &s.spheres {
+        put(&sp.center.to_array());
+        put(&[sp.radius]);
+    }
+    h.finalize().into()
+}
+
+/// Load and check a scene directory (module docs).
+pub fn load(root: &Path) -> Result<SceneDir> {
+    let bad = |path: &Path, why: String| DatagenError::SceneDir { path: path.into(), why };
+    let mut splits = BTreeMap::new();
+    let mut seen: BTreeMap<[u8; 32], PathBuf> = BTreeMap::new();
+    let mut ids: BTreeMap<u32, PathBuf> = BTreeMap::new();
+    for s in Split::ALL {
+        let dir = root.join(s.name());
+        let entries = std::fs::read_dir(&dir).map_err(|e| {
+            bad(&dir, format!("cannot read the {s} folder ({e}); a scene directory holds train/, val/ and test/"))
+        })?;
+        let mut files: Vec<PathBuf> = Vec::new();
+        for e in entries {
+            let p = e.map_err(|source| DatagenError::Io { path: dir.clone(), source })?.path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+            if files.len() > MAX_SCENES_PER_SPLIT {
+                return Err(bad(&dir, format!("more than {MAX_SCENES_PER_SPLIT} scene files")));
+            }
+        }
+        if files.is_empty() {
+            return Err(bad(&dir, "holds no scene files (*.toml)".into()));
+        }
+        let mut loaded: Vec<(Scene, PathBuf)> = Vec::with_capacity(files.len());
+        for f in files {
+            let scene = crate::scenefile::load(&f)?;
+            if let Some(other) = ids.insert(scene.id, f.clone()) {
+                return Err(bad(&f, format!("scene id {} is also the id of {}", scene.id, other.display())));
+            }
+            if let Some(other) = seen.insert(content_digest(&scene), f.clone()) {
+                return Err(bad(
+                    &f,
+                    format!("the same scene as {} (a scene may be in one file, one split)", other.display()),
+                ));
+            }
+            loaded.push((scene, f));
+        }
+        loaded.sort_by_key(|(sc, _)| sc.id);
+        let (first, last) = (loaded[0].0.id, loaded[loaded.len() - 1].0.id);
+        let range = SceneRange::new(first, last)?;
+        if range.len() != loaded.len() {
+            let missing = range.ids().find(|id| !loaded.iter().any(|(sc, _)| sc.id == *id)).expect("a gap");
+            return Err(bad(
+                &dir,
+                format!("scene ids {range} have a gap (no scene {missing}): a split's ids must be contiguous"),
+            ));
+        }
+        let (scenes, files) = loaded.into_iter().unzip();
+        splits.insert(s, SplitScenes { range, scenes, files });
+    }
+    let plan = SplitPlan::new(splits[&Split::Train].range, splits[&Split::Val].range, splits[&Split::Test].range)?;
+    Ok(SceneDir { root: root.into(), plan, splits })
+}
