@@ -631,6 +631,35 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     for line in table.lines().filter(|l| l.trim_start().starts_with("certificate-elimination ")) {
         assert!(line.trim_end().ends_with(" 0"), "a false certificate: {line}");
     }
+    // The physical study on the user's scene (announced motion): no false certificate.
+    let o = aureole(&[
+        "study",
+        "e10",
+        "--scenes-file",
+        test_file.to_str().unwrap(),
+        "--budgets",
+        "2",
+        "--replicates",
+        "1",
+        "--out",
+        &p("e10"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut rows = csv::Reader::from_path(tmp.path().join("e10/records.csv")).unwrap();
+    let head = rows.headers().unwrap().clone();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    let (method, scene, fa) = (col("method"), col("scene"), col("false_accepts"));
+    let mut certified_rows = 0;
+    for r in rows.records().map(Result::unwrap) {
+        assert_eq!(&r[scene], "9");
+        if &r[method] != "unsafe_elimination" {
+            assert_eq!(&r[fa], "0", "a false certificate: {r:?}");
+            certified_rows += 1;
+        }
+    }
+    assert!(certified_rows > 100, "{certified_rows} records");
+    let summary = std::fs::read_to_string(tmp.path().join("e10/summary.json")).unwrap();
+    assert!(summary.contains("room-9.toml sha256:"), "the summary names the scene file");
     // Refusals, with nothing written.
     let refuse = |want: &str| {
         let out = p("refused");

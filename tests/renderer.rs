@@ -108,6 +108,7 @@ fn tiny(methods: Vec<Method>) -> StudyConfig {
         preview: None,
         preview_frames: Vec::new(),
         counterfactual: None,
+        scene_files: None,
     }
 }
 

@@ -66,12 +66,66 @@ fn content_digest(s: &Scene) -> [u8; 32] {
     h.finalize().into()
 }
 
+/// Ids and contents already taken (by the file that took them).
+#[derive(Default)]
+struct Taken {
+    ids: BTreeMap<u32, PathBuf>,
+    contents: BTreeMap<[u8; 32], PathBuf>,
+}
+
+fn bad(path: &Path, why: String) -> DatagenError {
+    DatagenError::SceneDir { path: path.into(), why }
+}
+
+/// Load `files` as one set of scenes: unique ids and contents (also against `taken`), ids
+/// contiguous; `label` names the set in errors.
+fn load_set(files: Vec<PathBuf>, label: &Path, taken: &mut Taken) -> Result<SplitScenes> {
+    if files.is_empty() {
+        return Err(bad(label, "holds no scene files (*.toml)".into()));
+    }
+    if files.len() > MAX_SCENES_PER_SPLIT {
+        return Err(bad(label, format!("more than {MAX_SCENES_PER_SPLIT} scene files")));
+    }
+    let mut loaded: Vec<(Scene, PathBuf)> = Vec::with_capacity(files.len());
+    for f in files {
+        let scene = crate::scenefile::load(&f)?;
+        if let Some(other) = taken.ids.insert(scene.id, f.clone()) {
+            return Err(bad(&f, format!("scene id {} is also the id of {}", scene.id, other.display())));
+        }
+        if let Some(other) = taken.contents.insert(content_digest(&scene), f.clone()) {
+            return Err(bad(
+                &f,
+                format!("the same scene as {} (a scene may be in one file, one split)", other.display()),
+            ));
+        }
+        loaded.push((scene, f));
+    }
+    loaded.sort_by_key(|(sc, _)| sc.id);
+    let range = SceneRange::new(loaded[0].0.id, loaded[loaded.len() - 1].0.id)?;
+    if range.len() != loaded.len() {
+        let missing = range.ids().find(|id| !loaded.iter().any(|(sc, _)| sc.id == *id)).expect("a gap");
+        return Err(bad(
+            label,
+            format!(
+                "scene ids {range} have a gap (no scene {missing}): the ids of one split (or of one study's scene files) must be contiguous"
+            ),
+        ));
+    }
+    let (scenes, files) = loaded.into_iter().unzip();
+    Ok(SplitScenes { range, scenes, files })
+}
+
+/// Load scene files given one by one (a study's `--scenes-file`) under the same rules as one
+/// split of a directory: unique ids and contents, ids contiguous.
+pub fn load_files(files: &[PathBuf]) -> Result<SplitScenes> {
+    let label = files.first().and_then(|f| f.parent()).unwrap_or(Path::new("."));
+    load_set(files.to_vec(), label, &mut Taken::default())
+}
+
 /// Load and check a scene directory (module docs).
 pub fn load(root: &Path) -> Result<SceneDir> {
-    let bad = |path: &Path, why: String| DatagenError::SceneDir { path: path.into(), why };
     let mut splits = BTreeMap::new();
-    let mut seen: BTreeMap<[u8; 32], PathBuf> = BTreeMap::new();
-    let mut ids: BTreeMap<u32, PathBuf> = BTreeMap::new();
+    let mut taken = Taken::default();
     for s in Split::ALL {
         let dir = root.join(s.name());
         let entries = std::fs::read_dir(&dir).map_err(|e| {
@@ -87,35 +141,7 @@ pub fn load(root: &Path) -> Result<SceneDir> {
                 return Err(bad(&dir, format!("more than {MAX_SCENES_PER_SPLIT} scene files")));
             }
         }
-        if files.is_empty() {
-            return Err(bad(&dir, "holds no scene files (*.toml)".into()));
-        }
-        let mut loaded: Vec<(Scene, PathBuf)> = Vec::with_capacity(files.len());
-        for f in files {
-            let scene = crate::scenefile::load(&f)?;
-            if let Some(other) = ids.insert(scene.id, f.clone()) {
-                return Err(bad(&f, format!("scene id {} is also the id of {}", scene.id, other.display())));
-            }
-            if let Some(other) = seen.insert(content_digest(&scene), f.clone()) {
-                return Err(bad(
-                    &f,
-                    format!("the same scene as {} (a scene may be in one file, one split)", other.display()),
-                ));
-            }
-            loaded.push((scene, f));
-        }
-        loaded.sort_by_key(|(sc, _)| sc.id);
-        let (first, last) = (loaded[0].0.id, loaded[loaded.len() - 1].0.id);
-        let range = SceneRange::new(first, last)?;
-        if range.len() != loaded.len() {
-            let missing = range.ids().find(|id| !loaded.iter().any(|(sc, _)| sc.id == *id)).expect("a gap");
-            return Err(bad(
-                &dir,
-                format!("scene ids {range} have a gap (no scene {missing}): a split's ids must be contiguous"),
-            ));
-        }
-        let (scenes, files) = loaded.into_iter().unzip();
-        splits.insert(s, SplitScenes { range, scenes, files });
+        splits.insert(s, load_set(files, &dir, &mut taken)?);
     }
     let plan = SplitPlan::new(splits[&Split::Train].range, splits[&Split::Val].range, splits[&Split::Test].range)?;
     Ok(SceneDir { root: root.into(), plan, splits })

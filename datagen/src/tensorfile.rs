@@ -135,6 +135,11 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// SHA-256 of `bytes` as lowercase hex (a file's identity in run records).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
 /// Parse a file's bytes, verify its checksum and return its metadata (sorted).
 pub fn parse_verified<'a>(path: &Path, bytes: &'a [u8]) -> Result<(SafeTensors<'a>, BTreeMap<String, String>)> {
     let (_, meta) = SafeTensors::read_metadata(bytes)

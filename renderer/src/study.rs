@@ -136,6 +136,10 @@ pub struct StudyConfig {
     pub preview_frames: Vec<usize>,
     /// The counterfactual head, for [`Method::CertificateEliminationCf`].
     pub counterfactual: Option<std::sync::Arc<infer::Checkpoint>>,
+    /// The scenes of `scenes` when a user brings them (scene files, found by id); None: the
+    /// floor36 scenes of those ids. The schedule's relight, hidden change and announced motion
+    /// are drawn per scene id and sphere, so they apply to any scene.
+    pub scene_files: Option<std::sync::Arc<Vec<Scene>>>,
 }
 
 /// E8/E9 frames kept for previews: the last revisit frame, the first and the last
@@ -225,8 +229,11 @@ struct World {
 }
 
 impl World {
-    fn new(scene_id: u32, schedule: Schedule) -> Self {
-        let initial = Scene::generate(scene_id);
+    fn new(scene_id: u32, schedule: Schedule, files: Option<&[Scene]>) -> Self {
+        let initial = match files {
+            Some(f) => f.iter().find(|s| s.id == scene_id).expect("the study's scenes are its files").clone(),
+            None => Scene::generate(scene_id),
+        };
         let motion = KnownMotion::of(&initial);
         World { initial, motion, schedule }
     }
@@ -407,7 +414,7 @@ fn run_one(
     replicate: u32,
 ) -> (Vec<FrameRecord>, Vec<Timing>, f64, Vec<Preview>) {
     let schedule = cfg.schedule.frames();
-    let world = World::new(scene_id, cfg.schedule);
+    let world = World::new(scene_id, cfg.schedule, cfg.scene_files.as_deref().map(Vec::as_slice));
     let t0 = Instant::now();
     let priors = frame_priors(prior, &world, &schedule);
     let prior_seconds = t0.elapsed().as_secs_f64();
@@ -766,9 +773,10 @@ impl BatchBench {
             preview: None,
             preview_frames: Vec::new(),
             counterfactual,
+            scene_files: None,
         };
         let frames = schedule.frames();
-        let world = World::new(scene_id, schedule);
+        let world = World::new(scene_id, schedule, None);
         let priors = frame_priors(prior, &world, &frames);
         let mut walk = Walk::new(&world, method);
         let sampling = cfg.sampling();

@@ -125,6 +125,9 @@ pub struct RunMeta {
     pub selected_epoch: String,
     pub checkpoint_sha256: String,
     pub p_const: f64,
+    /// The scene files the run used (path and SHA-256 of the file), if not generated scenes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scene_files: Vec<String>,
 }
 
 /// One shard's record of itself (beside its records.csv, timings.csv and previews.json).
@@ -158,7 +161,22 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         bail!("{} already holds {name} results (pass --force to replace them)", out.display());
     }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let scenes: SceneRange = a.scenes.as_deref().unwrap_or(plan.default_scenes).parse()?;
+    let files = if a.scenes_file.is_empty() { None } else { Some(datagen::scenedir::load_files(&a.scenes_file)?) };
+    let scenes: SceneRange = match &files {
+        Some(f) => f.range,
+        None => a.scenes.as_deref().unwrap_or(plan.default_scenes).parse()?,
+    };
+    let scene_files = match &files {
+        Some(f) => f
+            .files
+            .iter()
+            .map(|p| {
+                let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
+                Ok(format!("{} sha256:{}", p.display(), datagen::tensorfile::sha256_hex(&bytes)))
+            })
+            .collect::<Result<Vec<_>>>()?,
+        None => Vec::new(),
+    };
     let budgets: Vec<usize> = a
         .budgets
         .as_deref()
@@ -182,15 +200,17 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
         selected_epoch: ck.metadata().get("selected_epoch").map_or("?", |s| s).to_string(),
         checkpoint_sha256: ck.content_sha256(),
         p_const: ck.train_mean_visibility()?,
+        scene_files,
     };
+    let given = files.map(|f| std::sync::Arc::new(f.scenes));
     let Some(shard) = a.shard else {
-        let sim = simulate(&plan, w, &meta, scenes, &ck)?;
+        let sim = simulate(&plan, w, &meta, scenes, &ck, given)?;
         return aggregate(&out, &plan, w, &meta, sim);
     };
     // A shard runs its scenes (all replicates and budgets of each) and writes only records.
     let mine = scenes.shard(shard);
     let sim = match mine {
-        Some(range) => simulate(&plan, w, &meta, range, &ck)?,
+        Some(range) => simulate(&plan, w, &meta, range, &ck, None)?,
         None => {
             Simulation { records: vec![], timings: vec![], previews: vec![], prior_seconds: 0.0, wall_seconds: 0.0 }
         }
@@ -215,8 +235,16 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     Ok(())
 }
 
-/// Runs the study's scenes `range` (every replicate and budget).
-fn simulate(plan: &Plan, w: Which, meta: &RunMeta, range: SceneRange, ck: &infer::Checkpoint) -> Result<Simulation> {
+/// Runs the study's scenes `range` (every replicate and budget): the floor36 scenes of those
+/// ids, or `given` (a user's scene files, covering `range`).
+fn simulate(
+    plan: &Plan,
+    w: Which,
+    meta: &RunMeta,
+    range: SceneRange,
+    ck: &infer::Checkpoint,
+    given: Option<std::sync::Arc<Vec<datagen::Scene>>>,
+) -> Result<Simulation> {
     let counterfactual = (w == Which::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
     let pb = super::progress((range.len() as u32 * meta.replicates) as u64 * meta.budgets.len() as u64, plan.name);
     let t0 = Instant::now();
@@ -236,6 +264,7 @@ fn simulate(plan: &Plan, w: Which, meta: &RunMeta, range: SceneRange, ck: &infer
                 .then_some((meta.scenes.first, 0)),
             preview_frames: plan.preview_frames.clone(),
             counterfactual: counterfactual.clone(),
+            scene_files: given.clone(),
         };
         let res = renderer::study::run(&cfg, ck, meta.p_const, || pb.inc(1));
         sim.records.extend(res.records);
@@ -437,6 +466,10 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
         "frame_method_records": main.len(),
         "timing": {"prior_seconds": prior_seconds, "per_method": timing, "wall_seconds": wall},
     });
+    if !meta.scene_files.is_empty() {
+        summary["scene_files"] = serde_json::json!(meta.scene_files);
+        md += &format!("\nScenes from files: {}.\n", meta.scene_files.join(", "));
+    }
     if w == Which::E10 {
         md += &known_motion_tables(out, &records, &timings, plan, budgets, &mut summary)?;
     }

@@ -167,6 +167,13 @@ pub struct PhysicalArgs {
     /// Scene ids (default 100-107 for E8, 300-307 for E9, 400-411 for E10).
     #[arg(long)]
     pub scenes: Option<String>,
+    /// Run the study on your own scene files instead of generated scenes (repeat the flag, or
+    /// give several: `--scenes-file a.toml b.toml`); their ids must be distinct and
+    /// contiguous. The schedule's relight, hidden change and announced motion are drawn per
+    /// scene id and sphere, as for floor36. Needs --out (the shipped study directories hold
+    /// the floor36 runs).
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["scenes", "shard"], requires = "out")]
+    pub scenes_file: Vec<PathBuf>,
     #[arg(long, default_value_t = 3)]
     pub replicates: u32,
     /// Per-receiver query budgets, comma-separated; must include 2 (the protocol's budget,
