@@ -677,6 +677,11 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     )
     .unwrap();
     refuse("have a gap (no scene 10)");
+    std::fs::remove_file(root.join("test/room-11.toml")).unwrap();
+    let bare = std::fs::read_to_string(&test_file).unwrap();
+    let bare = &bare[..bare.find("[[spheres]]").expect("the test scene has spheres")];
+    std::fs::write(&test_file, bare.replacen("id = 9\n", "id = 9\nspheres = []\n", 1)).unwrap();
+    refuse("a scene without spheres has nothing for a prior to learn");
     std::fs::remove_dir_all(root.join("test")).unwrap();
     refuse("cannot read the test folder");
     assert_refused(

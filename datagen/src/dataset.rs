@@ -122,7 +122,13 @@ pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -
         scene.canonical_spheres()?; // floor36 rows describe exactly its 3 spheres
     }
     if scene.spheres.is_empty() {
-        return Err(crate::SceneError::PriorSphereCount { found: 0 }.into());
+        return Err(crate::SceneError::Invalid {
+            id: scene.id,
+            what: "it has no spheres: every ray is visible, so there is nothing for a prior to learn \
+                   (rendering takes it; datasets need at least one sphere)"
+                .into(),
+        }
+        .into());
     }
     let terms = labelled_terms(family, scene.id, scene.terms(), rays_per_scene);
     let clearance = scene.clearances_of(terms.iter().map(|&t| t as usize));
@@ -175,7 +181,7 @@ impl RayDataset {
         tick: impl FnMut(),
     ) -> Result<Self> {
         checked_rows(family, scenes, rays_per_scene).map_err(|why| DatagenError::BadSize { why })?;
-        if family.generate(scenes.first).is_none() {
+        if !family.has_generator() {
             return Err(DatagenError::NoGenerator { family: family.name().into() });
         }
         let generated = scenes.ids().map(move |id| family.generate(id).expect("the family has a generator"));

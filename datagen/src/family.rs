@@ -64,6 +64,11 @@ impl Family {
         *self == Family::Floor36
     }
 
+    /// Whether [`Family::generate`] makes scenes (every family but [`Family::Files`]).
+    pub fn has_generator(self) -> bool {
+        self != Family::Files
+    }
+
     /// The family's scene `id`; None for [`Family::Files`], which has no generator.
     pub fn generate(self, id: u32) -> Option<Scene> {
         Some(match self {

@@ -103,6 +103,18 @@ pub fn run(a: Args) -> Result<()> {
     let (family, plan, scene_dir) = match &a.scenes_dir {
         Some(d) => {
             let dir = datagen::scenedir::load(d)?;
+            // Refused before anything is written: a split made and a later one refused would
+            // leave part of the datasets behind.
+            for s in Split::ALL {
+                let part = dir.split(s);
+                if let Some((_, f)) = part.scenes.iter().zip(&part.files).find(|(sc, _)| sc.spheres.is_empty()) {
+                    bail!(
+                        "{}: a scene without spheres has nothing for a prior to learn (every ray is visible); \
+                         datasets need at least one sphere (rendering and the studies take it)",
+                        f.display()
+                    );
+                }
+            }
             (datagen::Family::Files, dir.plan, Some(dir))
         }
         None => {
