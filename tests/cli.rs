@@ -573,6 +573,23 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
                 intensity: [0; 3].map(|_| rng.range(1.0, 3.0) * 36.0 / n as f64),
             })
             .collect();
+        // Receivers of their own: a coarser grid on scene 3, floor points on scene 5.
+        if id == 3 {
+            s.receivers = datagen::scene::Receivers::Grid(datagen::scene::Grid {
+                rows: 20,
+                cols: 10,
+                x: (-2.5, 2.5),
+                y: (-4.5, 4.5),
+                z: 0.0,
+            });
+        }
+        if id == 5 {
+            let positions =
+                (0..400).map(|_| glam::DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), 0.0)).collect();
+            let points = datagen::scene::Points { positions, normals: vec![glam::DVec3::Z; 400] };
+            s.receivers = datagen::scene::Receivers::Points(std::sync::Arc::new(points));
+        }
+        s.albedo = vec![[0.5; 3]; s.receivers.len()];
         std::fs::create_dir_all(root.join(split)).unwrap();
         let path = root.join(split).join(format!("room-{id}.toml"));
         std::fs::write(&path, datagen::scenefile::export(&s, "hand")).unwrap();
@@ -660,6 +677,19 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     assert!(certified_rows > 100, "{certified_rows} records");
     let summary = std::fs::read_to_string(tmp.path().join("e10/summary.json")).unwrap();
     assert!(summary.contains("room-9.toml sha256:"), "the summary names the scene file");
+    // Point receivers render to CSV (no floor to draw); the studies, whose viewports pan
+    // across floor36's grid, refuse them and write nothing.
+    let alcove = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/alcove.toml");
+    let o = aureole(&["render", "--scene", alcove.to_str().unwrap(), "--frames", "2", "--out", &p("alcove")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv_text = std::fs::read_to_string(tmp.path().join("alcove/certificate-elimination.csv")).unwrap();
+    assert!(csv_text.starts_with("receiver,x,y,z,r,g,b\n") && csv_text.lines().count() == 37, "{csv_text}");
+    assert!(!tmp.path().join("alcove/reference.png").exists() && tmp.path().join("alcove/reference.csv").exists());
+    assert_refused(
+        &aureole(&["study", "e10", "--scenes-file", alcove.to_str().unwrap(), "--out", &p("alcove-e10")]),
+        "its own receivers (36 of them)",
+    );
+    assert!(!tmp.path().join("alcove-e10").exists(), "a refused study writes nothing");
     // Refusals, with nothing written.
     let refuse = |want: &str| {
         let out = p("refused");

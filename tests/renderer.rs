@@ -341,6 +341,112 @@ fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
     }
 }
 
+/// Receivers that are not floor36's grid (issue 14): a grid of another size on a raised floor
+/// and point receivers facing several ways. The reference is checked against an independent
+/// computation (the quadratic visibility oracle and the cosine written out), every method
+/// renders with zero false certificates, and a fully certified frame is the exact image.
+#[test]
+fn receivers_of_any_layout_render_with_every_method_against_an_independent_reference() {
+    use datagen::oracle::Sphere;
+    use datagen::scene::{Emitter, Grid, Points, Receivers};
+    use glam::DVec3;
+    use renderer::render::{RenderConfig, render};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
+    let mut rng = datagen::rng::SceneRng::new("tests/renderer/layouts", datagen::rng::Stream::Motion);
+    let mut r = |a: f64, b: f64| rng.range(a, b);
+    // Point receivers: a wall at x = 0 facing +x, a floor patch facing +z, and a tilted
+    // patch with normals of assorted lengths.
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    for k in 0..300 {
+        let (p, n) = match k % 3 {
+            0 => (DVec3::new(0.0, r(-2.0, 2.0), r(0.0, 2.0)), DVec3::X),
+            1 => (DVec3::new(r(0.2, 2.0), r(-2.0, 2.0), 0.0), DVec3::Z),
+            _ => (
+                DVec3::new(r(0.2, 1.0), r(-2.0, 2.0), r(1.5, 2.0)),
+                DVec3::new(r(0.1, 1.0), r(-1.0, 1.0), -r(0.1, 2.0)),
+            ),
+        };
+        positions.push(p);
+        normals.push(n);
+    }
+    let points = Receivers::Points(std::sync::Arc::new(Points { positions, normals }));
+    let grid = Receivers::Grid(Grid { rows: 40, cols: 12, x: (-1.0, 3.0), y: (-1.5, 1.5), z: 0.3 });
+    for (case, receivers, emitters, spheres) in [("points", points, 5usize, 4usize), ("grid 40 x 12", grid, 3, 2)] {
+        let floor = receivers.grid().map_or(0.0, |g| g.z);
+        let emitters: Vec<Emitter> = (0..emitters)
+            .map(|_| Emitter {
+                position: DVec3::new(r(1.0, 4.0), r(-3.0, 3.0), floor + r(0.5, 3.0)),
+                intensity: [0; 3].map(|_| r(2.0, 8.0)),
+            })
+            .collect();
+        let spheres: Vec<Sphere> = (0..spheres)
+            .map(|_| {
+                let radius = r(0.1, 0.4);
+                Sphere { center: DVec3::new(r(0.6, 2.5), r(-1.5, 1.5), floor + radius + r(0.1, 1.0)), radius }
+            })
+            .collect();
+        let albedo = (0..receivers.len()).map(|_| [0; 3].map(|_| r(0.1, 0.9))).collect();
+        let scene = datagen::Scene { id: 1, receivers, albedo, emitters, spheres };
+        // Through a file and back: what a user's scene goes through.
+        let scene =
+            datagen::scenefile::parse(&datagen::scenefile::export(&scene, "test"), std::path::Path::new("l.toml"))
+                .unwrap();
+        let all = RenderConfig {
+            methods: Method::ALL.to_vec(),
+            budget: 2,
+            frames: 2,
+            sampling_seed: "test/render/layouts".into(),
+            counterfactual: Some(std::sync::Arc::new(cf.clone())),
+        };
+        let out = render(&scene, &all, &prior, 0.64, || {}).unwrap();
+        // The reference, independently: quadratic visibility, cos = (l - p)·n / (|l - p| |n|).
+        for i in 0..scene.receivers.len() {
+            let p = scene.receiver(i);
+            let n = match &scene.receivers {
+                Receivers::Points(pts) => pts.normals[i],
+                Receivers::Grid(_) => DVec3::Z,
+            };
+            let mut want = [0.0; 3];
+            for e in &scene.emitters {
+                let v = e.position - p;
+                let cos = v.dot(n) / (v.length() * n.length());
+                if cos > 0.0 && datagen::quadratic::visible(p, e.position, &scene.spheres) {
+                    (0..3).for_each(|c| {
+                        want[c] +=
+                            scene.albedo[i][c] * e.intensity[c] * cos / (std::f64::consts::PI * v.length_squared())
+                    });
+                }
+            }
+            let got = out.reference[i];
+            assert!(
+                (0..3).all(|c| (got[c] - want[c]).abs() <= 1e-12 * (1.0 + want[c])),
+                "{case}: receiver {i}: {got:?} vs {want:?}"
+            );
+        }
+        // The points case holds dark receivers (facing away from every emitter): exact at 0,
+        // drawing nothing.
+        let dark = (0..scene.receivers.len())
+            .filter(|&i| (0..scene.emitters.len()).all(|j| scene.unoccluded(i, j) == [0.0; 3]))
+            .count();
+        assert!(case != "points" || dark > 0, "{case}: no dark receiver to test");
+        for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
+            assert_eq!(m.estimate.len(), scene.receivers.len());
+            for f in &m.frames {
+                assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
+                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{case}, {:?}", m.method);
+            }
+        }
+        let frames = scene.emitters.len().div_ceil(2) + 1;
+        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames, ..all };
+        let out = render(&scene, &cert, &prior, 0.64, || {}).unwrap();
+        assert_eq!(out.methods[0].frames[frames - 1].queries, 0, "{case}: a static scene is fully certified");
+        assert_eq!(out.methods[0].estimate, out.reference, "{case}: certified estimate is the exact image");
+    }
+}
+
 /// Issue 14's sphere-count ablation: records are deterministic, the shipped
 /// `studies/sphere-counts/records.csv` rows are what the code computes (one scene per count
 /// here; `aureole study sphere-counts` runs all), and the summary's intervals hold their points.

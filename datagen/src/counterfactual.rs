@@ -87,18 +87,18 @@ pub struct Evidence {
 /// refuse other scenes at their border with [`prior_spheres`]).
 pub fn cf_features(receiver: usize, emitter: DVec3, now: &[Sphere], e: &Evidence) -> [f64; CF_FEATURES] {
     let canonical = prior_spheres(now).unwrap_or_else(|e| panic!("counterfactual features: {e}"));
-    cf_features_sorted(receiver, emitter, &canonical, e)
+    cf_features_sorted(receiver_position(receiver), emitter, &canonical, e)
 }
 
 /// As [`cf_features`] with the geometry already in canonical order (sort once per frame).
 pub fn cf_features_sorted(
-    receiver: usize,
+    receiver: DVec3,
     emitter: DVec3,
     canonical: &[Sphere; SPHERES],
     e: &Evidence,
 ) -> [f64; CF_FEATURES] {
     let mut out = [0.0; CF_FEATURES];
-    out[..16].copy_from_slice(&prior_features(receiver_position(receiver), emitter, canonical));
+    out[..16].copy_from_slice(&prior_features(receiver, emitter, canonical));
     out[16..].copy_from_slice(&[e.visible as u8 as f64, e.clearance, e.displacement, e.motion]);
     out
 }

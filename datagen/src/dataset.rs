@@ -54,12 +54,21 @@ pub const MAX_ROWS: usize = 1 << 25;
 /// Largest dataset file read: `MAX_ROWS` rows plus header room.
 pub const MAX_FILE_BYTES: u64 = (MAX_ROWS as u64) * 160 + (1 << 20);
 
-/// Most terms a scene of `family` has: floor36's 73,728 for the generators, the largest scene
-/// file's for [`Family::Files`] (each file scene is checked against its own count).
+/// Most terms a scene of `family` has in a dataset: floor36's 73,728 for the generators; for
+/// [`Family::Files`] as many as a `u32` term id holds (each file scene is checked against its
+/// own count).
 pub fn max_terms(family: Family) -> usize {
     match family {
         Family::Floor36 | Family::Varied => TERMS,
-        Family::Files => scene::RECEIVERS * MAX_EMITTERS,
+        Family::Files => u32::MAX as usize,
+    }
+}
+
+/// Most (receivers, emitters) a scene of `family` has: the ids a dataset row may carry.
+fn max_ids(family: Family) -> (usize, usize) {
+    match family {
+        Family::Floor36 | Family::Varied => (scene::RECEIVERS, scene::EMITTERS),
+        Family::Files => (scene::MAX_RECEIVERS, MAX_EMITTERS),
     }
 }
 
@@ -82,17 +91,23 @@ pub fn checked_rows(family: Family, scenes: SceneRange, rays_per_scene: usize) -
 
 /// The pairs labelled in one scene of `family` with `terms` terms (receivers x emitters): `n`
 /// distinct term indices `i * emitters + j` in draw order (a partial Fisher-Yates shuffle over
-/// all of them; floor36: 73,728).
+/// all of them; floor36: 73,728). The pool is sparse (only the swapped slots are stored), so a
+/// scene of a billion terms costs memory in `n`, not in `terms`; the draws are the dense
+/// shuffle's, term for term.
 pub fn labelled_terms(family: Family, scene_id: u32, terms: usize, n: usize) -> Vec<u32> {
     assert!(n <= terms && terms <= u32::MAX as usize, "a scene has only {terms} distinct terms");
     let mut rng = SceneRng::new(&format!("{}/scene/{scene_id}", family.generator_version()), Stream::Labels);
-    let mut pool: Vec<u32> = (0..terms as u32).collect();
+    // pool[k] is `moved[k]` if slot k was swapped, else k.
+    let mut moved: std::collections::HashMap<usize, u32> = std::collections::HashMap::with_capacity(2 * n);
+    let mut out = Vec::with_capacity(n);
     for k in 0..n {
         let pick = k + rng.below((terms - k) as u64) as usize;
-        pool.swap(k, pick);
+        let at_k = moved.get(&k).copied().unwrap_or(k as u32);
+        let at_pick = moved.get(&pick).copied().unwrap_or(pick as u32);
+        moved.insert(pick, at_k);
+        out.push(at_pick);
     }
-    pool.truncate(n);
-    pool
+    out
 }
 
 /// One scene's labelled rows (term order of [`labelled_terms`]).
@@ -113,6 +128,16 @@ pub struct SceneRows {
 /// signed clearance. A scene without spheres has no prior features: an error.
 pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -> Result<SceneRows> {
     scene.validate()?;
+    if scene.terms() > u32::MAX as usize {
+        return Err(DatagenError::BadSize {
+            why: format!(
+                "scene {} has {} terms (receivers x emitters); a dataset's term ids are 32-bit, so at most {}",
+                scene.id,
+                scene.terms(),
+                u32::MAX
+            ),
+        });
+    }
     if rays_per_scene > scene.terms() {
         return Err(DatagenError::BadSize {
             why: format!("rays per scene must be at most {}, the terms of scene {}", scene.terms(), scene.id),
@@ -136,7 +161,7 @@ pub fn scene_rows(family: Family, scene: &scene::Scene, rays_per_scene: usize) -
     let mut features = Vec::with_capacity(terms.len() * FEATURES);
     for &t in &terms {
         let (i, j) = scene.term(t as usize);
-        let (p, l) = (scene::receiver_position(i), scene.emitters[j].position);
+        let (p, l) = (scene.receiver(i), scene.emitters[j].position);
         let spheres = view.spheres_for(p, l).expect("at least one sphere");
         features.extend_from_slice(&scene::prior_features(p, l, &spheres));
     }
@@ -440,12 +465,44 @@ impl RayDataset {
             if !self.scenes.contains(self.scene_id[r]) {
                 return bad(format!("scene id {} at row {r} is outside {}", self.scene_id[r], self.scenes));
             }
-            if self.receiver_id[r] as usize >= scene::RECEIVERS
-                || self.emitter_id[r] as usize >= max_terms(self.family) / scene::RECEIVERS
-            {
+            let (receivers, emitters) = max_ids(self.family);
+            if self.receiver_id[r] as usize >= receivers || self.emitter_id[r] as usize >= emitters {
                 return bad(format!("receiver or emitter id at row {r} is out of range"));
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sparse shuffle draws what the dense partial Fisher-Yates over the whole pool drew
+    /// (the algorithm every shipped dataset was made with), term for term.
+    #[test]
+    fn the_sparse_label_shuffle_is_the_dense_one_term_for_term() {
+        let dense = |family: Family, id: u32, terms: usize, n: usize| {
+            let mut rng = SceneRng::new(&format!("{}/scene/{id}", family.generator_version()), Stream::Labels);
+            let mut pool: Vec<u32> = (0..terms as u32).collect();
+            for k in 0..n {
+                let pick = k + rng.below((terms - k) as u64) as usize;
+                pool.swap(k, pick);
+            }
+            pool.truncate(n);
+            pool
+        };
+        for (family, id, terms, n) in [
+            (Family::Floor36, 100, TERMS, 512),
+            (Family::Varied, 7, TERMS, 4096),
+            (Family::Files, 3, 50, 50),
+            (Family::Files, 4, 1, 1),
+            (Family::Files, 5, 10_000, 9_999),
+        ] {
+            assert_eq!(labelled_terms(family, id, terms, n), dense(family, id, terms, n), "{family:?} {id}");
+        }
+        // A billion-term scene costs memory in n only.
+        let big = labelled_terms(Family::Files, 9, 1 << 30, 1000);
+        assert_eq!(big.iter().collect::<std::collections::HashSet<_>>().len(), 1000);
     }
 }

@@ -1,4 +1,4 @@
-//! Pictures of scenes: the exact direct-light image of the floor (all 36 terms, true
+//! Pictures of scenes: the exact direct-light image of the floor (every term, true
 //! visibility), supersampled `scale` pixels per receiver cell, for people to look at.
 //!
 //! Radiance is computed in linear RGB and tone-mapped (`1 - exp(-x)`, then the sRGB curve) for
@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::error::{DatagenError, Result};
 use crate::oracle;
-use crate::scene::{COLS, FLOOR_X, FLOOR_Y, ROWS, Scene, unoccluded_at};
+use crate::scene::{COLS, ROWS, Scene, unoccluded_at};
 
 /// An 8-bit RGB image.
 pub struct Image {
@@ -24,16 +24,29 @@ fn srgb(linear: f64) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// Render `scene` with `scale` pixels per receiver cell: image rows follow x (32 cells), columns
-/// follow y (64 cells). With `outline`, the spheres' top-down silhouettes are drawn in white.
-pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
-    let (h, w) = (ROWS * scale, COLS * scale);
-    let px = (FLOOR_X.1 - FLOOR_X.0) / h as f64;
-    let py = (FLOOR_Y.1 - FLOOR_Y.0) / w as f64;
+/// Most pixels a picture may have (64 Mpx), so `scale` cannot ask for gigabytes.
+pub const MAX_PIXELS: usize = 1 << 26;
+
+/// Render `scene` (a grid of receivers: floor36's 32 x 64, or a file's) with `scale` pixels per
+/// receiver cell: image rows follow x, columns follow y. With `outline`, the spheres' top-down
+/// silhouettes are drawn in white. Point receivers have no floor to draw: an error.
+pub fn render(scene: &Scene, scale: usize, outline: bool) -> Result<Image> {
+    let Some(&g) = scene.receivers.grid() else {
+        return Err(DatagenError::BadSize {
+            why: format!("scene {} has point receivers, not a grid: there is no floor to draw", scene.id),
+        });
+    };
+    let (h, w) = (g.rows * scale, g.cols * scale);
+    if scale == 0 || h.checked_mul(w).is_none_or(|n| n > MAX_PIXELS) {
+        return Err(DatagenError::BadSize {
+            why: format!("{} x {} cells at scale {scale} is more than {MAX_PIXELS} pixels", g.rows, g.cols),
+        });
+    }
+    let px = (g.x.1 - g.x.0) / h as f64;
+    let py = (g.y.1 - g.y.0) / w as f64;
     let mut rgb = vec![0u8; h * w * 3];
     rgb.par_chunks_mut(w * 3).enumerate().for_each(|(row, line)| {
-        let point =
-            |col: usize| DVec3::new(FLOOR_X.0 + (row as f64 + 0.5) * px, FLOOR_Y.0 + (col as f64 + 0.5) * py, 0.0);
+        let point = |col: usize| DVec3::new(g.x.0 + (row as f64 + 0.5) * px, g.y.0 + (col as f64 + 0.5) * py, g.z);
         // The row's shadow rays in one batch (the oracle's values, bit for bit).
         let mut batch = oracle::SegmentBatch::with_capacity(w * scene.emitters.len());
         for col in 0..w {
@@ -44,7 +57,7 @@ pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
         let mut clear = batch.clearances(&scene.spheres).into_iter();
         for col in 0..w {
             let p = point(col);
-            let albedo = scene.albedo[(row / scale) * COLS + col / scale];
+            let albedo = scene.albedo[(row / scale) * g.cols + col / scale];
             let mut out = [0.0; 3];
             for e in &scene.emitters {
                 if clear.next().is_some_and(oracle::visible_from_clearance) {
@@ -61,13 +74,35 @@ pub fn render(scene: &Scene, scale: usize, outline: bool) -> Image {
             line[col * 3..col * 3 + 3].copy_from_slice(&pix);
         }
     });
-    Image { width: w, height: h, rgb }
+    Ok(Image { width: w, height: h, rgb })
 }
 
 /// An image of per-receiver linear radiance (the 32 x 64 grid), each cell `scale` pixels wide,
 /// tone-mapped exactly as [`render`] does.
 pub fn from_receiver_radiance(radiance: &[crate::scene::Rgb], scale: usize) -> Image {
     from_grid(radiance, ROWS, COLS, scale)
+}
+
+/// A `rows x cols` grid of values shown at most `max_side` cells a side: the mean of each
+/// `k x k` block (`k` the smallest factor that fits; edge blocks average what they hold).
+/// Returns the values and the shown grid's rows and columns; `k = 1` returns a copy.
+pub fn block_mean(
+    values: &[crate::scene::Rgb],
+    rows: usize,
+    cols: usize,
+    max_side: usize,
+) -> (Vec<crate::scene::Rgb>, usize, usize) {
+    let k = rows.max(cols).div_ceil(max_side.max(1)).max(1);
+    let (tr, tc) = (rows.div_ceil(k), cols.div_ceil(k));
+    let mut sum = vec![[0.0f64; 3]; tr * tc];
+    let mut count = vec![0u32; tr * tc];
+    for (i, v) in values.iter().enumerate().take(rows * cols) {
+        let t = (i / cols / k) * tc + (i % cols) / k;
+        (0..3).for_each(|c| sum[t][c] += v[c]);
+        count[t] += 1;
+    }
+    let mean = sum.iter().zip(&count).map(|(s, &n)| s.map(|x| x / n as f64)).collect();
+    (mean, tr, tc)
 }
 
 /// An image of a `rows x cols` grid of linear radiance (row-major), `scale` pixels per cell.

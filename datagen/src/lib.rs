@@ -35,6 +35,7 @@ pub mod image;
 pub mod motion;
 pub mod oracle;
 pub mod quadratic;
+pub mod receivers;
 pub mod rng;
 pub mod scene;
 pub mod scenedir;

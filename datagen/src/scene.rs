@@ -12,6 +12,7 @@ use std::f64::consts::PI;
 
 use crate::error::SceneError;
 use crate::oracle::{self, Sphere};
+pub use crate::receivers::{Grid, MAX_RECEIVERS, Points, Receivers};
 use crate::rng::{SceneRng, Stream};
 
 /// Receiver grid: rows index x, columns index y (PROTOCOL §1).
@@ -21,8 +22,8 @@ pub const RECEIVERS: usize = ROWS * COLS;
 /// Emitters of a floor36 (and varied-family) scene. A scene loaded from a file has any count
 /// in `1..=`[`MAX_EMITTERS`]; code that serves every scene reads `scene.emitters.len()`.
 pub const EMITTERS: usize = 36;
-/// Most emitters one scene may hold: a render keeps a few words per term (`RECEIVERS` x
-/// emitters of them), so this bounds a frame's memory to a few hundred MiB.
+/// Most emitters one scene may hold (a render bounds receivers x emitters again:
+/// `renderer::render::MAX_RENDER_TERMS`).
 pub const MAX_EMITTERS: usize = 10_000;
 /// Spheres per floor36 scene, and the spheres the prior's 16 features describe
 /// ([`prior_spheres`] refuses any other count).
@@ -51,11 +52,17 @@ pub struct Emitter {
     pub intensity: Rgb,
 }
 
-/// One floor36 scene.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+/// One scene: a floor36 one ([`Scene::generate`]), another family's, or a user's file.
+///
+/// Its JSON form (`serde_json`, pinned by `tests/datasets.rs` for scene 0) omits floor36's
+/// receivers, so generated scenes serialise as they did before receivers were data.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Scene {
     pub id: u32,
-    /// Per-receiver albedo in `[0.05, 0.95]`, engine-known.
+    /// Where the receivers are (floor36's grid for every generated scene).
+    #[serde(skip_serializing_if = "Receivers::is_floor36")]
+    pub receivers: Receivers,
+    /// Per-receiver albedo in `[0, 1]` (`[0.05, 0.95]` for generated scenes), engine-known.
     pub albedo: Vec<Rgb>,
     pub emitters: Vec<Emitter>,
     /// Spheres in draw order. Indices are identities (the motion ledger follows them);
@@ -63,13 +70,11 @@ pub struct Scene {
     pub spheres: Vec<Sphere>,
 }
 
-/// Position of receiver `id = r * 64 + c`: the centre of its cell.
+/// Position of floor36 receiver `id = r * 64 + c`: the centre of its cell. (A scene with
+/// its own receivers: [`Scene::receiver`].)
 #[inline]
 pub fn receiver_position(id: usize) -> DVec3 {
-    let (r, c) = (id / COLS, id % COLS);
-    let dx = (FLOOR_X.1 - FLOOR_X.0) / ROWS as f64;
-    let dy = (FLOOR_Y.1 - FLOOR_Y.0) / COLS as f64;
-    DVec3::new(FLOOR_X.0 + (r as f64 + 0.5) * dx, FLOOR_Y.0 + (c as f64 + 0.5) * dy, 0.0)
+    Grid::FLOOR36.position(id)
 }
 
 /// `b_c = albedo_c / π · I_c · cos / d²` at floor point `p`, `cos = (l.z - p.z) / d`.
@@ -80,6 +85,21 @@ pub fn unoccluded_at(p: DVec3, albedo: Rgb, e: &Emitter) -> Rgb {
     let d2 = v.length_squared();
     let cos = v.z / d2.sqrt();
     if cos <= 0.0 {
+        return [0.0; 3];
+    }
+    let g = cos / (PI * d2);
+    [albedo[0] * e.intensity[0] * g, albedo[1] * e.intensity[1] * g, albedo[2] * e.intensity[2] * g]
+}
+
+/// [`unoccluded_at`] for a receiver facing `normal` (any finite non-zero length):
+/// `cos = (l - p)·n / (d |n|)`.
+#[inline]
+pub fn unoccluded_facing(p: DVec3, normal: DVec3, albedo: Rgb, e: &Emitter) -> Rgb {
+    let v = e.position - p;
+    let d2 = v.length_squared();
+    let cos = v.dot(normal) / (d2.sqrt() * normal.length());
+    // NaN (a zero-length normal, refused by validation anyway) contributes nothing.
+    if cos.is_nan() || cos <= 0.0 {
         return [0.0; 3];
     }
     let g = cos / (PI * d2);
@@ -118,7 +138,7 @@ impl Scene {
         }
 
         let albedo = albedo_texture(&mut SceneRng::new(tag, Stream::Appearance));
-        let mut scene = Scene { id, albedo, emitters, spheres };
+        let mut scene = Scene { id, receivers: Receivers::FLOOR36, albedo, emitters, spheres };
         scene.normalise_intensity();
         scene
     }
@@ -126,12 +146,12 @@ impl Scene {
     /// Scale all intensities so the mean unoccluded radiance is [`TARGET_MEAN_RADIANCE`].
     fn normalise_intensity(&mut self) {
         let mut total = 0.0;
-        for i in 0..RECEIVERS {
+        for i in 0..self.receivers.len() {
             for j in 0..self.emitters.len() {
                 total += self.unoccluded(i, j).iter().sum::<f64>();
             }
         }
-        let scale = TARGET_MEAN_RADIANCE / (total / (3 * RECEIVERS) as f64);
+        let scale = TARGET_MEAN_RADIANCE / (total / (3 * self.receivers.len()) as f64);
         for e in &mut self.emitters {
             e.intensity = e.intensity.map(|v| v * scale);
         }
@@ -140,13 +160,22 @@ impl Scene {
     /// Unoccluded contribution `b_ijc` of emitter `j` at receiver `i` (PROTOCOL §1).
     #[inline]
     pub fn unoccluded(&self, i: usize, j: usize) -> Rgb {
-        unoccluded_at(receiver_position(i), self.albedo[i], &self.emitters[j])
+        match &self.receivers {
+            Receivers::Grid(g) => unoccluded_at(g.position(i), self.albedo[i], &self.emitters[j]),
+            Receivers::Points(p) => unoccluded_facing(p.positions[i], p.normals[i], self.albedo[i], &self.emitters[j]),
+        }
+    }
+
+    /// Position of receiver `i`.
+    #[inline]
+    pub fn receiver(&self, i: usize) -> DVec3 {
+        self.receivers.position(i)
     }
 
     /// Signed clearance of the shadow ray from receiver `i` to emitter `j`.
     #[inline]
     pub fn clearance(&self, i: usize, j: usize) -> f64 {
-        oracle::clearance(receiver_position(i), self.emitters[j].position, &self.spheres)
+        oracle::clearance(self.receiver(i), self.emitters[j].position, &self.spheres)
     }
 
     /// Exact visibility of term (i, j).
@@ -157,7 +186,7 @@ impl Scene {
 
     /// Number of terms: receivers x emitters. Term `t` is `(t / emitters, t % emitters)`.
     pub fn terms(&self) -> usize {
-        self.albedo.len() * self.emitters.len()
+        self.receivers.len() * self.emitters.len()
     }
 
     /// Receiver and emitter of term `t` ([`Scene::terms`]).
@@ -174,7 +203,7 @@ impl Scene {
         let mut batch = oracle::SegmentBatch::with_capacity(terms.size_hint().0);
         for t in terms {
             let (i, j) = self.term(t);
-            batch.push(receiver_position(i), self.emitters[j].position);
+            batch.push(self.receiver(i), self.emitters[j].position);
         }
         batch.clearances(&self.spheres)
     }
@@ -208,15 +237,21 @@ impl Scene {
     /// The 16 prior features of term (i, j) (PROTOCOL §2): receiver (x, y), emitter (x, y), then
     /// (cx, cy, cz, r) of each sphere in canonical order.
     pub fn features(&self, i: usize, j: usize, canonical: &[Sphere; SPHERES]) -> [f64; 16] {
-        prior_features(receiver_position(i), self.emitters[j].position, canonical)
+        prior_features(self.receiver(i), self.emitters[j].position, canonical)
     }
 
     /// Refuse a scene the oracle and the estimators cannot treat soundly.
     pub fn validate(&self) -> Result<(), SceneError> {
         let bad = |what: String| Err(SceneError::Invalid { id: self.id, what });
-        if self.albedo.len() != RECEIVERS {
-            return bad(format!("{} albedo entries, expected {RECEIVERS}", self.albedo.len()));
+        if let Err(why) = self.receivers.check() {
+            return bad(format!("receivers: {why}"));
         }
+        if self.albedo.len() != self.receivers.len() {
+            return bad(format!("{} albedo entries for {} receivers", self.albedo.len(), self.receivers.len()));
+        }
+        // A grid is a floor: emitters above it, spheres not through it. Point receivers carry
+        // no floor.
+        let floor = self.receivers.grid().map(|g| g.z);
         if self.emitters.is_empty() || self.emitters.len() > MAX_EMITTERS {
             return bad(format!("{} emitters, expected 1..={MAX_EMITTERS}", self.emitters.len()));
         }
@@ -224,7 +259,7 @@ impl Scene {
             return bad(format!("albedo of receiver {i} is outside [0, 1] or not a number"));
         }
         for (j, e) in self.emitters.iter().enumerate() {
-            if !e.position.is_finite() || e.position.z <= 0.0 {
+            if !e.position.is_finite() || floor.is_some_and(|z| e.position.z <= z) {
                 return bad(format!("emitter {j} is not finite or not above the floor"));
             }
             if e.intensity.iter().any(|&v| !v.is_finite() || v < 0.0) {
@@ -235,8 +270,10 @@ impl Scene {
             if !sp.center.is_finite() || !sp.radius.is_finite() || sp.radius <= 0.0 {
                 return bad(format!("sphere {s} is not finite or has a non-positive radius"));
             }
-            if sp.center.z < sp.radius {
-                return bad(format!("sphere {s} penetrates the floor (z {} < r {})", sp.center.z, sp.radius));
+            if let Some(z) = floor
+                && sp.center.z - z < sp.radius
+            {
+                return bad(format!("sphere {s} penetrates the floor (height {} < r {})", sp.center.z - z, sp.radius));
             }
         }
         Ok(())

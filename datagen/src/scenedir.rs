@@ -50,6 +50,19 @@ impl SceneDir {
 fn content_digest(s: &Scene) -> [u8; 32] {
     let mut h = Sha256::new();
     let mut put = |xs: &[f64]| xs.iter().for_each(|x| h.update(x.to_bits().to_le_bytes()));
+    let count = |n: usize| f64::from_bits(n as u64);
+    match &s.receivers {
+        crate::scene::Receivers::Grid(g) => {
+            put(&[count(0), count(g.rows), count(g.cols), g.x.0, g.x.1, g.y.0, g.y.1, g.z])
+        }
+        crate::scene::Receivers::Points(p) => {
+            put(&[count(1), count(p.positions.len())]);
+            for (q, n) in p.positions.iter().zip(&p.normals) {
+                put(&q.to_array());
+                put(&n.to_array());
+            }
+        }
+    }
     for a in &s.albedo {
         put(a);
     }

@@ -4,9 +4,10 @@
 //! Invariants: `load(export(s)) == s` bit for bit (every f64 is written in its shortest
 //! round-tripping form); a file is refused, never silently adapted, when it has an unknown
 //! field, a wrong type, a non-finite or out-of-range number, or describes a scene this version
-//! of the stack cannot model (receivers other than the floor36 grid: issue 14 is lifting that;
-//! any sphere count up to [`MAX_SCENE_SPHERES`] and any emitter count in `1..=`
-//! [`MAX_EMITTERS`] are modelled); the error names the file, the line and the field.
+//! of the stack cannot model (any sphere count up to [`MAX_SCENE_SPHERES`], any emitter count
+//! in `1..=`[`MAX_EMITTERS`] and `1..=`[`crate::receivers::MAX_RECEIVERS`] receivers, as a
+//! floor grid or as points with normals, are modelled); the error names the file, the line and
+//! the field.
 
 use std::ops::Range;
 use std::path::Path;
@@ -17,7 +18,7 @@ use toml::Spanned;
 
 use crate::error::{DatagenError, Result};
 use crate::oracle::{MAX_MAGNITUDE, Sphere};
-use crate::scene::{COLS, Emitter, FLOOR_X, FLOOR_Y, MAX_EMITTERS, RECEIVERS, ROWS, Rgb, Scene};
+use crate::scene::{Emitter, Grid, MAX_EMITTERS, Points, Receivers, Rgb, Scene};
 
 /// The version this code writes and reads.
 pub const SCENE_FILE_VERSION: u32 = 1;
@@ -27,27 +28,33 @@ pub const MAX_SCENE_SPHERES: usize = 100_000;
 /// Scene files larger than this are refused before parsing.
 pub const MAX_SCENE_FILE_BYTES: u64 = 64 << 20;
 
-/// How the receivers are laid out. Version 1 knows one layout.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReceiverLayout {
-    /// A `rows x cols` grid of cell centres on the plane `z`, rows along x, columns along y.
-    Grid,
+/// The receivers as written: a grid on a floor plane, or a list of points with normals.
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "layout", rename_all = "snake_case", deny_unknown_fields)]
+enum ReceiversEntry {
+    /// A `rows x cols` grid of cell centres on the plane `z`, rows along x, columns along y,
+    /// facing `normal` (which must be +z: a grid is a floor; other orientations are points).
+    Grid {
+        rows: usize,
+        cols: usize,
+        x: [f64; 2],
+        y: [f64; 2],
+        z: f64,
+        normal: [f64; 3],
+        /// RGB albedo in [0, 1]: one triple for every receiver, or one per receiver, row-major
+        /// (receiver `r * cols + c`).
+        albedo: Albedo,
+    },
+    /// Receivers one by one: `points[i]` facing `normals` (one for all, or one each).
+    Points { points: Vec<[f64; 3]>, normals: Normals, albedo: Albedo },
 }
 
+/// One normal for every point receiver, or one each.
 #[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Receivers {
-    layout: ReceiverLayout,
-    rows: usize,
-    cols: usize,
-    x: [f64; 2],
-    y: [f64; 2],
-    z: f64,
-    normal: [f64; 3],
-    /// RGB albedo in [0, 1]: one triple for every receiver, or one per receiver, row-major
-    /// (receiver `r * cols + c`).
-    albedo: Albedo,
+#[serde(untagged)]
+enum Normals {
+    One([f64; 3]),
+    Each(Vec<[f64; 3]>),
 }
 
 /// A uniform albedo (what a hand-written scene usually wants) or a texture.
@@ -77,7 +84,7 @@ struct FileOut<'a> {
     version: u32,
     family: &'a str,
     id: u32,
-    receivers: Receivers,
+    receivers: ReceiversEntry,
     emitters: Vec<EmitterEntry>,
     spheres: Vec<SphereEntry>,
 }
@@ -91,7 +98,7 @@ struct FileIn {
     #[allow(dead_code)]
     family: Option<String>,
     id: u32,
-    receivers: Spanned<Receivers>,
+    receivers: Spanned<ReceiversEntry>,
     emitters: Spanned<Vec<Spanned<EmitterEntry>>>,
     spheres: Spanned<Vec<Spanned<SphereEntry>>>,
 }
@@ -103,16 +110,7 @@ pub fn export(scene: &Scene, family: &str) -> String {
         version: SCENE_FILE_VERSION,
         family,
         id: scene.id,
-        receivers: Receivers {
-            layout: ReceiverLayout::Grid,
-            rows: ROWS,
-            cols: COLS,
-            x: [FLOOR_X.0, FLOOR_X.1],
-            y: [FLOOR_Y.0, FLOOR_Y.1],
-            z: 0.0,
-            normal: [0.0, 0.0, 1.0],
-            albedo: Albedo::PerReceiver(scene.albedo.clone()),
-        },
+        receivers: receivers_entry(scene),
         emitters: scene
             .emitters
             .iter()
@@ -122,6 +120,34 @@ pub fn export(scene: &Scene, family: &str) -> String {
     };
     let body = toml::to_string(&file).expect("a scene always serialises");
     format!("# AUREOLE-R scene file, format version {SCENE_FILE_VERSION} (docs/SCENES.md).\n{body}")
+}
+
+/// The scene's receivers and albedo as written in a file (a uniform albedo and a shared
+/// normal are written once).
+fn receivers_entry(scene: &Scene) -> ReceiversEntry {
+    let albedo = match scene.albedo.split_first() {
+        Some((a, rest)) if rest.iter().all(|b| b == a) => Albedo::Uniform(*a),
+        _ => Albedo::PerReceiver(scene.albedo.clone()),
+    };
+    match &scene.receivers {
+        Receivers::Grid(g) => ReceiversEntry::Grid {
+            rows: g.rows,
+            cols: g.cols,
+            x: [g.x.0, g.x.1],
+            y: [g.y.0, g.y.1],
+            z: g.z,
+            normal: [0.0, 0.0, 1.0],
+            albedo,
+        },
+        Receivers::Points(p) => ReceiversEntry::Points {
+            points: p.positions.iter().map(|v| v.to_array()).collect(),
+            normals: match p.normals.split_first() {
+                Some((n, rest)) if rest.iter().all(|m| m == n) => Normals::One(n.to_array()),
+                _ => Normals::Each(p.normals.iter().map(|v| v.to_array()).collect()),
+            },
+            albedo,
+        },
+    }
 }
 
 /// 1-based line of byte offset `at` in `text`.
@@ -151,33 +177,51 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         ));
     }
     let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite() && x.abs() <= MAX_MAGNITUDE);
-    // Receivers: the one grid the rest of the stack models in this version.
+    // Receivers: a floor grid, or points with normals.
     let rspan = file.receivers.span();
-    let r = file.receivers.into_inner();
-    let grid_ok = r.rows == ROWS
-        && r.cols == COLS
-        && r.x == [FLOOR_X.0, FLOOR_X.1]
-        && r.y == [FLOOR_Y.0, FLOOR_Y.1]
-        && r.z == 0.0
-        && r.normal == [0.0, 0.0, 1.0];
-    if !grid_ok {
-        return Err(err(
-            Some(rspan),
-            "receivers",
-            format!(
-                "this version models only the floor36 grid ({ROWS} x {COLS} on z = 0, x {:?}, y {:?}, normal +z); other layouts are issue 14",
-                FLOOR_X, FLOOR_Y
-            ),
-        ));
-    }
-    let albedo = match r.albedo {
-        Albedo::Uniform(a) => vec![a; RECEIVERS],
-        Albedo::PerReceiver(v) if v.len() == RECEIVERS => v,
+    let (receivers, albedo) = match file.receivers.into_inner() {
+        ReceiversEntry::Grid { rows, cols, x, y, z, normal, albedo } => {
+            if normal != [0.0, 0.0, 1.0] {
+                return Err(err(
+                    Some(rspan.clone()),
+                    "receivers.normal",
+                    format!(
+                        "{normal:?}: a grid is a floor facing +z ([0, 0, 1]); receivers facing elsewhere are written as layout = \"points\""
+                    ),
+                ));
+            }
+            let g = Grid { rows, cols, x: (x[0], x[1]), y: (y[0], y[1]), z };
+            g.check().map_err(|why| err(Some(rspan.clone()), "receivers", why))?;
+            (Receivers::Grid(g), albedo)
+        }
+        ReceiversEntry::Points { points, normals, albedo } => {
+            let n = points.len();
+            let normals = match normals {
+                Normals::One(v) => vec![DVec3::from_array(v); n],
+                Normals::Each(v) if v.len() == n => v.into_iter().map(DVec3::from_array).collect(),
+                Normals::Each(v) => {
+                    return Err(err(
+                        Some(rspan),
+                        "receivers.normals",
+                        format!("{} normals for {n} points: give one [x, y, z] for all, or one per point", v.len()),
+                    ));
+                }
+            };
+            let points = Points { positions: points.into_iter().map(DVec3::from_array).collect(), normals };
+            let r = Receivers::Points(std::sync::Arc::new(points));
+            r.check().map_err(|why| err(Some(rspan.clone()), "receivers", why))?;
+            (r, albedo)
+        }
+    };
+    let count = receivers.len();
+    let albedo = match albedo {
+        Albedo::Uniform(a) => vec![a; count],
+        Albedo::PerReceiver(v) if v.len() == count => v,
         Albedo::PerReceiver(v) => {
             return Err(err(
                 Some(rspan),
                 "receivers.albedo",
-                format!("{} entries, expected one RGB triple or rows x cols = {RECEIVERS}", v.len()),
+                format!("{} entries, expected one RGB triple or one per receiver ({count})", v.len()),
             ));
         }
     };
@@ -188,6 +232,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
             format!("{:?} is outside [0, 1] or not a number", albedo[i]),
         ));
     }
+    // A grid is a floor: emitters above it, spheres not through it.
+    let floor = receivers.grid().map(|g| g.z);
     // Emitters.
     let espan = file.emitters.span();
     let entries = file.emitters.into_inner();
@@ -205,11 +251,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     for (j, e) in entries.into_iter().enumerate() {
         let span = e.span();
         let e = e.into_inner();
-        if !finite(&e.position) || e.position[2] <= 0.0 {
+        if !finite(&e.position) || floor.is_some_and(|z| e.position[2] <= z) {
             return Err(err(
                 Some(span),
                 &format!("emitters[{j}].position"),
-                format!("{:?} must be finite and above the floor (z > 0)", e.position),
+                format!("{:?} must be finite and above the floor (z > {})", e.position, floor.unwrap_or(0.0)),
             ));
         }
         if !finite(&e.intensity) || e.intensity.iter().any(|&v| v < 0.0) {
@@ -249,20 +295,37 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
                 format!("{} must be positive and finite", s.radius),
             ));
         }
-        // Receivers lie on the floor: a sphere reaching below it would hold receivers inside.
-        if s.center[2] < s.radius {
+        // Grid receivers lie on the floor: a sphere reaching below it would hold receivers
+        // inside. (Point receivers are checked one by one below.)
+        if let Some(z) = floor
+            && s.center[2] - z < s.radius
+        {
             return Err(err(
                 Some(span),
                 &format!("spheres[{k}]"),
                 format!(
-                    "reaches below the floor (centre z {} < radius {}): receivers would lie inside it",
+                    "reaches below the floor (centre z {} - floor {z} < radius {}): receivers would lie inside it",
                     s.center[2], s.radius
                 ),
             ));
         }
         spheres.push(Sphere { center: DVec3::from_array(s.center), radius: s.radius });
     }
-    let scene = Scene { id: file.id, albedo, emitters, spheres };
+    if let (Receivers::Points(p), false) = (&receivers, spheres.is_empty()) {
+        // A receiver strictly inside a sphere: the distance from the point to the sphere
+        // set (a zero-length segment), through the hierarchy so a million points against
+        // thousands of spheres stays fast.
+        let bvh = crate::oracle::SphereBvh::build(&spheres)
+            .map_err(|e| err(Some(sspan.clone()), "spheres", e.to_string()))?;
+        if let Some(i) = p.positions.iter().position(|&q| bvh.clearance(q, q) < 0.0) {
+            return Err(err(
+                Some(rspan),
+                &format!("receivers.points[{i}]"),
+                format!("{:?} lies inside a sphere", p.positions[i].to_array()),
+            ));
+        }
+    }
+    let scene = Scene { id: file.id, receivers, albedo, emitters, spheres };
     scene.validate().map_err(|e| err(None, "scene", e.to_string()))?;
     Ok(scene)
 }
@@ -302,7 +365,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/atrium.toml");
         let scene = load(&path).unwrap();
         assert_eq!((scene.spheres.len(), scene.emitters.len()), (5, 7));
-        assert!(scene.albedo.iter().all(|a| *a == [0.6, 0.55, 0.5]) && scene.albedo.len() == RECEIVERS);
+        assert!(scene.albedo.iter().all(|a| *a == [0.6, 0.55, 0.5]) && scene.albedo.len() == crate::scene::RECEIVERS);
+        assert!(scene.receivers.is_floor36());
         let text = std::fs::read_to_string(&path).unwrap();
         refused(
             &text.replace("albedo = [0.6, 0.55, 0.5]", "albedo = [[0.6, 0.55, 0.5], [0.1, 0.1, 0.1]]"),
@@ -359,5 +423,80 @@ mod tests {
         refused(&good.replacen("version = 1", "version = 2", 1), &["s.toml:2", "version", "not supported"]);
         refused(&good.replacen("id = 100", "id = \"x\"", 1), &["id"]);
         refused("not toml at all [", &["s.toml"]);
+    }
+
+    #[test]
+    fn point_receivers_load_with_their_normals_and_round_trip_bit_for_bit() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/alcove.toml");
+        let scene = load(&path).unwrap();
+        let Receivers::Points(p) = &scene.receivers else { panic!("alcove.toml has point receivers") };
+        assert_eq!((p.positions.len(), scene.emitters.len(), scene.spheres.len()), (36, 3, 2));
+        assert_eq!((p.positions[0], p.normals[0]), (DVec3::new(0.0, -1.25, 0.25), DVec3::X));
+        assert_eq!((p.positions[35], p.normals[35]), (DVec3::new(0.75, 1.25, 0.0), DVec3::Z));
+        assert_eq!(scene.albedo, vec![[0.8, 0.75, 0.7]; 36]);
+        // A wall receiver faces +x: an emitter behind the wall (x < 0) would give it nothing,
+        // one in front gives cos = (l - p)·n / |l - p|.
+        let b = scene.unoccluded(0, 0);
+        let v = scene.emitters[0].position - p.positions[0];
+        let want = 0.8 * 9.0 * (v.x / v.length()) / (std::f64::consts::PI * v.length_squared());
+        assert!((b[0] - want).abs() <= 1e-15 * want, "{} vs {want}", b[0]);
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
+        // One normal for all, of any length: the same directions, stored as written.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let start = text.find("normals = [\n").unwrap();
+        let end = start + text[start..].find("]\n").unwrap() + 2;
+        let one = format!("{}normals = [0.0, 0.0, 2.0]\n{}", &text[..start], &text[end..]);
+        let s1 = parse(&one, Path::new("one.toml")).unwrap();
+        let Receivers::Points(q) = &s1.receivers else { unreachable!() };
+        assert!(q.normals.iter().all(|&n| n == DVec3::new(0.0, 0.0, 2.0)));
+        assert_eq!(parse(&export(&s1, "file"), Path::new("y.toml")).unwrap(), s1);
+        // Refusals, each naming its field.
+        refused(
+            &format!("{}normals = [[1.0, 0.0, 0.0]]\n{}", &text[..start], &text[end..]),
+            &["receivers.normals", "1 normals for 36 points"],
+        );
+        refused(
+            &format!("{}normals = [0.0, 0.0, 0.0]\n{}", &text[..start], &text[end..]),
+            &["receivers", "normal of receiver 0", "zero"],
+        );
+        refused(&text.replacen("[0.0, -1.25, 0.25]", "[0.0, -1.25, inf]", 1), &["receivers", "receiver 0", "finite"]);
+        refused(
+            &text.replacen("[0.0, -1.25, 0.25]", "[1.2, 0.0, 1.0]", 1),
+            &["receivers.points[0]", "inside a sphere"],
+        );
+        refused(
+            &text.replacen("albedo = [0.8, 0.75, 0.7]", "albedo = [[0.8, 0.75, 0.7]]", 1),
+            &["receivers.albedo", "one per receiver (36)"],
+        );
+        refused(&text.replacen("layout = \"points\"", "layout = \"mesh\"", 1), &["mesh"]);
+    }
+
+    #[test]
+    fn a_grid_of_any_size_on_any_floor_height_loads_and_round_trips() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/atrium.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let grid = text
+            .replace("rows = 32", "rows = 48")
+            .replace("cols = 64", "cols = 20")
+            .replace("x = [-2.0, 2.0]", "x = [-3.0, 3.0]")
+            .replace("z = 0.0", "z = 0.05");
+        let scene = parse(&grid, Path::new("g.toml")).unwrap();
+        let g = *scene.receivers.grid().unwrap();
+        assert_eq!((g.rows, g.cols, g.x, g.z, scene.receivers.len()), (48, 20, (-3.0, 3.0), 0.05, 960));
+        assert_eq!(scene.receiver(0), DVec3::new(-3.0 + 0.0625, -4.0 + 0.2, 0.05));
+        assert_eq!(scene.terms(), 960 * 7);
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
+        refused(
+            &grid.replace("normal = [0.0, 0.0, 1.0]", "normal = [1.0, 0.0, 0.0]"),
+            &["receivers.normal", "layout = \"points\""],
+        );
+        refused(&grid.replace("rows = 48", "rows = 0"), &["receivers", "no receivers"]);
+        refused(&grid.replace("rows = 48", "rows = 4000000"), &["receivers", "more than 4194304"]);
+        refused(&grid.replace("x = [-3.0, 3.0]", "x = [3.0, -3.0]"), &["receivers", "x[0] < x[1]"]);
+        // The floor is at z = 0.05 now: a lamp at 0.04 is below it.
+        refused(
+            &grid.replacen("position = [0.0, -3.0, 3.5]", "position = [0.0, -3.0, 0.04]", 1),
+            &["emitters[0].position", "above the floor"],
+        );
     }
 }

@@ -12,7 +12,8 @@
 //! - a [`Batch`] can only come from [`Frozen::sample`] (which queries) and is consumed by
 //!   [`Frozen::correct`]; its observations are handed back for memory commits only after;
 //! - construction refuses zero or non-finite proposal mass on any term with nonzero `b`
-//!   (an unresolved term without support would make R1 biased);
+//!   (an unresolved term without support would make R1 biased); a receiver none of whose
+//!   terms can contribute (all `b` and `h` zero) is exact at `Y = 0` and draws nothing;
 //! - exact references never enter here: risk audits ([`crate::audit`]) take them separately.
 
 use crate::Rgb;
@@ -81,8 +82,21 @@ impl Frozen {
         assert_eq!(b.len(), h.len(), "one control per term");
         assert_eq!(b.len(), weights.len(), "one proposal weight per term");
         let total: f64 = weights.iter().sum();
-        if !total.is_finite() || total <= 0.0 {
+        if !total.is_finite() || total < 0.0 {
             return Err(EstimatorError::Empty);
+        }
+        if total == 0.0 {
+            // A dark receiver (e.g. one facing away from every emitter): if no term can
+            // contribute, `I = H = 0` exactly and nothing is drawn; a term that can contribute
+            // without proposal mass is refused as below.
+            return match (0..b.len()).find(|&j| b[j].iter().chain(&h[j]).any(|&x| x != 0.0)) {
+                Some(term) => Err(EstimatorError::NoSupport { term, mass: 0.0 }),
+                None if b.is_empty() => Err(EstimatorError::Empty),
+                None => {
+                    let n = b.len();
+                    Ok(Frozen { b, h, q: vec![0.0; n], cdf: vec![0.0; n], sum_h: [0.0; 3] })
+                }
+            };
         }
         let mut cdf = Vec::with_capacity(weights.len());
         let mut acc = 0.0;
@@ -129,7 +143,11 @@ impl Frozen {
     }
 
     /// Draw one term per uniform and query its exact visibility (iid draws from the frozen q).
+    /// A dark receiver (no proposal mass: no term can contribute) draws nothing.
     pub fn sample(&self, uniforms: &[f64], oracle: &mut impl PhysicalQueries) -> Batch {
+        if self.cdf.last().is_none_or(|&c| c == 0.0) {
+            return Batch { draws: Vec::new() };
+        }
         let draws = uniforms
             .iter()
             .map(|&u| {

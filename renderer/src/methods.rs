@@ -260,6 +260,9 @@ pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> V
             let open: Vec<f64> = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).collect();
             let open_sum: f64 = open.iter().sum();
             let base_sum: f64 = base.iter().sum();
+            if base_sum == 0.0 {
+                return base; // a dark receiver: nothing to draw (the estimator draws nothing)
+            }
             let (value, vsum) = if open_sum > 0.0 { (&open, open_sum) } else { (&base, base_sum) };
             let terms = base.len() as f64;
             value.iter().map(|&v| 0.9 * v / vsum + 0.1 / terms).collect()

@@ -22,7 +22,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use datagen::Scene;
-use datagen::scene::RECEIVERS;
 
 use crate::Rgb;
 use crate::elimination::RiskKind;
@@ -36,6 +35,13 @@ pub const MAX_FRAMES: usize = 1_000;
 /// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
 /// cap), and 1,024 rays per receiver is far past where a floor36 receiver's 36-term sum needs sampling.
 pub const MAX_BUDGET: usize = 1 << 10;
+/// Most terms one render holds: 2^26 (67,108,864, e.g. a 1,024 x 1,024 grid lit by 64
+/// emitters). Each term keeps its unoccluded RGB, the prior, the truth and, per certified
+/// method, its facts: tens of bytes a term, so this bounds a render to a few GiB.
+pub const MAX_RENDER_TERMS: usize = 1 << 26;
+/// Most rays one frame draws (receivers x budget): its uniforms are held at once, 8 bytes a
+/// ray, so 2^26 of them is 512 MiB.
+pub const MAX_FRAME_RAYS: usize = 1 << 26;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -51,6 +57,12 @@ pub enum RenderError {
     Frames(usize),
     #[error("no method chosen")]
     NoMethod,
+    #[error(
+        "{terms} terms (receivers x emitters) is more than a render holds ({MAX_RENDER_TERMS}: a few words of memory per term and method)"
+    )]
+    TooManyTerms { terms: usize },
+    #[error("{receivers} receivers x {budget} rays is more than one frame draws ({MAX_FRAME_RAYS}); lower --budget")]
+    TooManyRays { receivers: usize, budget: usize },
     #[error("{0} needs the counterfactual head, and none was given")]
     NoCounterfactualHead(&'static str),
 }
@@ -126,8 +138,14 @@ pub struct SceneRender {
 impl RenderConfig {
     fn check(&self, scene: &Scene) -> Result<(), RenderError> {
         scene.validate()?;
+        if scene.terms() > MAX_RENDER_TERMS {
+            return Err(RenderError::TooManyTerms { terms: scene.terms() });
+        }
         if !(1..=MAX_BUDGET).contains(&self.budget) {
             return Err(RenderError::Budget(self.budget));
+        }
+        if scene.receivers.len().saturating_mul(self.budget) > MAX_FRAME_RAYS {
+            return Err(RenderError::TooManyRays { receivers: scene.receivers.len(), budget: self.budget });
         }
         if !(1..=MAX_FRAMES).contains(&self.frames) {
             return Err(RenderError::Frames(self.frames));
@@ -164,7 +182,7 @@ pub fn render(
     tick: impl Fn(),
 ) -> Result<SceneRender, RenderError> {
     cfg.check(scene)?;
-    let receivers: Vec<usize> = (0..RECEIVERS).collect();
+    let receivers: Vec<usize> = (0..scene.receivers.len()).collect();
     let t0 = Instant::now();
     let view_prior = prior_rows(prior, scene, &scene.spheres, &receivers);
     let prior_seconds = t0.elapsed().as_secs_f64();
@@ -176,7 +194,7 @@ pub fn render(
     };
     let truth = scene.visibility();
     let emitters = scene.emitters.len();
-    let reference: Vec<Rgb> = (0..RECEIVERS)
+    let reference: Vec<Rgb> = (0..scene.receivers.len())
         .map(|i| {
             let mut sum = [0.0; 3];
             for j in (0..emitters).filter(|&j| truth[i * emitters + j]) {

@@ -11,7 +11,7 @@ use std::time::Instant;
 use datagen::Scene;
 use datagen::oracle::Sphere;
 use datagen::rng::{SceneRng, Stream};
-use datagen::scene::{PriorView, luminance, receiver_position};
+use datagen::scene::{PriorView, luminance};
 use rayon::prelude::*;
 
 use crate::Rgb;
@@ -72,7 +72,7 @@ struct FactOracle<'a> {
 
 impl PhysicalQueries for FactOracle<'_> {
     fn query(&mut self, j: usize) -> bool {
-        let f = self.ledger.record(receiver_position(self.receiver), self.scene.emitters[j].position);
+        let f = self.ledger.record(self.scene.receiver(self.receiver), self.scene.emitters[j].position);
         self.pending.push((key(self.receiver, j), f));
         f.visible
     }
@@ -209,7 +209,7 @@ pub(crate) fn prior_rows(
             .iter()
             .flat_map(|&i| (0..emitters).map(move |j| (i, j)))
             .flat_map(|(i, j)| {
-                let (p, l) = (receiver_position(i), scene.emitters[j].position);
+                let (p, l) = (scene.receiver(i), scene.emitters[j].position);
                 let seen = view.spheres_for(p, l).expect("at least one sphere");
                 datagen::scene::prior_features(p, l, &seen)
             })
@@ -638,7 +638,7 @@ fn certified_frame(
     if audit_on {
         let spheres = &scene.spheres;
         for (&i, (c, out)) in receivers.iter().zip(&online) {
-            let p = receiver_position(i);
+            let p = scene.receiver(i);
             let truth: Vec<bool> = (0..emitters).map(|j| scene.visible(i, j)).collect();
             let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
             t.expected += r;
@@ -695,8 +695,9 @@ fn counterfactual_controls(
             };
             terms.push(j);
             let l = input.scene.emitters[j].position;
-            let seen = view.spheres_for(receiver_position(i), l).expect("at least one sphere");
-            feats.extend(datagen::counterfactual::cf_features_sorted(i, l, &seen, &e));
+            let p = input.scene.receiver(i);
+            let seen = view.spheres_for(p, l).expect("at least one sphere");
+            feats.extend(datagen::counterfactual::cf_features_sorted(p, l, &seen, &e));
         }
     }
     if terms.is_empty() {

@@ -160,8 +160,22 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
     if out.join("records.csv").exists() && !a.force {
         bail!("{} already holds {name} results (pass --force to replace them)", out.display());
     }
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let files = if a.scenes_file.is_empty() { None } else { Some(datagen::scenedir::load_files(&a.scenes_file)?) };
+    // The studies' viewports pan across floor36's receiver grid (and their schedules are
+    // defined on it); another layout renders with `aureole render`.
+    if let Some(f) = &files
+        && let Some((s, p)) = f.scenes.iter().zip(&f.files).find(|(s, _)| !s.receivers.is_floor36())
+    {
+        bail!(
+            "{}: scene {} has its own receivers ({} of them); the physical studies' viewports pan across floor36's {} x {} grid, so they take scene files with that grid only (render it with `aureole render --scene`)",
+            p.display(),
+            s.id,
+            s.receivers.len(),
+            datagen::scene::ROWS,
+            datagen::scene::COLS
+        );
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let scenes: SceneRange = match &files {
         Some(f) => f.range,
         None => a.scenes.as_deref().unwrap_or(plan.default_scenes).parse()?,

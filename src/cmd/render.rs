@@ -2,8 +2,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
-use datagen::image::{from_grid, from_receiver_radiance};
-use datagen::scene::{COLS, ROWS, Rgb};
+use datagen::image::{block_mean, from_grid};
+use datagen::scene::{Grid, Rgb};
 use datagen::tensorfile::write_atomic;
 use renderer::methods::Method;
 use renderer::render::{FrameSummary, MAX_BUDGET, MAX_FRAMES, RenderConfig, SceneRender, Timing, render};
@@ -126,16 +126,84 @@ struct RenderJson<'a> {
 
 /// The linear values of a receiver-grid image as a 32-bit float OpenEXR file (x = column,
 /// y = row, as in the PNGs).
-fn exr_bytes(radiance: &[Rgb]) -> Result<Vec<u8>> {
+fn exr_bytes(radiance: &[Rgb], g: &Grid) -> Result<Vec<u8>> {
     use exr::prelude::*;
-    anyhow::ensure!(radiance.len() == ROWS * COLS, "{} receivers for a {ROWS} x {COLS} image", radiance.len());
+    let (rows, cols) = (g.rows, g.cols);
+    anyhow::ensure!(radiance.len() == rows * cols, "{} receivers for a {rows} x {cols} image", radiance.len());
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
-        let v = radiance[y * COLS + x];
+        let v = radiance[y * cols + x];
         (v[0] as f32, v[1] as f32, v[2] as f32)
     });
     let mut bytes = std::io::Cursor::new(Vec::new());
-    Image::from_channels((COLS, ROWS), channels).write().to_buffered(&mut bytes).context("encoding OpenEXR")?;
+    Image::from_channels((cols, rows), channels).write().to_buffered(&mut bytes).context("encoding OpenEXR")?;
     Ok(bytes.into_inner())
+}
+
+/// Point receivers' linear radiance, one CSV row each (`receiver,x,y,z,r,g,b`): what the
+/// images are for a grid.
+fn points_csv(radiance: &[Rgb], scene: &datagen::Scene) -> String {
+    use std::fmt::Write;
+    let mut out = String::from("receiver,x,y,z,r,g,b\n");
+    for (i, v) in radiance.iter().enumerate() {
+        let p = scene.receiver(i);
+        writeln!(out, "{i},{},{},{},{},{},{}", p.x, p.y, p.z, v[0], v[1], v[2]).expect("String writes");
+    }
+    out
+}
+
+/// Longest side, in cells, of a comparison-sheet tile: larger grids are shown as block means
+/// (the full-size images are written beside it).
+const SHEET_TILE_CELLS: usize = 256;
+/// Longest side, in pixels, of a full-size PNG: `--scale` is lowered for a large grid.
+const MAX_IMAGE_SIDE: usize = 4096;
+
+/// The PNG and OpenEXR images of a grid render and its comparison sheet per budget.
+fn write_grid_images(
+    a: &Args,
+    scene: &datagen::Scene,
+    g: &Grid,
+    budgets: &[usize],
+    renders: &[(usize, SceneRender)],
+) -> Result<()> {
+    let reference = &renders[0].1.reference;
+    let (rows, cols) = (g.rows, g.cols);
+    let scale = a.scale.min((MAX_IMAGE_SIDE / rows.max(cols)).max(1));
+    let png = |r: &[Rgb]| from_grid(r, rows, cols, scale).to_png();
+    write_atomic(&a.out.join("reference.png"), &png(reference)?, true)?;
+    write_atomic(&a.out.join("reference.exr"), &exr_bytes(reference, g)?, true)?;
+    // Sheet tiles: block means of at most SHEET_TILE_CELLS a side, `small` pixels per cell.
+    let tile = |r: &[Rgb]| {
+        let (m, tr, tc) = block_mean(r, rows, cols, SHEET_TILE_CELLS);
+        let small = (a.scale / 2 + 1).min((1024 / tr.max(tc)).max(1));
+        from_grid(&m, tr, tc, small)
+    };
+    for (b, out) in renders {
+        let sfx = budget_suffix(budgets, *b);
+        let mut tiles = vec![tile(reference), tile(&vec![[0.0; 3]; reference.len()])];
+        let mut labels = vec!["exact reference".to_string()];
+        for mr in &out.methods {
+            let stem = format!("{}{sfx}", file_stem(mr.method));
+            write_atomic(&a.out.join(format!("{stem}.png")), &png(&mr.estimate)?, true)?;
+            write_atomic(&a.out.join(format!("{stem}.exr")), &exr_bytes(&mr.estimate, g)?, true)?;
+            let error: Vec<Rgb> = mr
+                .estimate
+                .iter()
+                .zip(reference)
+                .map(|(y, r)| std::array::from_fn(|c| 4.0 * (y[c] - r[c]).abs()))
+                .collect();
+            tiles.push(tile(&mr.estimate));
+            tiles.push(tile(&error));
+            labels.push(file_stem(mr.method));
+        }
+        crate::figures::labelled_sheet(
+            &a.out.join(format!("comparison{sfx}.png")),
+            &format!("scene {}: last frame ({} of {}), budget {b}", scene.id, a.frames, a.frames),
+            &["estimate".to_string(), "|error| x 4".to_string()],
+            &labels,
+            &tiles,
+        )?;
+    }
+    Ok(())
 }
 
 fn file_stem(m: Method) -> String {
@@ -164,18 +232,25 @@ pub fn run(a: Args) -> Result<()> {
         (None, None) => bail!("give --scene FILE or --id N"),
     };
     let methods = a.method.0.clone();
+    // A grid gets images (PNG to look at, OpenEXR with the linear values) and a comparison
+    // sheet; point receivers get a CSV of their values instead.
+    let grid = scene.receivers.grid().copied();
+    let image_exts: &[&str] = if grid.is_some() { &["png", "exr"] } else { &["csv"] };
     // Every output path, checked before anything is written: a refused run writes nothing.
-    let mut outputs: Vec<PathBuf> =
-        ["reference.png", "reference.exr", "trade.png", "frames.csv", "timings.csv", "render.json"]
-            .iter()
-            .map(|f| a.out.join(f))
-            .collect();
+    let mut outputs: Vec<PathBuf> = ["trade.png", "frames.csv", "timings.csv", "render.json"]
+        .iter()
+        .map(|f| a.out.join(f))
+        .chain(image_exts.iter().map(|e| a.out.join(format!("reference.{e}"))))
+        .collect();
     for &b in &budgets {
         let sfx = budget_suffix(&budgets, b);
-        outputs.push(a.out.join(format!("comparison{sfx}.png")));
+        if grid.is_some() {
+            outputs.push(a.out.join(format!("comparison{sfx}.png")));
+        }
         for &m in &methods {
-            outputs.push(a.out.join(format!("{}{sfx}.png", file_stem(m))));
-            outputs.push(a.out.join(format!("{}{sfx}.exr", file_stem(m))));
+            for e in image_exts {
+                outputs.push(a.out.join(format!("{}{sfx}.{e}", file_stem(m))));
+            }
         }
     }
     if !a.force
@@ -208,41 +283,17 @@ pub fn run(a: Args) -> Result<()> {
     let reference = &renders[0].1.reference;
 
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    write_atomic(&a.out.join("reference.png"), &from_receiver_radiance(reference, a.scale).to_png()?, true)?;
-    write_atomic(&a.out.join("reference.exr"), &exr_bytes(reference)?, true)?;
-    let small = a.scale / 2 + 1;
-    for (b, out) in &renders {
-        let sfx = budget_suffix(&budgets, *b);
-        let mut tiles = vec![
-            from_receiver_radiance(reference, small),
-            from_grid(&vec![[0.0; 3]; reference.len()], ROWS, COLS, small),
-        ];
-        let mut labels = vec!["exact reference".to_string()];
-        for mr in &out.methods {
-            let stem = format!("{}{sfx}", file_stem(mr.method));
-            write_atomic(
-                &a.out.join(format!("{stem}.png")),
-                &from_receiver_radiance(&mr.estimate, a.scale).to_png()?,
-                true,
-            )?;
-            write_atomic(&a.out.join(format!("{stem}.exr")), &exr_bytes(&mr.estimate)?, true)?;
-            let error: Vec<Rgb> = mr
-                .estimate
-                .iter()
-                .zip(reference)
-                .map(|(y, r)| std::array::from_fn(|c| 4.0 * (y[c] - r[c]).abs()))
-                .collect();
-            tiles.push(from_receiver_radiance(&mr.estimate, small));
-            tiles.push(from_grid(&error, ROWS, COLS, small));
-            labels.push(file_stem(mr.method));
+    match grid {
+        Some(g) => write_grid_images(&a, &scene, &g, &budgets, &renders)?,
+        None => {
+            write_atomic(&a.out.join("reference.csv"), points_csv(reference, &scene).as_bytes(), true)?;
+            for (b, out) in &renders {
+                for mr in &out.methods {
+                    let path = a.out.join(format!("{}{}.csv", file_stem(mr.method), budget_suffix(&budgets, *b)));
+                    write_atomic(&path, points_csv(&mr.estimate, &scene).as_bytes(), true)?;
+                }
+            }
         }
-        crate::figures::labelled_sheet(
-            &a.out.join(format!("comparison{sfx}.png")),
-            &format!("scene {}: last frame ({} of {}), budget {b}", scene.id, a.frames, a.frames),
-            &["estimate".to_string(), "|error| x 4".to_string()],
-            &labels,
-            &tiles,
-        )?;
     }
     let rows: Vec<FrameSummary> =
         renders.iter().flat_map(|(_, r)| r.methods.iter().flat_map(|m| m.frames.iter().cloned())).collect();

@@ -7,11 +7,13 @@ use datagen::{Scene, SceneRange, Split, SplitPlan};
 
 /// Render the exact direct-light image of the floor to a PNG.
 ///
-/// All 36 emitter terms with true (oracle) visibility, in linear RGB, tone-mapped for display
-/// only. Pixels supersample the 32 x 64 receiver grid (`--scale` pixels per cell; image rows
-/// follow x, columns follow y); white rings mark the spheres' top-down silhouettes. With
-/// `--split` or `--ids`, a contact sheet of every scene in the range. Also prints each scene's
-/// geometry and its mean visibility over all 73,728 terms.
+/// Every emitter's term with true (oracle) visibility, in linear RGB, tone-mapped for display
+/// only. Pixels supersample the scene's receiver grid (floor36: 32 x 64; `--scale` pixels per
+/// cell; image rows follow x, columns follow y); white rings mark the spheres' top-down
+/// silhouettes. A scene file with point receivers has no floor to draw: use `--terms` or
+/// `aureole render` (which writes its values as CSV). With `--split` or `--ids`, a contact
+/// sheet of every scene in the range. Also prints each scene's geometry and its mean
+/// visibility over all its terms (floor36: 73,728).
 #[derive(clap::Args)]
 pub struct Args {
     /// One scene id.
@@ -55,7 +57,7 @@ fn terms_csv(scene: &Scene) -> String {
     let mut out = String::from("receiver,emitter,px,py,pz,lx,ly,lz,clearance,visible\n");
     for (t, d) in clearance.into_iter().enumerate() {
         let (i, j) = scene.term(t);
-        let (p, l) = (datagen::scene::receiver_position(i), scene.emitters[j].position);
+        let (p, l) = (scene.receiver(i), scene.emitters[j].position);
         let v = datagen::oracle::visible_from_clearance(d) as u8;
         writeln!(out, "{i},{j},{},{},{},{},{},{},{d},{v}", p.x, p.y, p.z, l.x, l.y, l.z).expect("String writes");
     }
@@ -130,7 +132,7 @@ fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
         describe(s);
     }
     let Some(png) = &a.png else { return Ok(()) };
-    let tiles: Vec<_> = scenes.iter().map(|s| render(s, scale, !a.no_outline)).collect();
+    let tiles = scenes.iter().map(|s| render(s, scale, !a.no_outline)).collect::<Result<Vec<_>, _>>()?;
     let image = if single { tiles.into_iter().next().expect("one scene") } else { contact_sheet(&tiles, 6, 4) };
     write_atomic(png, &image.to_png()?, a.force)?;
     println!("wrote {} ({} x {} px)", png.display(), image.width, image.height);
