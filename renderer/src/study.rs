@@ -190,7 +190,13 @@ impl std::ops::Index<usize> for ViewPrior {
     }
 }
 
-/// Prior rows of `receivers` at geometry `spheres`, in one batched evaluation.
+/// Receivers per block of [`prior_rows`]: a block's features are built and evaluated together
+/// (18 MiB of features at 36 emitters), so a million-receiver frame never holds all of them.
+const PRIOR_BLOCK_RECEIVERS: usize = 4096;
+
+/// Prior rows of `receivers` at geometry `spheres`, evaluated in blocks of receivers, in
+/// parallel (each row's value is independent of its block: `infer`'s contract, so the result
+/// is the same for any block size and thread count).
 pub(crate) fn prior_rows(
     prior: &infer::Checkpoint,
     scene: &Scene,
@@ -204,17 +210,21 @@ pub(crate) fn prior_rows(
         p.fill(1.0);
     } else {
         // floor36's canonical spheres once per geometry; other counts per segment (nearest).
+        use rayon::prelude::*;
         let view = PriorView::new(spheres);
-        let feats: Vec<f64> = receivers
-            .iter()
-            .flat_map(|&i| (0..emitters).map(move |j| (i, j)))
-            .flat_map(|(i, j)| {
-                let (p, l) = (scene.receiver(i), scene.emitters[j].position);
-                let seen = view.spheres_for(p, l).expect("at least one sphere");
-                datagen::scene::prior_features(p, l, &seen)
-            })
-            .collect();
-        prior.predict_into(&feats, &mut p);
+        p.par_chunks_mut(PRIOR_BLOCK_RECEIVERS * emitters).zip(receivers.par_chunks(PRIOR_BLOCK_RECEIVERS)).for_each(
+            |(out, block)| {
+                let mut feats = Vec::with_capacity(out.len() * datagen::scene::FEATURE_NAMES.len());
+                for &i in block {
+                    let p = scene.receiver(i);
+                    for e in &scene.emitters {
+                        let seen = view.spheres_for(p, e.position).expect("at least one sphere");
+                        feats.extend_from_slice(&datagen::scene::prior_features(p, e.position, &seen));
+                    }
+                }
+                prior.predict_into(&feats, out);
+            },
+        );
     }
     let shape = p.iter().map(|&v| residual_scale(v as f64)).collect();
     ViewPrior { emitters, p, shape }

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Frames of any size (docs/BENCHMARKS.md): renders floor36 scene 100's lights and spheres over
+# 64^2, 256^2 and 1024^2 receivers (benches/scenes/grid-*.toml) with certificate elimination
+# and the v2 guard, two frames each (cold, then a warm revisit), budget 2, one process per
+# size, and prints per size the batch time of each frame (timings.csv), the time per term,
+# the process's peak RSS and wall time. Usage: benches/frames.sh [OUT_DIR] [SIZES...]
+# (sizes default to "64 256 1024"; the 1024 one takes several minutes and ~4 GiB).
+set -euo pipefail
+out=${1:-target/frames}
+shift || true
+sizes=${*:-64 256 1024}
+bin=target/release/aureole
+cargo build --release --quiet
+mkdir -p "$out"
+printf '| receivers | terms | method | frame 0 (cold) ms | frame 1 (warm) ms | ns / term (cold) | peak RSS MiB | wall s |\n|---|---|---|---|---|---|---|---|\n'
+for n in $sizes; do
+    dir="$out/grid-$n"
+    /usr/bin/time -f '%M %e' -o "$out/grid-$n.time" \
+        "$bin" render --scene "benches/scenes/grid-$n.toml" --method certificate-elimination,guarded-active \
+        --frames 2 --budget 2 --scale 1 --out "$dir" --force > "$out/grid-$n.txt"
+    read -r rss_kb wall < "$out/grid-$n.time"
+    receivers=$((n * n))
+    terms=$((receivers * 36))
+    awk -F, -v r="$receivers" -v t="$terms" -v rss="$rss_kb" -v wall="$wall" '
+        NR > 1 { us[$1, $3] = $4; if (!($1 in seen)) { seen[$1] = 1; order[++k] = $1 } }
+        END {
+            for (i = 1; i <= k; i++) {
+                m = order[i]
+                printf "| %d | %d | %s | %.2f | %.2f | %.0f | %.0f | %s |\n", r, t, m, us[m, 0] / 1e3, us[m, 1] / 1e3, us[m, 0] * 1e3 / t, rss / 1024, wall
+            }
+        }' "$dir/timings.csv"
+done
