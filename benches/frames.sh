@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # Frames of any size (docs/BENCHMARKS.md): renders floor36 scene 100's lights and spheres over
-# 64^2, 256^2 and 1024^2 receivers (benches/scenes/grid-*.toml) with certificate elimination
-# and the v2 guard, two frames each (cold, then a warm revisit), budget 2, one process per
-# size, and prints per size the batch time of each frame (timings.csv), the time per term,
-# the process's peak RSS and wall time. Usage: benches/frames.sh [OUT_DIR] [SIZES...]
-# (sizes default to "64 256 1024"; the 1024 one takes several minutes and ~4 GiB).
+# 32 x 64 (floor36's grid), 64^2, 256^2 and 1024^2 receivers (benches/scenes/grid-*.toml) with
+# certificate elimination and the v2 guard, two frames each (cold, then a warm revisit),
+# budget 2, one `aureole render` process per size, and prints per size the batch time of each
+# frame (timings.csv), the time per term, the process's peak RSS and wall time (the wall
+# includes the prior, the reference, the audit and the images). Usage:
+# benches/frames.sh [OUT_DIR] [SIZES...] (sizes are ROWSxCOLS, default
+# "32x64 64x64 256x256 1024x1024"; the last takes several minutes and a few GiB).
 set -euo pipefail
 out=${1:-target/frames}
 shift || true
-sizes=${*:-64 256 1024}
+sizes=${*:-32x64 64x64 256x256 1024x1024}
 bin=target/release/aureole
 cargo build --release --quiet
 mkdir -p "$out"
@@ -19,7 +21,7 @@ for n in $sizes; do
         "$bin" render --scene "benches/scenes/grid-$n.toml" --method certificate-elimination,guarded-active \
         --frames 2 --budget 2 --scale 1 --out "$dir" --force > "$out/grid-$n.txt"
     read -r rss_kb wall < "$out/grid-$n.time"
-    receivers=$((n * n))
+    receivers=$((${n%x*} * ${n#*x}))
     terms=$((receivers * 36))
     awk -F, -v r="$receivers" -v t="$terms" -v rss="$rss_kb" -v wall="$wall" '
         NR > 1 { us[$1, $3] = $4; if (!($1 in seen)) { seen[$1] = 1; order[++k] = $1 } }

@@ -277,6 +277,43 @@ fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
     assert_eq!(a.methods[1].estimate, b.methods[1].estimate, "the same seed gives the same estimate");
 }
 
+/// Renders `scene` with every method for 2 frames, then with certificate elimination until
+/// every term is certified (two new terms a frame); asserts that no sound method serves a
+/// false certificate or a non-finite figure and that the fully certified frame is the exact
+/// image. Returns both renders (every method, elimination).
+fn every_method_is_sound_and_certifies_the_exact_image(
+    scene: &datagen::Scene,
+    case: &str,
+    seed: &str,
+) -> (renderer::render::SceneRender, renderer::render::SceneRender) {
+    use renderer::render::{RenderConfig, render};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
+    let all = RenderConfig {
+        methods: Method::ALL.to_vec(),
+        budget: 2,
+        frames: 2,
+        sampling_seed: seed.into(),
+        counterfactual: Some(std::sync::Arc::new(cf)),
+    };
+    let out = render(scene, &all, &prior, 0.64, || {}).unwrap();
+    for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
+        assert_eq!(m.estimate.len(), scene.receivers.len(), "{case}");
+        for f in &m.frames {
+            assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
+            assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{case}, {:?}", m.method);
+        }
+    }
+    let frames = scene.emitters.len().div_ceil(2) + 1;
+    let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames, ..all };
+    let certified = render(scene, &cert, &prior, 0.64, || {}).unwrap();
+    let m = &certified.methods[0];
+    assert_eq!(m.frames[frames - 1].queries, 0, "{case}: a static scene is fully certified");
+    assert_eq!(m.estimate, certified.reference, "{case}: certified estimate is the exact image");
+    (out, certified)
+}
+
 /// Issue 14: scenes with 0, 1, 2, 5 and 30 spheres (a floor36 scene's receivers and lights with
 /// hand-placed spheres, through a scene file) render with every method: the prior sees the
 /// nearest spheres per segment (or none), certificates track any count, no sound method
@@ -285,10 +322,6 @@ fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
 fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
     use datagen::oracle::Sphere;
     use datagen::scene::{Emitter, RECEIVERS};
-    use renderer::render::{RenderConfig, render};
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
-    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
     let mut rng = datagen::rng::SceneRng::new("tests/renderer/any-sphere-count", datagen::rng::Stream::Motion);
     // (spheres, emitters): 70 emitters is more than one 64-bit word of a receiver's terms.
     for (n, emitters) in [(0usize, 36usize), (1, 36), (2, 36), (5, 36), (30, 36), (4, 1), (5, 7), (3, 70)] {
@@ -313,31 +346,14 @@ fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
         let text = datagen::scenefile::export(&scene, "hand-placed");
         let scene = datagen::scenefile::parse(&text, std::path::Path::new("any.toml")).unwrap();
         assert_eq!((scene.spheres.len(), scene.emitters.len()), (n, emitters));
-        let all = RenderConfig {
-            methods: Method::ALL.to_vec(),
-            budget: 2,
-            frames: 2,
-            sampling_seed: "test/render/any".into(),
-            counterfactual: Some(std::sync::Arc::new(cf.clone())),
-        };
         let case = format!("{n} spheres, {emitters} emitters");
-        let out = render(&scene, &all, &prior, 0.64, || {}).unwrap();
-        for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
-            for f in &m.frames {
-                assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
-                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{case}, {:?}", m.method);
-            }
-        }
-        // Two new terms a frame: every term is certified after emitters / 2 frames.
-        let frames = emitters.div_ceil(2) + 1;
-        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames, ..all };
-        let out = render(&scene, &cert, &prior, 0.64, || {}).unwrap();
-        let m = &out.methods[0];
-        assert_eq!(m.frames[frames - 1].queries, 0, "{case}: a static scene is fully certified");
+        let (_, certified) = every_method_is_sound_and_certifies_the_exact_image(&scene, &case, "test/render/any");
+        // Two new terms a frame: all but two are certified the frame before the last.
+        let frames = certified.methods[0].frames.len();
         if emitters % 2 == 0 {
+            let m = &certified.methods[0];
             assert_eq!(m.frames[frames - 2].certified_terms, (emitters as u64 - 2) * RECEIVERS as u64, "{case}");
         }
-        assert_eq!(m.estimate, out.reference, "{case}: certified estimate is the exact image");
     }
 }
 
@@ -350,10 +366,6 @@ fn receivers_of_any_layout_render_with_every_method_against_an_independent_refer
     use datagen::oracle::Sphere;
     use datagen::scene::{Emitter, Grid, Points, Receivers};
     use glam::DVec3;
-    use renderer::render::{RenderConfig, render};
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
-    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
     let mut rng = datagen::rng::SceneRng::new("tests/renderer/layouts", datagen::rng::Stream::Motion);
     let mut r = |a: f64, b: f64| rng.range(a, b);
     // Point receivers: a wall at x = 0 facing +x, a floor patch facing +z, and a tilted
@@ -394,14 +406,7 @@ fn receivers_of_any_layout_render_with_every_method_against_an_independent_refer
         let scene =
             datagen::scenefile::parse(&datagen::scenefile::export(&scene, "test"), std::path::Path::new("l.toml"))
                 .unwrap();
-        let all = RenderConfig {
-            methods: Method::ALL.to_vec(),
-            budget: 2,
-            frames: 2,
-            sampling_seed: "test/render/layouts".into(),
-            counterfactual: Some(std::sync::Arc::new(cf.clone())),
-        };
-        let out = render(&scene, &all, &prior, 0.64, || {}).unwrap();
+        let (out, _) = every_method_is_sound_and_certifies_the_exact_image(&scene, case, "test/render/layouts");
         // The reference, independently: quadratic visibility, cos = (l - p)·n / (|l - p| |n|).
         for i in 0..scene.receivers.len() {
             let p = scene.receiver(i);
@@ -432,18 +437,6 @@ fn receivers_of_any_layout_render_with_every_method_against_an_independent_refer
             .filter(|&i| (0..scene.emitters.len()).all(|j| scene.unoccluded(i, j) == [0.0; 3]))
             .count();
         assert!(case != "points" || dark > 0, "{case}: no dark receiver to test");
-        for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
-            assert_eq!(m.estimate.len(), scene.receivers.len());
-            for f in &m.frames {
-                assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
-                assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{case}, {:?}", m.method);
-            }
-        }
-        let frames = scene.emitters.len().div_ceil(2) + 1;
-        let cert = RenderConfig { methods: vec![Method::CertificateElimination], frames, ..all };
-        let out = render(&scene, &cert, &prior, 0.64, || {}).unwrap();
-        assert_eq!(out.methods[0].frames[frames - 1].queries, 0, "{case}: a static scene is fully certified");
-        assert_eq!(out.methods[0].estimate, out.reference, "{case}: certified estimate is the exact image");
     }
 }
 

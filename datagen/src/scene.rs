@@ -208,9 +208,20 @@ impl Scene {
         batch.clearances(&self.spheres)
     }
 
-    /// Exact visibility of every term, indexed `i * emitters + j`.
+    /// Exact visibility of every term, indexed `i * emitters + j`: in blocks of 2^16 terms, in
+    /// parallel (a block's values are the oracle's whatever its size), so a frame of a million
+    /// receivers never holds all its segments at once.
     pub fn visibility(&self) -> Vec<bool> {
-        self.clearances_of(0..self.terms()).into_iter().map(oracle::visible_from_clearance).collect()
+        use rayon::prelude::*;
+        const BLOCK: usize = 1 << 16;
+        let mut out = vec![false; self.terms()];
+        out.par_chunks_mut(BLOCK).enumerate().for_each(|(k, block)| {
+            let (start, len) = (k * BLOCK, block.len());
+            for (v, d) in block.iter_mut().zip(self.clearances_of(start..start + len)) {
+                *v = oracle::visible_from_clearance(d);
+            }
+        });
+        out
     }
 
     /// True linear radiance `I_ic = Σ_j b_ijc v_ij` of receiver `i`.

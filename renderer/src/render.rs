@@ -287,6 +287,18 @@ mod tests {
             cfg(vec![Method::CertificateEliminationCf]).check(&scene),
             Err(RenderError::NoCounterfactualHead("certificate_elimination_cf"))
         ));
+        // A frame too large to hold: refused before anything is allocated, saying what to lower.
+        let mut big = scene.clone();
+        let grid = datagen::scene::Grid { rows: 1024, cols: 1024, x: (-2.0, 2.0), y: (-4.0, 4.0), z: 0.0 };
+        big.receivers = datagen::scene::Receivers::Grid(grid);
+        big.albedo = vec![[0.5; 3]; 1 << 20];
+        assert!(c.check(&big).is_ok(), "a million receivers x 36 emitters fits");
+        let mut lit = big.clone();
+        lit.emitters = (0..100).map(|k| lit.emitters[k % 36]).collect();
+        assert!(matches!(c.check(&lit), Err(RenderError::TooManyTerms { terms }) if terms == 100 << 20));
+        c.budget = 128;
+        assert!(matches!(c.check(&big), Err(RenderError::TooManyRays { receivers: 1048576, budget: 128 })));
+        c.budget = 2;
         // Any sphere count renders (the prior sees the nearest per segment).
         for n in [0, 2] {
             let mut fewer = scene.clone();

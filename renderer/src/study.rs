@@ -392,7 +392,12 @@ pub(crate) struct Unoccluded {
 impl Unoccluded {
     pub(crate) fn of(scene: &Scene) -> Self {
         let emitters = scene.emitters.len();
-        let b = (0..scene.albedo.len()).flat_map(|i| (0..emitters).map(move |j| scene.unoccluded(i, j))).collect();
+        // Sized up front: a million-receiver frame's table is 24 bytes a term, and a growing
+        // collect could leave it with twice that.
+        let mut b = Vec::with_capacity(scene.terms());
+        for i in 0..scene.receivers.len() {
+            b.extend((0..emitters).map(|j| scene.unoccluded(i, j)));
+        }
         Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b }
     }
     /// Recompute if the scene's lighting (emitters or albedo) is not the one tabulated.
@@ -574,14 +579,25 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
 
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
-        // Offline audit, after the frame: exact contributions of the current scene.
-        for (&i, (frozen, y)) in receivers.iter().zip(&online) {
-            let exact: Vec<Rgb> = (0..scene.emitters.len())
-                .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
-                .collect();
-            t.expected +=
-                if m.draws_rays() { audit::iid_risk(frozen, &exact, n) } else { audit::plug_in_risk(frozen, &exact) };
-            let reference = audit::exact_sum(&exact);
+        // Offline audit, after the frame: exact contributions of the current scene. Receivers
+        // in parallel, summed in receiver order (the same bytes for any thread count).
+        let audited: Vec<(f64, Rgb)> = receivers
+            .par_iter()
+            .zip(&online)
+            .map(|(&i, (frozen, _))| {
+                let exact: Vec<Rgb> = (0..scene.emitters.len())
+                    .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
+                    .collect();
+                let r = if m.draws_rays() {
+                    audit::iid_risk(frozen, &exact, n)
+                } else {
+                    audit::plug_in_risk(frozen, &exact)
+                };
+                (r, audit::exact_sum(&exact))
+            })
+            .collect();
+        for ((r, reference), (_, y)) in audited.into_iter().zip(&online) {
+            t.expected += r;
             t.observed += audit::squared_error(*y, reference);
             t.shown.push((*y, reference));
         }
@@ -647,22 +663,33 @@ fn certified_frame(
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
         let spheres = &scene.spheres;
-        for (&i, (c, out)) in receivers.iter().zip(&online) {
-            let p = scene.receiver(i);
-            let truth: Vec<bool> = (0..emitters).map(|j| scene.visible(i, j)).collect();
-            let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
+        // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
+        let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
+            .par_iter()
+            .zip(&online)
+            .map(|(&i, (c, out))| {
+                let p = scene.receiver(i);
+                let truth: Vec<bool> = (0..emitters).map(|j| scene.visible(i, j)).collect();
+                let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
+                // (certified, false against the engine's oracle, false against the independent one)
+                let mut counts = [0u64; 3];
+                for (j, k) in c.known.iter().enumerate() {
+                    if let Some(v) = *k {
+                        counts[0] += 1;
+                        counts[1] += (v != truth[j]) as u64;
+                        counts[2] += (v != datagen::quadratic::visible(p, scene.emitters[j].position, spheres)) as u64;
+                    }
+                }
+                let exact: Vec<Rgb> = (0..emitters).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
+                (r, kind, counts, audit::exact_sum(&exact))
+            })
+            .collect();
+        for ((r, kind, counts, reference), (_, out)) in audited.into_iter().zip(&online) {
             t.expected += r;
             t.path_risk |= kind == RiskKind::Path;
-            for (j, k) in c.known.iter().enumerate() {
-                if let Some(v) = *k {
-                    t.certified += 1;
-                    t.false_engine += (v != truth[j]) as u64;
-                    t.false_accepts +=
-                        (v != datagen::quadratic::visible(p, scene.emitters[j].position, spheres)) as u64;
-                }
-            }
-            let exact: Vec<Rgb> = (0..emitters).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
-            let reference = audit::exact_sum(&exact);
+            t.certified += counts[0];
+            t.false_engine += counts[1];
+            t.false_accepts += counts[2];
             t.observed += audit::squared_error(out.estimate, reference);
             t.shown.push((out.estimate, reference));
         }
