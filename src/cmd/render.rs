@@ -23,7 +23,9 @@ use renderer::render::{FrameSummary, MAX_BUDGET, MAX_FRAMES, RenderConfig, Scene
 /// <method>-b<n>.{png,exr}), comparison.png (every estimate beside its error), trade.png
 /// (expected MSE against physical queries, one point per method and budget), frames.csv (every method and frame; the same bytes for the same
 /// scene, settings and seed), timings.csv (batch times) and render.json (settings and both
-/// tables, stable keys). Existing files are refused unless --force.
+/// tables, stable keys). A scene with point receivers (no grid to draw) gets reference.csv
+/// and <method>.csv (receiver, position, linear RGB) instead of the images and the sheet.
+/// Existing files are refused unless --force.
 #[derive(clap::Args)]
 pub struct Args {
     /// A scene file (TOML, docs/SCENES.md).
@@ -51,7 +53,8 @@ pub struct Args {
     /// Output directory (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// Pixels per receiver cell in the PNGs.
+    /// Pixels per receiver cell in the PNGs (lowered for a large grid so a PNG is at most
+    /// 4,096 pixels a side).
     #[arg(long, default_value_t = 8)]
     scale: usize,
     /// Replace existing output files.
