@@ -83,12 +83,7 @@ pub fn receiver_position(id: usize) -> DVec3 {
 pub fn unoccluded_at(p: DVec3, albedo: Rgb, e: &Emitter) -> Rgb {
     let v = e.position - p;
     let d2 = v.length_squared();
-    let cos = v.z / d2.sqrt();
-    if cos <= 0.0 {
-        return [0.0; 3];
-    }
-    let g = cos / (PI * d2);
-    [albedo[0] * e.intensity[0] * g, albedo[1] * e.intensity[1] * g, albedo[2] * e.intensity[2] * g]
+    lambertian(albedo, e, v.z / d2.sqrt(), d2)
 }
 
 /// [`unoccluded_at`] for a receiver facing `normal` (any finite non-zero length):
@@ -99,7 +94,14 @@ pub fn unoccluded_facing(p: DVec3, normal: DVec3, albedo: Rgb, e: &Emitter) -> R
     let d2 = v.length_squared();
     let cos = v.dot(normal) / (d2.sqrt() * normal.length());
     // NaN (a zero-length normal, refused by validation anyway) contributes nothing.
-    if cos.is_nan() || cos <= 0.0 {
+    lambertian(albedo, e, if cos.is_nan() { 0.0 } else { cos }, d2)
+}
+
+/// `albedo_c / π · I_c · cos / d²`; an emitter at or below the horizon (`cos <= 0`) gives an
+/// exact zero.
+#[inline(always)]
+fn lambertian(albedo: Rgb, e: &Emitter, cos: f64, d2: f64) -> Rgb {
+    if cos <= 0.0 {
         return [0.0; 3];
     }
     let g = cos / (PI * d2);
