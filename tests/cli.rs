@@ -720,3 +720,38 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     );
     assert_refused(&aureole(&["datagen", "--family", "files", "--out", &p("x")]), "--scenes-dir");
 }
+
+/// A scene file that announces motion and views renders its schedule (the images are the last
+/// frame's window); asking for more frames than announced, or a study of a moving file, is
+/// refused with nothing written.
+#[test]
+fn render_a_scene_with_announced_motion_and_views() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |s: &str| tmp.path().join(s).to_str().unwrap().to_string();
+    let carousel = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/carousel.toml");
+    let o = aureole(&["render", "--scene", carousel.to_str().unwrap(), "--out", &p("carousel")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("announced motion over 12 frames"));
+    let frames = std::fs::read_to_string(tmp.path().join("carousel/frames.csv")).unwrap();
+    let elim: Vec<&str> = frames.lines().filter(|l| l.starts_with("certificate_elimination,")).collect();
+    assert_eq!(elim.len(), 12, "{frames}");
+    assert!(elim[0].contains(",cold,768,") && elim[11].contains(",moving,1152,"), "{elim:?}");
+    // The last view is the whole 24 x 48 floor, 8 pixels a cell.
+    assert_png(&tmp.path().join("carousel/reference.png"), 48 * 8, 24 * 8);
+    assert_refused(
+        &aureole(&["render", "--scene", carousel.to_str().unwrap(), "--frames", "13", "--out", &p("carousel13")]),
+        "announces 12 frames",
+    );
+    let atrium = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/atrium.toml")).unwrap();
+    let moving = tmp.path().join("moving-atrium.toml");
+    std::fs::write(
+        &moving,
+        atrium.replacen("radius = 0.8\n", "radius = 0.8\nkeyframes = [{ frame = 3, center = [0.3, 0.6, 1.6] }]\n", 1),
+    )
+    .unwrap();
+    assert_refused(
+        &aureole(&["study", "e10", "--scenes-file", moving.to_str().unwrap(), "--out", &p("moving-e10")]),
+        "announces its own motion or views",
+    );
+    assert!(!tmp.path().join("moving-e10").exists(), "a refused study writes nothing");
+}

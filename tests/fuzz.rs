@@ -126,16 +126,25 @@ fn fuzz_loaders_and_scene_validation() {
 }
 
 fn scene_file_seeds() -> Vec<Vec<u8>> {
-    // A small valid file would be nicer, but version 1 only takes floor36-shaped scenes.
-    vec![datagen::scenefile::export(&datagen::Scene::generate(100), "floor36").into_bytes()]
+    // A generated scene and the hand-written examples: a grid, point receivers, and announced
+    // motion with views.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut seeds = vec![datagen::scenefile::export(&datagen::Scene::generate(100), "floor36").into_bytes()];
+    for f in ["atrium.toml", "alcove.toml", "carousel.toml"] {
+        seeds.push(std::fs::read(root.join(f)).unwrap());
+    }
+    seeds
 }
 
 /// A scene file either loads into a valid scene or is refused with an error naming the file.
 fn scene_file_target(bytes: &[u8]) -> bool {
     let Ok(text) = std::str::from_utf8(bytes) else { return false };
     match datagen::scenefile::parse(text, Path::new("fuzz.toml")) {
-        Ok(s) => {
-            s.validate().unwrap();
+        Ok(f) => {
+            f.scene.validate().unwrap();
+            if let Some(a) = &f.schedule {
+                a.check(&f.scene).unwrap();
+            }
             true
         }
         Err(e) => {

@@ -256,6 +256,7 @@ fn rendering_a_scene_reaches_the_exact_reference_by_certificates() {
         frames: 19,
         sampling_seed: "test/render".into(),
         counterfactual: None,
+        schedule: None,
     };
     let a = render(&scene, &cfg, &prior, 0.64, || {}).unwrap();
     for i in 0..RECEIVERS {
@@ -296,6 +297,7 @@ fn every_method_is_sound_and_certifies_the_exact_image(
         frames: 2,
         sampling_seed: seed.into(),
         counterfactual: Some(std::sync::Arc::new(cf)),
+        schedule: None,
     };
     let out = render(scene, &all, &prior, 0.64, || {}).unwrap();
     for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
@@ -344,7 +346,7 @@ fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
                 .collect();
         }
         let text = datagen::scenefile::export(&scene, "hand-placed");
-        let scene = datagen::scenefile::parse(&text, std::path::Path::new("any.toml")).unwrap();
+        let scene = datagen::scenefile::parse(&text, std::path::Path::new("any.toml")).unwrap().scene;
         assert_eq!((scene.spheres.len(), scene.emitters.len()), (n, emitters));
         let case = format!("{n} spheres, {emitters} emitters");
         let (_, certified) = every_method_is_sound_and_certifies_the_exact_image(&scene, &case, "test/render/any");
@@ -405,7 +407,8 @@ fn receivers_of_any_layout_render_with_every_method_against_an_independent_refer
         // Through a file and back: what a user's scene goes through.
         let scene =
             datagen::scenefile::parse(&datagen::scenefile::export(&scene, "test"), std::path::Path::new("l.toml"))
-                .unwrap();
+                .unwrap()
+                .scene;
         let (out, _) = every_method_is_sound_and_certifies_the_exact_image(&scene, case, "test/render/layouts");
         // The reference, independently: quadratic visibility, cos = (l - p)·n / (|l - p| |n|).
         for i in 0..scene.receivers.len() {
@@ -438,6 +441,108 @@ fn receivers_of_any_layout_render_with_every_method_against_an_independent_refer
             .count();
         assert!(case != "points" || dark > 0, "{case}: no dark receiver to test");
     }
+}
+
+/// The exact direct light of `ids` over `spheres`, independently of the engine: the quadratic
+/// oracle and the Lambertian term written out (floor receivers face +z).
+fn independent_image(scene: &datagen::Scene, spheres: &[datagen::oracle::Sphere], ids: &[usize]) -> Vec<[f64; 3]> {
+    ids.iter()
+        .map(|&i| {
+            let p = scene.receiver(i);
+            let n = match &scene.receivers {
+                datagen::scene::Receivers::Points(pts) => pts.normals[i],
+                datagen::scene::Receivers::Grid(_) => glam::DVec3::Z,
+            };
+            let mut want = [0.0; 3];
+            for e in &scene.emitters {
+                let v = e.position - p;
+                let cos = v.dot(n) / (v.length() * n.length());
+                if cos > 0.0 && datagen::quadratic::visible(p, e.position, spheres) {
+                    (0..3).for_each(|c| {
+                        want[c] +=
+                            scene.albedo[i][c] * e.intensity[c] * cos / (std::f64::consts::PI * v.length_squared())
+                    });
+                }
+            }
+            want
+        })
+        .collect()
+}
+
+/// Issue 14 (announced motion and views): `examples/carousel.toml` (a globe on arcs, a ball on a
+/// line, a swelling sphere, a panning camera) renders frame by frame with every method. Every
+/// frame is the schedule's geometry and view; no sound method serves a false certificate at
+/// any frame (the ledger follows the motion) while the stale-memory negative control does; the
+/// last frame's reference is the exact image at the last frame's geometry; and a schedule that
+/// neither moves nor pans renders exactly as the still scene.
+#[test]
+fn announced_motion_renders_frame_by_frame_with_certificates_that_follow_it() {
+    use renderer::render::{RenderConfig, render};
+    use renderer::schedule::Phase;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = datagen::scenefile::load(&root.join("examples/carousel.toml")).unwrap();
+    let (scene, schedule) = (&file.scene, std::sync::Arc::new(file.schedule.clone().unwrap()));
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+    let cf = infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap();
+    let cfg = RenderConfig {
+        methods: Method::ALL.to_vec(),
+        budget: 2,
+        frames: schedule.frames,
+        sampling_seed: "test/render/carousel".into(),
+        counterfactual: Some(std::sync::Arc::new(cf)),
+        schedule: Some(schedule.clone()),
+    };
+    let out = render(scene, &cfg, &prior, 0.64, || {}).unwrap();
+    for m in &out.methods {
+        let phases: Vec<Phase> = m.frames.iter().map(|f| f.phase).collect();
+        assert_eq!(phases[0], Phase::Cold);
+        assert!(phases[1..].iter().all(|&p| p == Phase::Moving), "the ball moves until the last frame");
+        let shown: Vec<usize> = m.frames.iter().map(|f| f.receivers).collect();
+        assert_eq!(shown, [[768; 9].as_slice(), &[1152; 3]].concat(), "24 x 32 window, then the whole floor");
+        if m.method.negative_control() {
+            let stale: u64 = m.frames.iter().map(|f| f.false_accepts).sum();
+            assert!(stale > 0, "unsafe elimination must be caught serving stale visibility under motion");
+            continue;
+        }
+        for f in &m.frames {
+            assert_eq!(
+                f.false_accepts, 0,
+                "{:?} frame {}: false certificate under announced motion",
+                m.method, f.frame
+            );
+            assert!(f.expected_mse.is_finite() && f.max_abs_error.is_finite(), "{:?}", m.method);
+        }
+        assert_eq!(m.estimate.len(), 1152);
+    }
+    // Certificates carry across moving frames: some terms are served exact after frame 0.
+    let elim = out.methods.iter().find(|m| m.method == Method::CertificateElimination).unwrap();
+    assert!(elim.frames[1..].iter().all(|f| f.certified_terms > 0), "{:?}", elim.frames);
+    // The last frame's reference, independently, at the schedule's last geometry.
+    let last = schedule.spheres_at(&scene.spheres, schedule.frames - 1);
+    assert_ne!(last, scene.spheres, "the spheres moved");
+    assert_eq!(out.shown.ids, (0..1152).collect::<Vec<_>>());
+    assert_eq!(out.shown.shape, Some((24, 48)));
+    let want = independent_image(scene, &last, &out.shown.ids);
+    for (i, (got, want)) in out.reference.iter().zip(&want).enumerate() {
+        assert!(
+            (0..3).all(|c| (got[c] - want[c]).abs() <= 1e-12 * (1.0 + want[c])),
+            "receiver {i}: {got:?} vs {want:?}"
+        );
+    }
+    // The image at frame 0's geometry differs: the reference is not the still scene's.
+    assert_ne!(independent_image(scene, &scene.spheres, &out.shown.ids), want);
+    // A schedule that neither moves nor pans is the still scene, record for record.
+    let still = |schedule| {
+        let c = RenderConfig {
+            methods: vec![Method::CertificateElimination, Method::GuardedActive],
+            frames: 3,
+            schedule,
+            ..cfg.clone()
+        };
+        let r = render(scene, &c, &prior, 0.64, || {}).unwrap();
+        serde_json::to_string(&r.methods.iter().map(|m| &m.frames).collect::<Vec<_>>()).unwrap()
+    };
+    assert_eq!(still(None), still(Some(std::sync::Arc::new(datagen::announced::Announced::still(3)))));
 }
 
 /// Issue 14's sphere-count ablation: records are deterministic, the shipped

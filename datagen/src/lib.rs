@@ -26,6 +26,7 @@
 //! assert_eq!(scene.visible(0, 0), oracle::visible_from_clearance(d));
 //! ```
 
+pub mod announced;
 pub mod counterfactual;
 pub mod dataset;
 pub mod error;

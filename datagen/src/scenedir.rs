@@ -11,6 +11,10 @@
 //!   identity is the id *and* the content (receivers, emitters, spheres), so a renamed copy of
 //!   a training scene cannot sit in the test split;
 //! - at most [`MAX_SCENES_PER_SPLIT`] files per split.
+//!
+//! A file's announced schedule (motion, views) is kept beside its scene: a dataset labels the
+//! scene as written (its frame 0), and the physical studies, which run schedules of their own,
+//! refuse a file that announces one.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,6 +34,8 @@ pub struct SplitScenes {
     pub range: SceneRange,
     pub scenes: Vec<Scene>,
     pub files: Vec<PathBuf>,
+    /// Per scene, whether its file announces a schedule ([`crate::announced`]).
+    pub scheduled: Vec<bool>,
 }
 
 /// A loaded scene directory: its three splits and their plan.
@@ -99,9 +105,9 @@ fn load_set(files: Vec<PathBuf>, label: &Path, taken: &mut Taken) -> Result<Spli
     if files.len() > MAX_SCENES_PER_SPLIT {
         return Err(bad(label, format!("more than {MAX_SCENES_PER_SPLIT} scene files")));
     }
-    let mut loaded: Vec<(Scene, PathBuf)> = Vec::with_capacity(files.len());
+    let mut loaded: Vec<(Scene, PathBuf, bool)> = Vec::with_capacity(files.len());
     for f in files {
-        let scene = crate::scenefile::load(&f)?;
+        let crate::scenefile::SceneFile { scene, schedule } = crate::scenefile::load(&f)?;
         if let Some(other) = taken.ids.insert(scene.id, f.clone()) {
             return Err(bad(&f, format!("scene id {} is also the id of {}", scene.id, other.display())));
         }
@@ -111,12 +117,12 @@ fn load_set(files: Vec<PathBuf>, label: &Path, taken: &mut Taken) -> Result<Spli
                 format!("the same scene as {} (a scene may be in one file, one split)", other.display()),
             ));
         }
-        loaded.push((scene, f));
+        loaded.push((scene, f, schedule.is_some()));
     }
-    loaded.sort_by_key(|(sc, _)| sc.id);
+    loaded.sort_by_key(|(sc, _, _)| sc.id);
     let range = SceneRange::new(loaded[0].0.id, loaded[loaded.len() - 1].0.id)?;
     if range.len() != loaded.len() {
-        let missing = range.ids().find(|id| !loaded.iter().any(|(sc, _)| sc.id == *id)).expect("a gap");
+        let missing = range.ids().find(|id| !loaded.iter().any(|(sc, _, _)| sc.id == *id)).expect("a gap");
         return Err(bad(
             label,
             format!(
@@ -124,8 +130,13 @@ fn load_set(files: Vec<PathBuf>, label: &Path, taken: &mut Taken) -> Result<Spli
             ),
         ));
     }
-    let (scenes, files) = loaded.into_iter().unzip();
-    Ok(SplitScenes { range, scenes, files })
+    let mut out = SplitScenes { range, scenes: Vec::new(), files: Vec::new(), scheduled: Vec::new() };
+    for (scene, file, scheduled) in loaded {
+        out.scenes.push(scene);
+        out.files.push(file);
+        out.scheduled.push(scheduled);
+    }
+    Ok(out)
 }
 
 /// Load scene files given one by one (a study's `--scenes-file`) under the same rules as one

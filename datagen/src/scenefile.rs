@@ -16,6 +16,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use crate::announced::{Announced, Keyframe, Path as KeyPath, Refusal, View, Window};
 use crate::error::{DatagenError, Result};
 use crate::oracle::{MAX_MAGNITUDE, Sphere};
 use crate::scene::{Emitter, Grid, MAX_EMITTERS, Points, Receivers, Rgb, Scene};
@@ -77,6 +78,57 @@ struct EmitterEntry {
 struct SphereEntry {
     center: [f64; 3],
     radius: f64,
+    /// Announced motion: where the sphere is at later frames.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    keyframes: Vec<KeyframeEntry>,
+}
+
+/// A sphere at frame `frame`: its centre, its radius (default: unchanged) and, with `pivot`,
+/// the circular arc about it that brings it there (default: a straight line).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct KeyframeEntry {
+    frame: usize,
+    center: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    radius: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pivot: Option<[f64; 3]>,
+}
+
+/// The `[schedule]` table: how many frames, and which receivers each shows.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScheduleEntry {
+    /// Frames rendered (default: one past the last keyframe or view).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    frames: Option<usize>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    views: Vec<ViewEntry>,
+}
+
+/// A viewport from `frame` on: grid cells `rows` x `cols` (half-open) panning by `pan` cells a
+/// frame, or point receivers `receivers` (half-open).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ViewEntry {
+    frame: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rows: Option<[usize; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cols: Option<[usize; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    receivers: Option<[usize; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pan: Option<[i64; 2]>,
+}
+
+/// What a scene file holds: the scene as written (its frame 0) and, when the file announces
+/// one, its schedule of motion and views ([`crate::announced`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneFile {
+    pub scene: Scene,
+    pub schedule: Option<Announced>,
 }
 
 #[derive(Serialize)]
@@ -87,6 +139,8 @@ struct FileOut<'a> {
     receivers: ReceiversEntry,
     emitters: Vec<EmitterEntry>,
     spheres: Vec<SphereEntry>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    schedule: Option<ScheduleEntry>,
 }
 
 #[derive(Deserialize)]
@@ -101,11 +155,50 @@ struct FileIn {
     receivers: Spanned<ReceiversEntry>,
     emitters: Spanned<Vec<Spanned<EmitterEntry>>>,
     spheres: Spanned<Vec<Spanned<SphereEntry>>>,
+    #[serde(default)]
+    schedule: Option<Spanned<ScheduleEntry>>,
 }
 
 /// The scene as a TOML document (`family` says which generator made it).
 pub fn export(scene: &Scene, family: &str) -> String {
+    export_file(&SceneFile { scene: scene.clone(), schedule: None }, family)
+}
+
+/// A scene and its schedule as a TOML document: `parse_file(export_file(f)) == f` bit for bit.
+pub fn export_file(file: &SceneFile, family: &str) -> String {
+    let (scene, schedule) = (&file.scene, file.schedule.as_ref());
     let v = |d: DVec3| [d.x, d.y, d.z];
+    let keyframes = |k: usize| -> Vec<KeyframeEntry> {
+        let Some(track) = schedule.and_then(|a| a.tracks.get(k)) else { return Vec::new() };
+        let mut radius = scene.spheres[k].radius;
+        track
+            .iter()
+            .map(|key| {
+                let changed = (key.radius.to_bits() != radius.to_bits()).then_some(key.radius);
+                radius = key.radius;
+                let pivot = match key.path {
+                    KeyPath::Line => None,
+                    KeyPath::Arc { pivot } => Some(v(pivot)),
+                };
+                KeyframeEntry { frame: key.frame, center: v(key.center), radius: changed, pivot }
+            })
+            .collect()
+    };
+    let schedule = schedule.map(|a| ScheduleEntry {
+        frames: Some(a.frames),
+        views: a
+            .views
+            .iter()
+            .map(|view| {
+                let (rows, cols, receivers) = match view.window {
+                    Window::Cells { rows, cols } => (Some(rows), Some(cols), None),
+                    Window::Receivers(r) => (None, None, Some(r)),
+                };
+                let pan = (view.pan != [0, 0]).then_some(view.pan);
+                ViewEntry { frame: view.from, rows, cols, receivers, pan }
+            })
+            .collect(),
+    });
     let file = FileOut {
         version: SCENE_FILE_VERSION,
         family,
@@ -116,7 +209,13 @@ pub fn export(scene: &Scene, family: &str) -> String {
             .iter()
             .map(|e| EmitterEntry { position: v(e.position), intensity: e.intensity })
             .collect(),
-        spheres: scene.spheres.iter().map(|s| SphereEntry { center: v(s.center), radius: s.radius }).collect(),
+        spheres: scene
+            .spheres
+            .iter()
+            .enumerate()
+            .map(|(k, s)| SphereEntry { center: v(s.center), radius: s.radius, keyframes: keyframes(k) })
+            .collect(),
+        schedule,
     };
     let body = toml::to_string(&file).expect("a scene always serialises");
     format!("# AUREOLE-R scene file, format version {SCENE_FILE_VERSION} (docs/SCENES.md).\n{body}")
@@ -156,7 +255,7 @@ fn line_of(text: &str, at: usize) -> usize {
 }
 
 /// Parse and validate a scene file's text (`path` names it in errors).
-pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+pub fn parse(text: &str, path: &Path) -> Result<SceneFile> {
     let err = |span: Option<Range<usize>>, field: &str, why: String| DatagenError::SceneFile {
         path: path.into(),
         line: span.map(|s| line_of(text, s.start)),
@@ -278,9 +377,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
         ));
     }
     let mut spheres = Vec::with_capacity(entries.len());
+    let mut tracks: Vec<(Vec<KeyframeEntry>, Range<usize>)> = Vec::with_capacity(entries.len());
     for (k, s) in entries.into_iter().enumerate() {
         let span = s.span();
         let s = s.into_inner();
+        tracks.push((s.keyframes, span.clone()));
         if !finite(&s.center) {
             return Err(err(
                 Some(span),
@@ -327,11 +428,68 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene> {
     }
     let scene = Scene { id: file.id, receivers, albedo, emitters, spheres };
     scene.validate().map_err(|e| err(None, "scene", e.to_string()))?;
-    Ok(scene)
+    let schedule = schedule(file.schedule, tracks, &scene).map_err(|(span, r)| err(span, &r.field, r.why))?;
+    Ok(SceneFile { scene, schedule })
+}
+
+/// The announced schedule of a file: `None` when it has neither a `[schedule]` table nor a
+/// keyframe. A refusal carries the span it is about (the sphere's table, or the schedule's).
+fn schedule(
+    entry: Option<Spanned<ScheduleEntry>>,
+    tracks: Vec<(Vec<KeyframeEntry>, Range<usize>)>,
+    scene: &Scene,
+) -> std::result::Result<Option<Announced>, (Option<Range<usize>>, Refusal)> {
+    if entry.is_none() && tracks.iter().all(|(t, _)| t.is_empty()) {
+        return Ok(None);
+    }
+    let sspan = entry.as_ref().map(|e| e.span());
+    let entry = entry.map(Spanned::into_inner).unwrap_or(ScheduleEntry { frames: None, views: Vec::new() });
+    let sphere_spans: Vec<Range<usize>> = tracks.iter().map(|(_, s)| s.clone()).collect();
+    let at = |field: &str| -> Option<Range<usize>> {
+        let k = field.strip_prefix("spheres[")?.split(']').next()?.parse::<usize>().ok()?;
+        sphere_spans.get(k).cloned()
+    };
+    let refusal = |field: String, why: String| {
+        let span = if field.starts_with("schedule") { sspan.clone() } else { at(&field) };
+        (span, Refusal { field, why })
+    };
+    let tracks: Vec<Vec<Keyframe>> = tracks
+        .into_iter()
+        .enumerate()
+        .map(|(k, (keys, _))| {
+            let mut radius = scene.spheres[k].radius;
+            keys.into_iter()
+                .map(|e| {
+                    radius = e.radius.unwrap_or(radius);
+                    let path = e.pivot.map_or(KeyPath::Line, |p| KeyPath::Arc { pivot: DVec3::from_array(p) });
+                    Keyframe { frame: e.frame, center: DVec3::from_array(e.center), radius, path }
+                })
+                .collect()
+        })
+        .collect();
+    let mut views = Vec::with_capacity(entry.views.len());
+    for (n, v) in entry.views.into_iter().enumerate() {
+        let window = match (v.rows, v.cols, v.receivers) {
+            (Some(rows), Some(cols), None) => Window::Cells { rows, cols },
+            (None, None, Some(r)) => Window::Receivers(r),
+            _ => {
+                return Err(refusal(
+                    format!("schedule.views[{n}]"),
+                    "a view is rows = [first, end) and cols = [first, end) (a grid), or receivers = [first, end) (points)"
+                        .into(),
+                ));
+            }
+        };
+        views.push(View { from: v.frame, window, pan: v.pan.unwrap_or([0, 0]) });
+    }
+    let last = tracks.iter().flatten().map(|k| k.frame).chain(views.iter().map(|v| v.from)).max().unwrap_or(0);
+    let announced = Announced { frames: entry.frames.unwrap_or(last + 1), tracks, views };
+    announced.check(scene).map_err(|r| refusal(r.field, r.why))?;
+    Ok(Some(announced))
 }
 
 /// Read (bounded) and parse a scene file.
-pub fn load(path: &Path) -> Result<Scene> {
+pub fn load(path: &Path) -> Result<SceneFile> {
     let bytes = crate::tensorfile::read_bounded(path, MAX_SCENE_FILE_BYTES)?;
     let text = String::from_utf8(bytes).map_err(|_| DatagenError::SceneFile {
         path: path.into(),
@@ -350,7 +508,7 @@ mod tests {
     fn export_then_parse_is_the_same_scene_bit_for_bit() {
         for id in [0, 100, 401, 999] {
             let s = Scene::generate(id);
-            let back = parse(&export(&s, "floor36"), Path::new("t.toml")).unwrap();
+            let back = parse(&export(&s, "floor36"), Path::new("t.toml")).unwrap().scene;
             assert_eq!(back, s, "scene {id}");
             // Bit for bit, not only ==.
             for (a, b) in back.spheres.iter().zip(&s.spheres) {
@@ -363,7 +521,7 @@ mod tests {
     #[test]
     fn the_hand_written_example_loads_with_its_own_counts_and_a_uniform_albedo() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/atrium.toml");
-        let scene = load(&path).unwrap();
+        let scene = load(&path).unwrap().scene;
         assert_eq!((scene.spheres.len(), scene.emitters.len()), (5, 7));
         assert!(scene.albedo.iter().all(|a| *a == [0.6, 0.55, 0.5]) && scene.albedo.len() == crate::scene::RECEIVERS);
         assert!(scene.receivers.is_floor36());
@@ -374,7 +532,7 @@ mod tests {
         );
         refused(&text.replace("albedo = [0.6, 0.55, 0.5]", "albedo = [1.6, 0.55, 0.5]"), &["albedo", "outside [0, 1]"]);
         // Exported and read back: the same scene.
-        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap().scene, scene);
     }
 
     fn refused(text: &str, want: &[&str]) {
@@ -428,7 +586,7 @@ mod tests {
     #[test]
     fn point_receivers_load_with_their_normals_and_round_trip_bit_for_bit() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/alcove.toml");
-        let scene = load(&path).unwrap();
+        let scene = load(&path).unwrap().scene;
         let Receivers::Points(p) = &scene.receivers else { panic!("alcove.toml has point receivers") };
         assert_eq!((p.positions.len(), scene.emitters.len(), scene.spheres.len()), (36, 3, 2));
         assert_eq!((p.positions[0], p.normals[0]), (DVec3::new(0.0, -1.25, 0.25), DVec3::X));
@@ -440,16 +598,16 @@ mod tests {
         let v = scene.emitters[0].position - p.positions[0];
         let want = 0.8 * 9.0 * (v.x / v.length()) / (std::f64::consts::PI * v.length_squared());
         assert!((b[0] - want).abs() <= 1e-15 * want, "{} vs {want}", b[0]);
-        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap().scene, scene);
         // One normal for all, of any length: the same directions, stored as written.
         let text = std::fs::read_to_string(&path).unwrap();
         let start = text.find("normals = [\n").unwrap();
         let end = start + text[start..].find("]\n").unwrap() + 2;
         let one = format!("{}normals = [0.0, 0.0, 2.0]\n{}", &text[..start], &text[end..]);
-        let s1 = parse(&one, Path::new("one.toml")).unwrap();
+        let s1 = parse(&one, Path::new("one.toml")).unwrap().scene;
         let Receivers::Points(q) = &s1.receivers else { unreachable!() };
         assert!(q.normals.iter().all(|&n| n == DVec3::new(0.0, 0.0, 2.0)));
-        assert_eq!(parse(&export(&s1, "file"), Path::new("y.toml")).unwrap(), s1);
+        assert_eq!(parse(&export(&s1, "file"), Path::new("y.toml")).unwrap().scene, s1);
         // Refusals, each naming its field.
         refused(
             &format!("{}normals = [[1.0, 0.0, 0.0]]\n{}", &text[..start], &text[end..]),
@@ -472,6 +630,52 @@ mod tests {
     }
 
     #[test]
+    fn announced_motion_and_views_load_round_trip_and_refuse_with_line_and_field() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/carousel.toml");
+        let file = load(&path).unwrap();
+        let a = file.schedule.as_ref().expect("carousel.toml announces a schedule");
+        assert_eq!((a.frames, a.views.len()), (12, 2));
+        assert_eq!(a.tracks.iter().map(Vec::len).collect::<Vec<_>>(), [2, 1, 1, 0]);
+        assert!(matches!(a.tracks[0][1].path, KeyPath::Arc { pivot } if pivot == DVec3::new(0.0, 0.0, 0.6)));
+        assert_eq!(a.tracks[2][0].radius, 0.5, "a keyframe's own radius");
+        assert_eq!(a.tracks[1][0].radius, 0.25, "unchanged when not written");
+        let back = parse(&export_file(&file, "file"), Path::new("x.toml")).unwrap();
+        assert_eq!(back, file, "round trip");
+        // A file without keyframes or [schedule] has no schedule, and its export is the
+        // scene-only format.
+        assert_eq!(parse(&export(&file.scene, "f"), Path::new("y.toml")).unwrap().schedule, None);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let line = |needle: &str| text.lines().position(|l| l.contains(needle)).unwrap() + 1;
+        // An arc whose end is not on the circle: the sphere's table line, the keyframe's field.
+        refused(
+            &text.replace("{ frame = 10, center = [-0.8, 0.0, 0.6]", "{ frame = 10, center = [-0.7, 0.0, 0.6]"),
+            &["spheres[0].keyframes[1].pivot", "equally far", &format!("s.toml:{}", line("[[spheres]]"))],
+        );
+        refused(
+            &text.replace("{ frame = 11, center = [-0.5, -0.8, 0.3] }", "{ frame = 12, center = [-0.5, -0.8, 0.3] }"),
+            &["spheres[1].keyframes[0].frame", "past the schedule's last frame (11)"],
+        );
+        refused(
+            &text.replace("{ frame = 11, center = [-0.5, -0.8, 0.3] }", "{ frame = 11, center = [-0.5, -0.8, 0.1] }"),
+            &["spheres[1].keyframes", "below the floor", "at frame"],
+        );
+        let views_line = format!("s.toml:{}", line("[schedule]"));
+        refused(
+            &text.replace("pan = [0, 1]", "pan = [0, 3]"),
+            &["schedule.views[0].cols", "leaves the grid", &views_line],
+        );
+        refused(
+            &text.replace("{ frame = 9, rows = [0, 24]", "{ frame = 9, receivers = [0, 24]"),
+            &["schedule.views[1]", "a view is rows"],
+        );
+        refused(&text.replace("frames = 12", "frames = 2000"), &["schedule.frames", "1..=1000"]);
+        refused(&text.replace("radius = 0.5 }", "radius = 0.5, speed = 2 }"), &["speed"]);
+        // Without `frames`, the schedule runs to its last keyframe or view.
+        let open = parse(&text.replace("frames = 12\n", ""), Path::new("o.toml")).unwrap();
+        assert_eq!(open.schedule.unwrap().frames, 12, "the ball's keyframe at frame 11");
+    }
+
+    #[test]
     fn a_grid_of_any_size_on_any_floor_height_loads_and_round_trips() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/atrium.toml");
         let text = std::fs::read_to_string(&path).unwrap();
@@ -480,12 +684,12 @@ mod tests {
             .replace("cols = 64", "cols = 20")
             .replace("x = [-2.0, 2.0]", "x = [-3.0, 3.0]")
             .replace("z = 0.0", "z = 0.05");
-        let scene = parse(&grid, Path::new("g.toml")).unwrap();
+        let scene = parse(&grid, Path::new("g.toml")).unwrap().scene;
         let g = *scene.receivers.grid().unwrap();
         assert_eq!((g.rows, g.cols, g.x, g.z, scene.receivers.len()), (48, 20, (-3.0, 3.0), 0.05, 960));
         assert_eq!(scene.receiver(0), DVec3::new(-3.0 + 0.0625, -4.0 + 0.2, 0.05));
         assert_eq!(scene.terms(), 960 * 7);
-        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap(), scene);
+        assert_eq!(parse(&export(&scene, "file"), Path::new("x.toml")).unwrap().scene, scene);
         refused(
             &grid.replace("normal = [0.0, 0.0, 1.0]", "normal = [1.0, 0.0, 0.0]"),
             &["receivers.normal", "layout = \"points\""],

@@ -8,29 +8,38 @@
 //! (exact R2, or C2's path estimate for budgets above 2, as the record says) and the largest
 //! error against the exact reference, and the final frame's estimate as an image.
 //!
-//! Frame 0 is cold (no memory, no facts); later frames see the same scene again, so memories
-//! and certificates pay off there. The scene does not move: the announced-motion schedule of a
-//! user scene is issue 14's later part. Any sphere count renders: the prior is shown the
-//! nearest spheres of each segment ([`datagen::scene::nearest_prior_spheres`]) and the
-//! certificates track any number ([`crate::certificate::TRACKED`]).
+//! Frame 0 is cold (no memory, no facts). A scene without a schedule is seen again unchanged
+//! by later frames, where memories and certificates pay off. A scene file that announces a
+//! schedule ([`datagen::announced`]) moves its spheres along their keyframes and shows each
+//! frame's viewport: every frame renders the announced geometry (the certificate ledger
+//! advances with it before any fact is read, as in E10) over the receivers in view, with the
+//! prior evaluated at that geometry. Any sphere count renders: the prior is shown the nearest
+//! spheres of each segment ([`datagen::scene::nearest_prior_spheres`]) and the certificates
+//! track any number ([`crate::certificate::TRACKED`]).
 //!
 //! Invariants: the estimate is the frame code's, untouched; the reference is the exact sum over
-//! the engine's oracle; nothing here depends on the thread count (one method at a time, in
-//! order); bad settings are a [`RenderError`], never a panic.
+//! the engine's oracle at the frame's geometry; nothing here depends on the thread count (one
+//! method at a time, in order); bad settings are a [`RenderError`], never a panic.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use datagen::Scene;
+use datagen::announced::{Announced, Shown};
+use datagen::oracle::Sphere;
 
 use crate::Rgb;
 use crate::elimination::RiskKind;
 use crate::methods::Method;
 use crate::schedule::{Frame, Phase};
-use crate::study::{FrameInput, MethodState, Sampling, Unoccluded, prior_rows, render_frame};
+use crate::study::{FrameInput, MethodState, Sampling, Unoccluded, ViewPrior, prior_rows, render_frame};
 
-/// Most frames one render may ask for.
-pub const MAX_FRAMES: usize = 1_000;
+/// Most frames one render may ask for (as many as a schedule may announce).
+pub const MAX_FRAMES: usize = datagen::announced::MAX_FRAMES;
+/// Prior rows a render keeps for reuse by every method (2^25 terms: 384 MiB of probability
+/// and residual scale). A moving scene needs one set per frame; past this they are evaluated
+/// again for each method instead of held.
+const PRIOR_CACHE_TERMS: usize = 1 << 25;
 /// Most physical queries per receiver and frame one render may ask for. A frame holds its
 /// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
 /// cap), and 1,024 rays per receiver is far past where a floor36 receiver's 36-term sum needs sampling.
@@ -65,6 +74,10 @@ pub enum RenderError {
     TooManyRays { receivers: usize, budget: usize },
     #[error("{0} needs the counterfactual head, and none was given")]
     NoCounterfactualHead(&'static str),
+    #[error("the scene's schedule cannot be rendered: {field}: {why}")]
+    Schedule { field: String, why: String },
+    #[error("{frames} frames asked of a schedule that announces {announced}")]
+    PastSchedule { frames: usize, announced: usize },
 }
 
 /// What to render.
@@ -74,8 +87,11 @@ pub struct RenderConfig {
     pub methods: Vec<Method>,
     /// Physical queries allowed per receiver and frame.
     pub budget: usize,
-    /// Frames in a row over the unchanged scene (the first one cold).
+    /// Frames rendered (the first one cold): with a schedule, its first `frames`; without one,
+    /// revisits of the unchanged scene.
     pub frames: usize,
+    /// The scene's announced motion and views (a scene file's `[schedule]` and keyframes).
+    pub schedule: Option<Arc<Announced>>,
     /// Keys the common random numbers (every method sees the same uniforms per frame).
     pub sampling_seed: String,
     /// The counterfactual head, needed by [`Method::CertificateEliminationCf`] only.
@@ -91,6 +107,8 @@ pub struct FrameSummary {
     pub budget: usize,
     pub frame: usize,
     pub phase: Phase,
+    /// Receivers the frame shows (its viewport).
+    pub receivers: usize,
     /// Physical queries made, over every receiver.
     pub queries: u64,
     /// Terms served exact from stored facts (certified methods).
@@ -117,7 +135,8 @@ pub struct Timing {
     pub batch_us: f64,
 }
 
-/// One method's frames and its final estimate (receiver order).
+/// One method's frames and its final estimate (the last frame's receivers, in the order of
+/// [`SceneRender::shown`]).
 #[derive(Clone, Debug)]
 pub struct MethodRender {
     pub method: Method,
@@ -130,8 +149,12 @@ pub struct MethodRender {
 /// (outside every batch, as in the studies).
 #[derive(Clone, Debug)]
 pub struct SceneRender {
+    /// The exact image of the last frame, over its receivers.
     pub reference: Vec<Rgb>,
+    /// The receivers the last frame shows (ids, and its window's shape for a grid).
+    pub shown: Shown,
     pub methods: Vec<MethodRender>,
+    /// Seconds spent evaluating the prior (outside every batch).
     pub prior_seconds: f64,
 }
 
@@ -150,6 +173,12 @@ impl RenderConfig {
         if !(1..=MAX_FRAMES).contains(&self.frames) {
             return Err(RenderError::Frames(self.frames));
         }
+        if let Some(a) = &self.schedule {
+            a.check(scene).map_err(|r| RenderError::Schedule { field: r.field, why: r.why })?;
+            if self.frames > a.frames {
+                return Err(RenderError::PastSchedule { frames: self.frames, announced: a.frames });
+            }
+        }
         if self.methods.is_empty() {
             return Err(RenderError::NoMethod);
         }
@@ -162,15 +191,51 @@ impl RenderConfig {
     }
 }
 
-/// The frames of a render: frame 0 cold, the rest warm revisits of the same scene.
-fn frames(n: usize) -> Vec<Frame> {
-    (0..n)
-        .map(|k| {
-            let phase = if k == 0 { Phase::Cold } else { Phase::Warm };
-            let step = k.saturating_sub(1);
-            Frame { index: k, phase, column: 0, first_of_phase: step == 0, step, after_gap: false }
-        })
-        .collect()
+/// What frame `t` of a render shows and where its spheres are.
+struct FrameScene {
+    spheres: Vec<Sphere>,
+    shown: Shown,
+}
+
+/// The frames of a render: frame 0 cold; later ones moving where the announced geometry
+/// differs from the previous frame's, warm revisits otherwise. `epochs[t]` numbers the distinct
+/// (geometry, view) pairs in a row, so frames that share their prior inputs share its rows.
+struct Plan {
+    frames: Vec<Frame>,
+    epochs: Vec<usize>,
+    /// Terms in view per epoch.
+    epoch_terms: Vec<usize>,
+}
+
+fn frame_scene(scene: &Scene, schedule: &Announced, t: usize) -> FrameScene {
+    FrameScene { spheres: schedule.spheres_at(&scene.spheres, t), shown: schedule.shown(&scene.receivers, t) }
+}
+
+fn plan(scene: &Scene, schedule: &Announced, n: usize) -> Plan {
+    let mut out = Plan { frames: Vec::with_capacity(n), epochs: Vec::with_capacity(n), epoch_terms: Vec::new() };
+    let mut prev: Option<FrameScene> = None;
+    for t in 0..n {
+        let now = frame_scene(scene, schedule, t);
+        let (moved, same_prior) = match &prev {
+            None => (false, false),
+            Some(p) => (p.spheres != now.spheres, p.spheres == now.spheres && p.shown == now.shown),
+        };
+        let phase = if t == 0 {
+            Phase::Cold
+        } else if moved {
+            Phase::Moving
+        } else {
+            Phase::Warm
+        };
+        let step = out.frames.last().filter(|f: &&Frame| f.phase == phase).map_or(0, |f| f.step + 1);
+        out.frames.push(Frame { index: t, phase, column: 0, first_of_phase: step == 0, step, after_gap: false });
+        if !same_prior {
+            out.epoch_terms.push(now.shown.ids.len() * scene.emitters.len());
+        }
+        out.epochs.push(out.epoch_terms.len() - 1);
+        prev = Some(now);
+    }
+    out
 }
 
 /// Render `scene` with every method of `cfg`; `tick` is called once per (method, frame).
@@ -182,40 +247,47 @@ pub fn render(
     tick: impl Fn(),
 ) -> Result<SceneRender, RenderError> {
     cfg.check(scene)?;
-    let receivers: Vec<usize> = (0..scene.receivers.len()).collect();
-    let t0 = Instant::now();
-    let view_prior = prior_rows(prior, scene, &scene.spheres, &receivers);
-    let prior_seconds = t0.elapsed().as_secs_f64();
+    let still = Announced::still(cfg.frames);
+    let schedule = cfg.schedule.as_deref().unwrap_or(&still);
+    let plan = plan(scene, schedule, cfg.frames);
+    // Prior rows per epoch: all of them held when they fit, else only the current one.
+    let keep_all = plan.epoch_terms.iter().sum::<usize>() <= PRIOR_CACHE_TERMS;
+    let mut priors: Vec<Option<Arc<ViewPrior>>> = vec![None; plan.epoch_terms.len()];
+    let mut prior_seconds = 0.0;
     let unoccluded = Unoccluded::of(scene);
     let sampling = Sampling {
         seed: &cfg.sampling_seed,
         rays_per_receiver: cfg.budget,
         counterfactual: cfg.counterfactual.as_deref(),
     };
-    let truth = scene.visibility();
-    let emitters = scene.emitters.len();
-    let reference: Vec<Rgb> = (0..scene.receivers.len())
-        .map(|i| {
-            let mut sum = [0.0; 3];
-            for j in (0..emitters).filter(|&j| truth[i * emitters + j]) {
-                let b = unoccluded.row(i)[j];
-                (0..3).for_each(|c| sum[c] += b[c]);
-            }
-            sum
-        })
-        .collect();
-    let schedule = frames(cfg.frames);
     let mut methods = Vec::with_capacity(cfg.methods.len());
     for &m in &cfg.methods {
         let mut state = MethodState::for_scene(scene, m)?;
-        let mut summaries = Vec::with_capacity(schedule.len());
-        let mut timings = Vec::with_capacity(schedule.len());
+        let mut summaries = Vec::with_capacity(plan.frames.len());
+        let mut timings = Vec::with_capacity(plan.frames.len());
         let mut estimate = Vec::new();
-        for f in &schedule {
+        // The scene as this frame sees it (only the spheres change).
+        let mut at = scene.clone();
+        for (f, &epoch) in plan.frames.iter().zip(&plan.epochs) {
+            let FrameScene { spheres, shown } = frame_scene(scene, schedule, f.index);
+            at.spheres = spheres;
+            let view_prior = match &priors[epoch] {
+                Some(p) => p.clone(),
+                None => {
+                    let t0 = Instant::now();
+                    let p = Arc::new(prior_rows(prior, &at, &at.spheres, &shown.ids));
+                    prior_seconds += t0.elapsed().as_secs_f64();
+                    if !keep_all {
+                        priors.iter_mut().for_each(|p| *p = None);
+                    }
+                    priors[epoch] = Some(p.clone());
+                    p
+                }
+            };
             let input = FrameInput {
                 sampling: &sampling,
-                scene,
-                receivers: &receivers,
+                scene: &at,
+                receivers: &shown.ids,
                 unoccluded: &unoccluded,
                 frame: f,
                 prior: &view_prior,
@@ -235,6 +307,7 @@ pub fn render(
                 budget: cfg.budget,
                 frame: f.index,
                 phase: f.phase,
+                receivers: shown.ids.len(),
                 queries: r.queries,
                 certified_terms: r.certified_terms,
                 // The record holds per-receiver means already.
@@ -245,13 +318,32 @@ pub fn render(
                 false_accepts: r.false_accepts,
             });
             timings.push(Timing { method: m, budget: cfg.budget, frame: f.index, batch_us: out.online_seconds * 1e6 });
-            debug_assert_eq!(out.shown.len(), receivers.len());
+            debug_assert_eq!(out.shown.len(), shown.ids.len());
             estimate = out.shown.into_iter().map(|(y, _)| y).collect();
             tick();
         }
         methods.push(MethodRender { method: m, frames: summaries, timings, estimate });
     }
-    Ok(SceneRender { reference, methods, prior_seconds })
+    // The last frame's exact image, from the oracle at its geometry.
+    let last = frame_scene(scene, schedule, cfg.frames - 1);
+    let mut at = scene.clone();
+    at.spheres = last.spheres;
+    let truth = at.visibility();
+    let emitters = scene.emitters.len();
+    let reference: Vec<Rgb> = last
+        .shown
+        .ids
+        .iter()
+        .map(|&i| {
+            let mut sum = [0.0; 3];
+            for j in (0..emitters).filter(|&j| truth[i * emitters + j]) {
+                let b = unoccluded.row(i)[j];
+                (0..3).for_each(|c| sum[c] += b[c]);
+            }
+            sum
+        })
+        .collect();
+    Ok(SceneRender { reference, shown: last.shown, methods, prior_seconds })
 }
 
 #[cfg(test)]
@@ -259,14 +351,46 @@ mod tests {
     use super::*;
 
     fn cfg(methods: Vec<Method>) -> RenderConfig {
-        RenderConfig { methods, budget: 2, frames: 2, sampling_seed: "test".into(), counterfactual: None }
+        RenderConfig {
+            methods,
+            budget: 2,
+            frames: 2,
+            sampling_seed: "test".into(),
+            counterfactual: None,
+            schedule: None,
+        }
     }
 
     #[test]
-    fn frames_are_one_cold_then_warm_revisits() {
-        let f = frames(3);
-        assert_eq!(f.iter().map(|f| f.phase).collect::<Vec<_>>(), [Phase::Cold, Phase::Warm, Phase::Warm]);
-        assert!(f[0].first_of_phase && f[1].first_of_phase && !f[2].first_of_phase);
+    fn frames_are_cold_then_warm_revisits_or_moving_where_the_geometry_moves() {
+        let scene = Scene::generate(100);
+        let p = plan(&scene, &Announced::still(3), 3);
+        assert_eq!(p.frames.iter().map(|f| f.phase).collect::<Vec<_>>(), [Phase::Cold, Phase::Warm, Phase::Warm]);
+        assert!(p.frames[0].first_of_phase && p.frames[1].first_of_phase && !p.frames[2].first_of_phase);
+        assert_eq!((p.epochs, p.epoch_terms), (vec![0, 0, 0], vec![2048 * 36]), "one prior for a still scene");
+        // Sphere 0 moves until frame 2, then stays; the view changes at frame 3.
+        let mut a = Announced::still(5);
+        let c = scene.spheres[0].center + glam::DVec3::new(0.0, 0.1, 0.0);
+        a.tracks = vec![vec![datagen::announced::Keyframe {
+            frame: 2,
+            center: c,
+            radius: scene.spheres[0].radius,
+            path: datagen::announced::Path::Line,
+        }]];
+        let w = datagen::announced::Window::Cells { rows: [0, 4], cols: [0, 4] };
+        a.views = vec![
+            datagen::announced::View {
+                from: 0,
+                window: datagen::announced::Window::Cells { rows: [0, 32], cols: [0, 64] },
+                pan: [0, 0],
+            },
+            datagen::announced::View { from: 3, window: w, pan: [0, 0] },
+        ];
+        let p = plan(&scene, &a, 5);
+        use Phase::*;
+        assert_eq!(p.frames.iter().map(|f| f.phase).collect::<Vec<_>>(), [Cold, Moving, Moving, Warm, Warm]);
+        assert_eq!(p.epochs, [0, 1, 2, 3, 3]);
+        assert_eq!(p.epoch_terms[3], 16 * 36);
     }
 
     #[test]

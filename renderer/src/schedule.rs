@@ -20,6 +20,9 @@ pub enum Phase {
     Jump,
     /// E10: announced return to the pre-jump positions at the first frame, then static.
     Return,
+    /// A user scene's frame whose announced geometry differs from the previous frame's
+    /// (`aureole render` of a scene file with keyframes).
+    Moving,
 }
 
 impl Phase {
@@ -36,6 +39,7 @@ impl Phase {
             Phase::Smooth => "smooth",
             Phase::Jump => "jump",
             Phase::Return => "return",
+            Phase::Moving => "moving",
         }
     }
 }

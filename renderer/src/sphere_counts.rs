@@ -56,6 +56,7 @@ pub fn run(
         frames: 1,
         sampling_seed: "aureole/sphere-counts/sampling".into(),
         counterfactual: None,
+        schedule: None,
     };
     let mut out = Vec::new();
     for &n in counts {

@@ -175,6 +175,16 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
             datagen::scene::COLS
         );
     }
+    // A study runs its own schedule (relight, hidden change, announced motion); a file's own
+    // motion and views would be silently replaced, so it is refused.
+    if let Some(f) = &files
+        && let Some(p) = f.files.iter().zip(&f.scheduled).find_map(|(p, &s)| s.then_some(p))
+    {
+        bail!(
+            "{}: the file announces its own motion or views ([schedule] or keyframes); the physical studies run schedules of their own, so they take still scenes only (render its schedule with `aureole render --scene`)",
+            p.display()
+        );
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let scenes: SceneRange = match &files {
         Some(f) => f.range,

@@ -14,11 +14,13 @@ use renderer::render::{FrameSummary, MAX_BUDGET, MAX_FRAMES, RenderConfig, Scene
 /// start from) or a generated scene (--id), renders every receiver for --frames frames in a
 /// row (frame 0 cold, later frames revisit the unchanged scene, where memories and certificates
 /// pay off) with each chosen method at --budget physical rays per receiver, and compares each
-/// estimate with the exact reference. Prints, per method, the batch time, queries per receiver,
-/// the expected MSE (the exact conditional risk R2, or C2's path estimate above budget 2) and
-/// the largest error against the reference, for the cold and the last frame.
+/// estimate with the exact reference. A scene file with keyframes or a [schedule] renders its
+/// announced frames instead: spheres moving along their keyframes, each frame showing its
+/// viewport. Prints, per method, the batch time, queries per receiver, the expected MSE (the
+/// exact conditional risk R2, or C2's path estimate above budget 2) and the largest error
+/// against the reference, for the cold and the last frame.
 ///
-/// Writes into --out: reference.{png,exr} and <method>.{png,exr} (the last frame's estimate;
+/// Writes into --out: reference.{png,exr} and <method>.{png,exr} (the last frame's view;
 /// PNG tone-mapped for viewing, OpenEXR with the linear values; with several budgets,
 /// <method>-b<n>.{png,exr}), comparison.png (every estimate beside its error), trade.png
 /// (expected MSE against physical queries, one point per method and budget), frames.csv (every method and frame; the same bytes for the same
@@ -41,9 +43,10 @@ pub struct Args {
     /// each and draws the speed/accuracy trade of every method across them (trade.png).
     #[arg(long, default_value = "2", value_parser = parse_budgets)]
     budget: BudgetList,
-    /// Frames in a row over the unchanged scene (the first one cold).
-    #[arg(long, default_value_t = 3)]
-    frames: usize,
+    /// Frames to render, the first one cold [default: a scheduled scene's announced frames,
+    /// else 3 revisits of the unchanged scene]. With a schedule, at most its frames.
+    #[arg(long)]
+    frames: Option<usize>,
     /// Visibility prior checkpoint (default: the one embedded in the binary).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
@@ -113,6 +116,8 @@ struct Settings<'a> {
     scene_file: Option<&'a Path>,
     budgets: &'a [usize],
     frames: usize,
+    /// Whether the scene file announces motion or views.
+    scheduled: bool,
     seed: &'a str,
     receivers: usize,
     emitters: usize,
@@ -129,9 +134,8 @@ struct RenderJson<'a> {
 
 /// The linear values of a receiver-grid image as a 32-bit float OpenEXR file (x = column,
 /// y = row, as in the PNGs).
-fn exr_bytes(radiance: &[Rgb], g: &Grid) -> Result<Vec<u8>> {
+fn exr_bytes(radiance: &[Rgb], (rows, cols): (usize, usize)) -> Result<Vec<u8>> {
     use exr::prelude::*;
-    let (rows, cols) = (g.rows, g.cols);
     anyhow::ensure!(radiance.len() == rows * cols, "{} receivers for a {rows} x {cols} image", radiance.len());
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
         let v = radiance[y * cols + x];
@@ -144,10 +148,10 @@ fn exr_bytes(radiance: &[Rgb], g: &Grid) -> Result<Vec<u8>> {
 
 /// Point receivers' linear radiance, one CSV row each (`receiver,x,y,z,r,g,b`): what the
 /// images are for a grid.
-fn points_csv(radiance: &[Rgb], scene: &datagen::Scene) -> String {
+fn points_csv(radiance: &[Rgb], ids: &[usize], scene: &datagen::Scene) -> String {
     use std::fmt::Write;
     let mut out = String::from("receiver,x,y,z,r,g,b\n");
-    for (i, v) in radiance.iter().enumerate() {
+    for (&i, v) in ids.iter().zip(radiance) {
         let p = scene.receiver(i);
         writeln!(out, "{i},{},{},{},{},{},{}", p.x, p.y, p.z, v[0], v[1], v[2]).expect("String writes");
     }
@@ -160,16 +164,18 @@ const SHEET_TILE_CELLS: usize = 256;
 /// Longest side, in pixels, of a full-size PNG: `--scale` is lowered for a large grid.
 const MAX_IMAGE_SIDE: usize = 4096;
 
-/// The PNG and OpenEXR images of a grid render and its comparison sheet per budget.
+/// The PNG and OpenEXR images of a grid render (the last frame's window, `rows x cols`) and
+/// its comparison sheet per budget.
 fn write_grid_images(
     a: &Args,
     scene: &datagen::Scene,
-    g: &Grid,
+    (rows, cols): (usize, usize),
+    frames: usize,
     budgets: &[usize],
     renders: &[(usize, SceneRender)],
 ) -> Result<()> {
     let reference = &renders[0].1.reference;
-    let (rows, cols) = (g.rows, g.cols);
+    let g = (rows, cols);
     let scale = a.scale.min((MAX_IMAGE_SIDE / rows.max(cols)).max(1));
     let png = |r: &[Rgb]| from_grid(r, rows, cols, scale).to_png();
     write_atomic(&a.out.join("reference.png"), &png(reference)?, true)?;
@@ -200,7 +206,7 @@ fn write_grid_images(
         }
         crate::figures::labelled_sheet(
             &a.out.join(format!("comparison{sfx}.png")),
-            &format!("scene {}: last frame ({} of {}), budget {b}", scene.id, a.frames, a.frames),
+            &format!("scene {}: last frame ({frames} of {frames}), budget {b}", scene.id),
             &["estimate".to_string(), "|error| x 4".to_string()],
             &labels,
             &tiles,
@@ -225,19 +231,30 @@ pub fn run(a: Args) -> Result<()> {
     if !(1..=64).contains(&a.scale) {
         bail!("--scale must be in 1..=64");
     }
-    if !(1..=MAX_FRAMES).contains(&a.frames) {
-        bail!("--frames must be in 1..={MAX_FRAMES}");
-    }
     let budgets = a.budget.0.clone();
-    let scene = match (&a.scene, a.id) {
+    let datagen::scenefile::SceneFile { scene, schedule } = match (&a.scene, a.id) {
         (Some(f), _) => datagen::scenefile::load(f)?,
-        (None, Some(id)) => datagen::Scene::generate(id),
+        (None, Some(id)) => datagen::scenefile::SceneFile { scene: datagen::Scene::generate(id), schedule: None },
         (None, None) => bail!("give --scene FILE or --id N"),
     };
+    let frames = match (a.frames, &schedule) {
+        (Some(n), Some(s)) if n > s.frames => {
+            bail!("--frames {n}: the scene's schedule announces {} frames (render at most those)", s.frames)
+        }
+        (Some(n), _) => n,
+        (None, Some(s)) => s.frames,
+        (None, None) => 3,
+    };
+    if !(1..=MAX_FRAMES).contains(&frames) {
+        bail!("--frames must be in 1..={MAX_FRAMES}");
+    }
     let methods = a.method.0.clone();
-    // A grid gets images (PNG to look at, OpenEXR with the linear values) and a comparison
-    // sheet; point receivers get a CSV of their values instead.
-    let grid = scene.receivers.grid().copied();
+    // A grid (or a grid window) gets images (PNG to look at, OpenEXR with the linear values)
+    // and a comparison sheet; point receivers get a CSV of their values instead.
+    let grid = match &schedule {
+        Some(s) => s.shown(&scene.receivers, frames - 1).shape,
+        None => scene.receivers.grid().map(|g: &Grid| (g.rows, g.cols)),
+    };
     let image_exts: &[&str] = if grid.is_some() { &["png", "exr"] } else { &["csv"] };
     // Every output path, checked before anything is written: a refused run writes nothing.
     let mut outputs: Vec<PathBuf> = ["trade.png", "frames.csv", "timings.csv", "render.json"]
@@ -270,30 +287,33 @@ pub fn run(a: Args) -> Result<()> {
         .then(crate::embedded::counterfactual)
         .transpose()?
         .map(Arc::new);
-    let pb = super::progress((budgets.len() * methods.len() * a.frames) as u64, "render");
+    let pb = super::progress((budgets.len() * methods.len() * frames) as u64, "render");
+    let schedule = schedule.map(Arc::new);
     let mut renders: Vec<(usize, SceneRender)> = Vec::with_capacity(budgets.len());
     for &b in &budgets {
         let cfg = RenderConfig {
             methods: methods.clone(),
             budget: b,
-            frames: a.frames,
+            frames,
             sampling_seed: a.seed.clone(),
             counterfactual: counterfactual.clone(),
+            schedule: schedule.clone(),
         };
         renders.push((b, render(&scene, &cfg, &prior, p_const, || pb.inc(1))?));
     }
     pb.finish_and_clear();
     let reference = &renders[0].1.reference;
+    let shown = &renders[0].1.shown;
 
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     match grid {
-        Some(g) => write_grid_images(&a, &scene, &g, &budgets, &renders)?,
+        Some(g) => write_grid_images(&a, &scene, g, frames, &budgets, &renders)?,
         None => {
-            write_atomic(&a.out.join("reference.csv"), points_csv(reference, &scene).as_bytes(), true)?;
+            write_atomic(&a.out.join("reference.csv"), points_csv(reference, &shown.ids, &scene).as_bytes(), true)?;
             for (b, out) in &renders {
                 for mr in &out.methods {
                     let path = a.out.join(format!("{}{}.csv", file_stem(mr.method), budget_suffix(&budgets, *b)));
-                    write_atomic(&path, points_csv(&mr.estimate, &scene).as_bytes(), true)?;
+                    write_atomic(&path, points_csv(&mr.estimate, &shown.ids, &scene).as_bytes(), true)?;
                 }
             }
         }
@@ -310,9 +330,10 @@ pub fn run(a: Args) -> Result<()> {
             scene_id: scene.id,
             scene_file: a.scene.as_deref(),
             budgets: &budgets,
-            frames: a.frames,
+            frames,
+            scheduled: schedule.is_some(),
             seed: &a.seed,
-            receivers: reference.len(),
+            receivers: scene.receivers.len(),
             emitters: scene.emitters.len(),
             spheres: scene.spheres.len(),
             prior_seconds,
@@ -328,7 +349,6 @@ pub fn run(a: Args) -> Result<()> {
     // run-to-run noise (the tables and timings.csv have the times).
     let mut ordered = budgets.clone();
     ordered.sort_unstable();
-    let receivers = reference.len() as f64;
     let trade: Vec<(String, Vec<(f64, f64)>)> = methods
         .iter()
         .map(|&m| {
@@ -337,7 +357,7 @@ pub fn run(a: Args) -> Result<()> {
                 .map(|&b| {
                     let f: Vec<&FrameSummary> = rows.iter().filter(|r| r.method == m && r.budget == b).collect();
                     let n = f.len() as f64;
-                    let queries = f.iter().map(|r| r.queries as f64).sum::<f64>() / n / receivers;
+                    let queries = f.iter().map(|r| r.queries as f64 / r.receivers as f64).sum::<f64>() / n;
                     let mse = f.iter().map(|r| r.expected_mse).sum::<f64>() / n;
                     (queries, mse.max(MSE_FLOOR).log10())
                 })
@@ -356,7 +376,7 @@ pub fn run(a: Args) -> Result<()> {
         .collect();
     crate::figures::line_chart(
         &a.out.join("trade.png"),
-        &format!("scene {}: accuracy vs physical queries, budgets {:?}, {} frames", scene.id, ordered, a.frames),
+        &format!("scene {}: accuracy vs physical queries, budgets {:?}, {frames} frames", scene.id, ordered),
         "mean physical queries per receiver and frame",
         &format!("log10 mean expected MSE (floor {MSE_FLOOR:e})"),
         &series,
@@ -365,14 +385,19 @@ pub fn run(a: Args) -> Result<()> {
     )?;
 
     println!(
-        "scene {}: {} receivers x {} emitters, {} spheres; prior evaluated in {:.1} ms",
+        "scene {}: {} receivers x {} emitters, {} spheres{}; prior evaluated in {:.1} ms",
         scene.id,
-        reference.len(),
+        scene.receivers.len(),
         scene.emitters.len(),
         scene.spheres.len(),
+        match &schedule {
+            Some(s) if s.moves() => format!(", announced motion over {frames} frames"),
+            Some(_) => format!(", announced views over {frames} frames"),
+            None => String::new(),
+        },
         prior_seconds * 1e3
     );
-    let last = a.frames - 1;
+    let last = frames - 1;
     for (b, out) in &renders {
         println!("budget {b} rays per receiver:");
         println!(
@@ -395,8 +420,8 @@ pub fn run(a: Args) -> Result<()> {
                 file_stem(mr.method),
                 tc.batch_us / 1e3,
                 tl.batch_us / 1e3,
-                c.queries as f64 / receivers,
-                l.queries as f64 / receivers,
+                c.queries as f64 / c.receivers as f64,
+                l.queries as f64 / l.receivers as f64,
                 l.expected_mse,
                 l.max_abs_error,
                 false_accepts

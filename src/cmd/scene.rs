@@ -11,7 +11,8 @@ use datagen::{Scene, SceneRange, Split, SplitPlan};
 /// only. Pixels supersample the scene's receiver grid (floor36: 32 x 64; `--scale` pixels per
 /// cell; image rows follow x, columns follow y); white rings mark the spheres' top-down
 /// silhouettes. A scene file with point receivers has no floor to draw: use `--terms` or
-/// `aureole render` (which writes its values as CSV). With `--split` or `--ids`, a contact
+/// `aureole render` (which writes its values as CSV). A scene file that announces motion is
+/// drawn at frame 0, as written (its schedule is summarised; `aureole render` renders it). With `--split` or `--ids`, a contact
 /// sheet of every scene in the range. Also prints each scene's geometry and its mean
 /// visibility over all its terms (floor36: 73,728).
 #[derive(clap::Args)]
@@ -82,8 +83,7 @@ fn describe(s: &Scene) {
 
 pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.file {
-        let scene = datagen::scenefile::load(f)?;
-        return finish(&a, vec![scene]);
+        return finish(&a, vec![datagen::scenefile::load(f)?]);
     }
     let range: SceneRange = match (a.id, &a.split, &a.ids) {
         (Some(id), _, _) => SceneRange::new(id, id)?,
@@ -94,21 +94,22 @@ pub fn run(a: Args) -> Result<()> {
     if range.len() > 1000 {
         bail!("{} scenes is more than a contact sheet should hold (at most 1,000)", range.len());
     }
-    finish(&a, range.ids().map(Scene::generate).collect())
+    let files = range.ids().map(|id| datagen::scenefile::SceneFile { scene: Scene::generate(id), schedule: None });
+    finish(&a, files.collect())
 }
 
-fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
+fn finish(a: &Args, files: Vec<datagen::scenefile::SceneFile>) -> Result<()> {
     if let Some(p) = &a.png
         && p.exists()
         && !a.force
     {
         bail!("{} already exists (pass --force to replace it)", p.display());
     }
-    let single = scenes.len() == 1;
+    let single = files.len() == 1;
     if let Some(path) = &a.export {
-        let [scene] = scenes.as_slice() else { bail!("--export writes one scene: give --id N or --file FILE") };
-        let family = if a.file.is_some() { "file" } else { "floor36" };
-        write_atomic(path, datagen::scenefile::export(scene, family).as_bytes(), a.force)?;
+        let [file] = files.as_slice() else { bail!("--export writes one scene: give --id N or --file FILE") };
+        let (scene, family) = (&file.scene, if a.file.is_some() { "file" } else { "floor36" });
+        write_atomic(path, datagen::scenefile::export_file(file, family).as_bytes(), a.force)?;
         println!(
             "wrote {} (scene {}, {} spheres, {} emitters)",
             path.display(),
@@ -118,7 +119,8 @@ fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
         );
     }
     if let Some(path) = &a.terms {
-        let [scene] = scenes.as_slice() else { bail!("--terms writes one scene: give --id N or --file FILE") };
+        let [file] = files.as_slice() else { bail!("--terms writes one scene: give --id N or --file FILE") };
+        let scene = &file.scene;
         scene.validate()?;
         write_atomic(path, terms_csv(scene).as_bytes(), a.force)?;
         println!("wrote {} ({} terms)", path.display(), scene.terms());
@@ -127,12 +129,21 @@ fn finish(a: &Args, scenes: Vec<Scene>) -> Result<()> {
     if !(1..=64).contains(&scale) {
         bail!("--scale must be in 1..=64");
     }
-    for s in &scenes {
-        s.validate()?;
-        describe(s);
+    for f in &files {
+        f.scene.validate()?;
+        describe(&f.scene);
+        if let Some(a) = &f.schedule {
+            let moving = a.tracks.iter().filter(|t| !t.is_empty()).count();
+            println!(
+                "  announced schedule: {} frames, {moving} moving spheres, {} views (the terms and picture are frame 0's; `aureole render` renders every frame)",
+                a.frames,
+                a.views.len()
+            );
+        }
     }
+    let scenes: Vec<&Scene> = files.iter().map(|f| &f.scene).collect();
     let Some(png) = &a.png else { return Ok(()) };
-    let tiles = scenes.iter().map(|s| render(s, scale, !a.no_outline)).collect::<Result<Vec<_>, _>>()?;
+    let tiles = scenes.iter().map(|&s| render(s, scale, !a.no_outline)).collect::<Result<Vec<_>, _>>()?;
     let image = if single { tiles.into_iter().next().expect("one scene") } else { contact_sheet(&tiles, 6, 4) };
     write_atomic(png, &image.to_png()?, a.force)?;
     println!("wrote {} ({} x {} px)", png.display(), image.width, image.height);
