@@ -573,3 +573,36 @@ fn the_sphere_count_ablation_reproduces_its_shipped_records() {
         assert_eq!(row.scenes, 8);
     }
 }
+
+/// Issue 15, item 5: a frame larger than one batch tile runs its tiles in parallel, and its
+/// records, estimates and committed facts (seen through the next frame) are the same bytes
+/// on one thread and on several.
+#[test]
+fn large_frames_render_the_same_bytes_on_any_thread_count() {
+    use renderer::render::{RenderConfig, render};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+    let mut scene = datagen::Scene::generate(100);
+    // 96 x 96 = 9,216 receivers: three tiles of at most 4,096, and more than 8,192 facts a frame.
+    let grid = datagen::scene::Grid { rows: 96, cols: 96, x: (-2.0, 2.0), y: (-4.0, 4.0), z: 0.0 };
+    scene.receivers = datagen::scene::Receivers::Grid(grid);
+    scene.albedo = vec![[0.5; 3]; 96 * 96];
+    let cfg = RenderConfig {
+        methods: vec![Method::CertificateElimination, Method::GuardedActive],
+        budget: 2,
+        frames: 2,
+        sampling_seed: "test/render/threads".into(),
+        counterfactual: None,
+        schedule: None,
+    };
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let out = pool.install(|| render(&scene, &cfg, &prior, 0.64, || {}).unwrap());
+        let bits: Vec<u64> =
+            out.methods.iter().flat_map(|m| m.estimate.iter().flatten().map(|v| v.to_bits())).collect();
+        (serde_json::to_string(&out.methods.iter().map(|m| &m.frames).collect::<Vec<_>>()).unwrap(), bits)
+    };
+    let one = on(1);
+    assert!(one.0.contains("\"certified_terms\":"), "records were written");
+    assert_eq!(one, on(2), "records and estimates on 1 and 2 threads");
+}

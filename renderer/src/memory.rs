@@ -278,6 +278,19 @@ impl FactBlock {
         out.resize(emitters, None);
         out
     }
+    /// Record a new fact for emitter `j`; true if the term had none.
+    fn commit(&mut self, j: usize, f: Fact) -> bool {
+        let (slot, fresh) = match self.slot(j) {
+            Some(mut s) => {
+                s.push(f);
+                (s, false)
+            }
+            None => (FactSlot::new(f), true),
+        };
+        self.set(j, slot);
+        fresh
+    }
+
     fn set(&mut self, j: usize, slot: FactSlot) {
         self.grow(j);
         let f = slot.newest;
@@ -331,16 +344,50 @@ impl FactStore {
     pub fn commit(&mut self, k: TermKey, f: Fact) {
         let (r, j) = split(k);
         let (rule, margins) = (self.rule, self.margins);
-        let block = self.terms.block_mut(r, || FactBlock::empty(rule, margins));
-        let (slot, fresh) = match block.slot(j) {
-            Some(mut s) => {
-                s.push(f);
-                (s, false)
-            }
-            None => (FactSlot::new(f), true),
-        };
-        block.set(j, slot);
+        let fresh = self.terms.block_mut(r, || FactBlock::empty(rule, margins)).commit(j, f);
         self.terms.len += fresh as usize;
+    }
+
+    /// Record a frame's new facts: the same store as [`FactStore::commit`] of each in order.
+    /// A large frame's facts come in runs of one receiver (a frame's receivers are distinct), so
+    /// the runs are applied to their receivers' blocks in parallel; facts within a run keep
+    /// their order, which is all the store's contents depend on.
+    pub fn commit_all(&mut self, facts: Vec<(TermKey, Fact)>) {
+        /// Below this many facts the parallel bookkeeping costs more than it saves.
+        const PARALLEL_FACTS: usize = 1 << 13;
+        let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
+        for (at, (k, _)) in facts.iter().enumerate() {
+            match runs.last_mut() {
+                Some((r, range)) if *r == k.receiver => range.end = at + 1,
+                _ => runs.push((k.receiver, at..at + 1)),
+            }
+        }
+        let distinct = {
+            let mut seen = rustc_hash::FxHashSet::default();
+            runs.iter().all(|(r, _)| seen.insert(*r))
+        };
+        if facts.len() < PARALLEL_FACTS || !distinct {
+            facts.into_iter().for_each(|(k, f)| self.commit(k, f));
+            return;
+        }
+        let (rule, margins) = (self.rule, self.margins);
+        let mut blocks: Vec<Box<FactBlock>> = runs
+            .iter()
+            .map(|(r, _)| self.terms.blocks.remove(r).unwrap_or_else(|| Box::new(FactBlock::empty(rule, margins))))
+            .collect();
+        use rayon::prelude::*;
+        let fresh: usize = blocks
+            .par_iter_mut()
+            .zip(&runs)
+            .map(|(block, (_, range))| {
+                facts[range.clone()].iter().filter(|(k, f)| block.commit(k.emitter as usize, *f)).count()
+            })
+            .sum();
+        self.terms.blocks.reserve(blocks.len());
+        for ((r, _), block) in runs.into_iter().zip(blocks) {
+            self.terms.blocks.insert(r, block);
+        }
+        self.terms.len += fresh;
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
@@ -421,5 +468,43 @@ impl ScreenHistory {
     pub fn clear(&mut self) {
         self.previous.clear();
         self.current.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame's facts committed at once (receivers in parallel) make the store that committing
+    /// them one by one makes, for every rule, including a second frame over existing blocks.
+    #[test]
+    fn committing_a_frame_at_once_is_committing_it_in_order() {
+        let scene = datagen::Scene::generate(100);
+        let mut ledger = Ledger::new(&scene.spheres).unwrap();
+        let frame = |ledger: &Ledger, shift: usize| -> Vec<(TermKey, Fact)> {
+            (0..3_000)
+                .flat_map(|i| [(i * 7 + shift) % 36, (i * 11 + 3) % 36, (i + shift) % 36].map(move |j| (i, j)))
+                .map(|(i, j)| (key(i, j), ledger.record(scene.receiver(i), scene.emitters[j].position)))
+                .collect()
+        };
+        for rule in [None, Some(Rule::GlobalLedger), Some(Rule::PerSphere), Some(Rule::Snapshot)] {
+            let (mut serial, mut parallel) = (FactStore::new(rule), FactStore::new(rule));
+            for step in 0..2 {
+                if step == 1 {
+                    let mut moved = scene.spheres.clone();
+                    moved[0].center.x += 0.01;
+                    ledger.advance(&moved).unwrap();
+                }
+                let facts = frame(&ledger, step);
+                assert!(facts.len() >= 1 << 13, "large enough for the parallel path");
+                facts.iter().for_each(|&(k, f)| serial.commit(k, f));
+                parallel.commit_all(facts);
+                assert_eq!(serial.len(), parallel.len(), "{rule:?}");
+                for i in 0..3_000 {
+                    let (a, b) = (serial.receiver(i).unwrap(), parallel.receiver(i).unwrap());
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{rule:?}, receiver {i}");
+                }
+            }
+        }
     }
 }

@@ -6,6 +6,7 @@
 //! draw, correct, commit) runs for all its receivers and is timed; only then does the audit
 //! read the exact reference and the independent quadratic oracle.
 
+use std::ops::Range;
 use std::time::Instant;
 
 use datagen::Scene;
@@ -473,6 +474,41 @@ fn run_one(
     (records, timings, prior_seconds, previews)
 }
 
+/// Receivers per tile of a frame's online batch. A frame of more than one tile runs its tiles
+/// in parallel; a study's 320-receiver viewport is one tile, run inline on the caller's thread
+/// (the studies are parallel over scenes already).
+const BATCH_TILE: usize = 4096;
+
+/// A frame's online pass over receiver slots `0..slots`: `tile` fills its two outputs for a
+/// range of slots, reading only state frozen for the frame. Tiles run in parallel (when there
+/// is more than one) and their outputs are joined in slot order, so the frame's estimates and
+/// the facts or observations it commits are the same, in the same order, for any thread count.
+fn over_tiles<A: Send, B: Send>(
+    slots: usize,
+    rays: usize,
+    tile: impl Fn(Range<usize>, &mut Vec<A>, &mut Vec<B>) + Sync,
+) -> (Vec<A>, Vec<B>) {
+    let (mut a, mut b) = (Vec::with_capacity(slots), Vec::with_capacity(slots * rays));
+    if slots <= BATCH_TILE {
+        tile(0..slots, &mut a, &mut b);
+        return (a, b);
+    }
+    let parts: Vec<(Vec<A>, Vec<B>)> = (0..slots.div_ceil(BATCH_TILE))
+        .into_par_iter()
+        .map(|t| {
+            let range = t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots);
+            let (mut a, mut b) = (Vec::with_capacity(range.len()), Vec::with_capacity(range.len() * rays));
+            tile(range, &mut a, &mut b);
+            (a, b)
+        })
+        .collect();
+    for (pa, pb) in parts {
+        a.extend(pa);
+        b.extend(pb);
+    }
+    (a, b)
+}
+
 /// Common random numbers: the same uniforms for every method, per receiver slot and draw.
 fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
     let mut crn = SceneRng::new(
@@ -542,28 +578,31 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let receivers = input.receivers;
     let t0 = Instant::now();
     let us_all = uniforms(input, receivers.len());
-    let mut observations = Vec::with_capacity(receivers.len() * n);
-    let mut online = Vec::with_capacity(receivers.len());
-    let mut queries = 0;
-    for (slot, &i) in receivers.iter().enumerate() {
-        let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
-        let s = OnlineState {
-            memory: &state.memory,
-            screen: &state.screen,
-            prior: &input.prior[slot],
-            p_const: input.p_const,
-        };
-        let vhat = control(m, i, &s);
-        let w = proposal(m, i, &b, &s);
-        let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
-        let us = if m.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
-        let mut oracle = Oracle { scene, receiver: i, queries: 0 };
-        let batch = frozen.sample(us, &mut oracle);
-        let y = frozen.correct(&batch);
-        queries += oracle.queries;
-        observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
-        online.push((frozen, y));
-    }
+    let state_now: &MethodState = state;
+    let tile = |slots: Range<usize>, online: &mut Vec<(Frozen, Rgb, u64)>, observations: &mut Vec<(TermKey, bool)>| {
+        let state = state_now;
+        for slot in slots {
+            let i = receivers[slot];
+            let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
+            let s = OnlineState {
+                memory: &state.memory,
+                screen: &state.screen,
+                prior: &input.prior[slot],
+                p_const: input.p_const,
+            };
+            let vhat = control(m, i, &s);
+            let w = proposal(m, i, &b, &s);
+            let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
+            let us = if m.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
+            let mut oracle = Oracle { scene, receiver: i, queries: 0 };
+            let batch = frozen.sample(us, &mut oracle);
+            let y = frozen.correct(&batch);
+            observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
+            online.push((frozen, y, oracle.queries));
+        }
+    };
+    let (online, observations) = over_tiles(receivers.len(), n, tile);
+    let queries = online.iter().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     if m.guarded() && observations.iter().any(|&(k, v)| state.memory.contradicts(k, v)) {
         state.memory.revoke();
@@ -584,7 +623,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         let audited: Vec<(f64, Rgb)> = receivers
             .par_iter()
             .zip(&online)
-            .map(|(&i, (frozen, _))| {
+            .map(|(&i, (frozen, _, _))| {
                 let exact: Vec<Rgb> = (0..scene.emitters.len())
                     .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
                     .collect();
@@ -596,7 +635,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
                 (r, audit::exact_sum(&exact))
             })
             .collect();
-        for ((r, reference), (_, y)) in audited.into_iter().zip(&online) {
+        for ((r, reference), (_, y, _)) in audited.into_iter().zip(&online) {
             t.expected += r;
             t.observed += audit::squared_error(*y, reference);
             t.shown.push((*y, reference));
@@ -628,36 +667,40 @@ fn certified_frame(
     let us_all = uniforms(input, receivers.len());
     let emitters = scene.emitters.len();
     let const_shape = vec![residual_scale(input.p_const); emitters];
-    let mut online: Vec<(Certified, Eliminated)> = Vec::with_capacity(receivers.len());
-    let mut pending: Vec<(TermKey, Fact)> = Vec::with_capacity(receivers.len() * n);
-    for (slot, &i) in receivers.iter().enumerate() {
-        let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
-        let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
-            (None, _) => vec![None; emitters],
-            (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
-            (Some(block), Support::Reset | Support::Unsafe) => (0..emitters).map(|j| block.newest_visible(j)).collect(),
-        };
-        let (mut vhat, shape): (Vec<f64>, &[f64]) = if m.constant_prior() {
-            (vec![input.p_const; emitters], &const_shape)
-        } else {
-            (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
-        };
-        // Certified terms leave the sampling problem: their weight is never read.
-        let mut weights: Vec<f64> =
-            (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
-        if m.counterfactual_control() {
-            counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
+    let state_now: &MethodState = state;
+    let tile = |slots: Range<usize>, online: &mut Vec<(Certified, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
+        let state = state_now;
+        for slot in slots {
+            let i = receivers[slot];
+            let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
+            let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
+                (None, _) => vec![None; emitters],
+                (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
+                (Some(block), Support::Reset | Support::Unsafe) => {
+                    (0..emitters).map(|j| block.newest_visible(j)).collect()
+                }
+            };
+            let (mut vhat, shape): (Vec<f64>, &[f64]) = if m.constant_prior() {
+                (vec![input.p_const; emitters], &const_shape)
+            } else {
+                (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
+            };
+            // Certified terms leave the sampling problem: their weight is never read.
+            let mut weights: Vec<f64> =
+                (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
+            if m.counterfactual_control() {
+                counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
+            }
+            let c = Certified { b, known, vhat, weights };
+            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
+            let us = &us_all[slot * n..(slot + 1) * n];
+            let out = if m.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
+            online.push((c, out));
         }
-        let c = Certified { b, known, vhat, weights };
-        let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut pending };
-        let us = &us_all[slot * n..(slot + 1) * n];
-        let out = if m.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
-        online.push((c, out));
-    }
+    };
+    let (online, pending) = over_tiles(receivers.len(), n, tile);
     let queries = pending.len() as u64;
-    for (k, f) in pending {
-        state.facts.commit(k, f);
-    }
+    state.facts.commit_all(pending);
     let online_seconds = t0.elapsed().as_secs_f64();
 
     let mut t = Tally { queries, ..Tally::default() };
