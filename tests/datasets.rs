@@ -153,6 +153,29 @@ fn the_prior_sees_the_nearest_spheres_of_any_scene() {
     picked.sort_by(f64::total_cmp);
     assert_eq!(picked, all[..3].to_vec());
     assert_eq!(got.to_vec(), datagen::scene::canonical_order(&got));
+    // From HIERARCHY_SPHERES on, a view finds them through the hierarchy: the scan's choice
+    // exactly, ties (copies of one sphere) included, over many segments.
+    for n in [datagen::oracle::HIERARCHY_SPHERES, 500, 3_000] {
+        let r = 0.6 / (n as f64).cbrt();
+        let mut many: Vec<Sphere> = (0..n)
+            .map(|_| Sphere {
+                center: glam::DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.5, 3.0)),
+                radius: r * rng.range(0.3, 1.0),
+            })
+            .collect();
+        many[n - 1] = many[3];
+        many[n - 2] = many[3];
+        let view = datagen::scene::PriorView::new(&many);
+        for k in 0..500 {
+            let p = glam::DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), 0.0);
+            let l = if k % 5 == 0 {
+                many[3].center * 2.0 - p // through the tied copies
+            } else {
+                glam::DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(2.0, 4.0))
+            };
+            assert_eq!(view.spheres_for(p, l), nearest_prior_spheres(p, l, &many), "{n} spheres, segment {k}");
+        }
+    }
 }
 
 fn expect_err(bytes: &[u8], want: &str) {

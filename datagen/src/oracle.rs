@@ -17,6 +17,12 @@ pub mod bvh;
 pub use batch::SegmentBatch;
 pub use bvh::SphereBvh;
 
+/// From this many spheres the per-segment paths that look for a segment's nearest spheres (the
+/// prior's features, a certificate's margins, the renderer's physical queries) go through a
+/// [`SphereBvh`] instead of a scan; the one-query crossover measured in docs/BENCHMARKS.md
+/// ("Many spheres") is about 30.
+pub const HIERARCHY_SPHERES: usize = 64;
+
 /// The segment parameter is clamped to `[SEGMENT_TRIM, 1 - SEGMENT_TRIM]` (PROTOCOL §1), so an
 /// endpoint lying on a surface (a receiver on the floor, a sphere resting on it) does not count
 /// as its own occluder by accident of rounding.

@@ -320,44 +320,82 @@ pub fn nearest_prior_spheres(p: DVec3, l: DVec3, spheres: &[Sphere]) -> Option<[
     // The SPHERES smallest (clearance, index), kept sorted; no allocation.
     let mut best: [(f64, usize); SPHERES] = [(f64::INFINITY, usize::MAX); SPHERES];
     for (k, s) in spheres.iter().enumerate() {
-        let d = seg.distance(s.center) - s.radius;
-        let mut slot = SPHERES;
-        while slot > 0 && d.total_cmp(&best[slot - 1].0).is_lt() {
-            slot -= 1;
-        }
-        if slot < SPHERES {
-            best.copy_within(slot..SPHERES - 1, slot + 1);
-            best[slot] = (d, k);
-        }
+        insert_nearest(&mut best, seg.distance(s.center) - s.radius, k);
     }
     let found = spheres.len().min(SPHERES);
     if found == 0 {
         return None;
     }
-    let mut chosen: [Sphere; SPHERES] = std::array::from_fn(|k| spheres[best[if k < found { k } else { 0 }].1]);
-    let key = |s: &Sphere| [s.center.x, s.center.y, s.center.z, s.radius];
-    chosen.sort_by(|a, b| crate::symmetry::canonical_cmp(&key(a), &key(b)));
-    Some(chosen)
+    Some(canonical_nearest(spheres, &best, found))
 }
 
 /// [`nearest_prior_spheres`] for many segments of one geometry: the canonical spheres of a
-/// 3-sphere geometry are sorted once, not per segment.
-#[derive(Clone, Copy, Debug)]
+/// 3-sphere geometry are sorted once, not per segment, and a geometry of at least
+/// [`crate::oracle::HIERARCHY_SPHERES`] spheres is indexed once, so each segment visits only
+/// the spheres that can be among its nearest (the same spheres as the scan, ties by index).
+#[derive(Clone, Debug)]
 pub struct PriorView<'a> {
     spheres: &'a [Sphere],
     fixed: Option<[Sphere; SPHERES]>,
+    hierarchy: Option<crate::oracle::SphereBvh>,
 }
 
 impl<'a> PriorView<'a> {
     pub fn new(spheres: &'a [Sphere]) -> Self {
         let fixed = (spheres.len() == SPHERES).then(|| prior_spheres(spheres).ok()).flatten();
-        PriorView { spheres, fixed }
+        let hierarchy = (spheres.len() >= crate::oracle::HIERARCHY_SPHERES)
+            .then(|| crate::oracle::SphereBvh::build(spheres).ok())
+            .flatten();
+        PriorView { spheres, fixed, hierarchy }
     }
     /// The spheres the prior sees for `p → l` (None: the geometry has no sphere).
     #[inline]
     pub fn spheres_for(&self, p: DVec3, l: DVec3) -> Option<[Sphere; SPHERES]> {
-        self.fixed.or_else(|| nearest_prior_spheres(p, l, self.spheres))
+        if self.fixed.is_some() {
+            return self.fixed;
+        }
+        let x = crate::oracle::max_abs(p).max(crate::oracle::max_abs(l));
+        match &self.hierarchy {
+            Some(h) if x <= crate::oracle::MAX_MAGNITUDE => {
+                let seg = crate::oracle::Segment::new(p, l);
+                let mut best: [(f64, usize); SPHERES] = [(f64::INFINITY, usize::MAX); SPHERES];
+                let mut nan = false;
+                h.for_each_within(&seg, x, f64::INFINITY, |k, d| {
+                    nan |= d.is_nan();
+                    insert_nearest(&mut best, d, k);
+                    best[SPHERES - 1].0
+                });
+                if nan {
+                    return nearest_prior_spheres(p, l, self.spheres);
+                }
+                Some(canonical_nearest(self.spheres, &best, SPHERES))
+            }
+            _ => nearest_prior_spheres(p, l, self.spheres),
+        }
     }
+}
+
+/// Insert `(d, k)` into the sorted `best` (total order, ties by index: callers insert in index
+/// order, or the index breaks the tie).
+#[inline]
+fn insert_nearest(best: &mut [(f64, usize); SPHERES], d: f64, k: usize) {
+    let before = |a: (f64, usize), b: (f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).is_lt();
+    let mut slot = SPHERES;
+    while slot > 0 && before((d, k), best[slot - 1]) {
+        slot -= 1;
+    }
+    if slot < SPHERES {
+        best.copy_within(slot..SPHERES - 1, slot + 1);
+        best[slot] = (d, k);
+    }
+}
+
+/// The chosen nearest spheres (`found` of them, the nearest repeated to fill), canonical order.
+fn canonical_nearest(spheres: &[Sphere], best: &[(f64, usize); SPHERES], found: usize) -> [Sphere; SPHERES] {
+    let mut chosen: [Sphere; SPHERES] = std::array::from_fn(|k| spheres[best[if k < found { k } else { 0 }].1]);
+    let key = |s: &Sphere| [s.center.x, s.center.y, s.center.z, s.radius];
+    chosen.sort_by(|a, b| crate::symmetry::canonical_cmp(&key(a), &key(b)));
+    chosen
 }
 
 /// The prior's feature vector from raw geometry; `canonical` must already be sorted

@@ -120,7 +120,14 @@ pub struct Ledger {
     path_now: Vec<f64>,
     /// A policy margin that can only enlarge each sphere's error bound (PROTOCOL §4).
     guard: f64,
+    /// The current geometry's bounding-sphere hierarchy, for scenes of at least
+    /// [`HIERARCHY_SPHERES`] spheres: a fact's nearest margins found without a scan of every
+    /// sphere, the same fact bit for bit.
+    hierarchy: Option<std::sync::Arc<datagen::oracle::SphereBvh>>,
 }
+
+/// From this many spheres a ledger records facts through the bounding-sphere hierarchy.
+pub use datagen::oracle::HIERARCHY_SPHERES;
 
 /// PROTOCOL §4's policy margin for floor36 studies: `1e-9` of the scene scale 8. It only
 /// enlarges the rigorous bound (about `1.7e-13` there), as [`Ledger::with_guard`] allows.
@@ -305,6 +312,7 @@ impl Ledger {
             global_now: 0.0,
             path_now: vec![0.0; n],
             guard: 0.0,
+            hierarchy: None,
         };
         ledger.refresh();
         Ok(ledger)
@@ -323,6 +331,10 @@ impl Ledger {
         self.global_now = self.global[now];
         self.path_now = self.path(now).to_vec();
         self.center_extent = self.current().iter().map(|s| max_abs(s.center)).collect();
+        // Checked geometry always indexes; were it refused, the scan would serve instead.
+        self.hierarchy = (self.spheres >= HIERARCHY_SPHERES)
+            .then(|| datagen::oracle::SphereBvh::build(self.current()).ok().map(std::sync::Arc::new))
+            .flatten();
     }
 
     /// Advance to the next frame's announced geometry (same sphere identities). Returns
@@ -396,6 +408,65 @@ impl Ledger {
 
     /// Trace the segment at the current geometry and record the fact.
     pub fn record(&self, p: DVec3, l: DVec3) -> Fact {
+        let endpoints = max_abs(p).max(max_abs(l));
+        match &self.hierarchy {
+            Some(h) if endpoints <= MAX_MAGNITUDE => {
+                self.record_near(p, l, endpoints, h).unwrap_or_else(|| self.record_scan(p, l))
+            }
+            _ => self.record_scan(p, l),
+        }
+    }
+
+    /// [`Ledger::record`] through the hierarchy: only the spheres whose margin could be among
+    /// the `TRACKED + 1` smallest (the tracked slots and the rest margin) or whose distance
+    /// could be the minimum are visited. Every margin is at least `d - bound` with `bound` at
+    /// most `b_max` (the error bound at the largest extent and radius, or the guard), so a
+    /// sphere skipped while `d` exceeds the fifth-smallest margin plus `2 b_max` cannot be
+    /// among them; ties are broken by index as the scan's stable insertion does. `None` (the
+    /// scan then serves) when a visited value is NaN.
+    fn record_near(&self, p: DVec3, l: DVec3, endpoints: f64, h: &datagen::oracle::SphereBvh) -> Option<Fact> {
+        let seg = Segment::new(p, l);
+        let (extent, r_max) = h.extent();
+        let b_max = clearance_error_bound(endpoints.max(extent), r_max).max(self.guard);
+        let mut min = f64::INFINITY;
+        // The TRACKED + 1 smallest (margin, index), sorted by (total order, index).
+        let mut best = [(f64::INFINITY, u32::MAX); TRACKED + 1];
+        let mut kept = 0usize;
+        let mut nan = false;
+        let current = self.current();
+        h.for_each_within(&seg, endpoints, f64::INFINITY, |id, d| {
+            nan |= d.is_nan();
+            min = min.min(d);
+            let bound =
+                clearance_error_bound(endpoints.max(self.center_extent[id]), current[id].radius).max(self.guard);
+            let m = certified_margin(d, bound);
+            nan |= m.is_nan();
+            let entry = (m, id as u32);
+            let before = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).is_lt();
+            if kept < best.len() || before(&entry, &best[kept - 1]) {
+                let mut slot = kept.min(best.len() - 1);
+                kept = (kept + 1).min(best.len());
+                while slot > 0 && before(&entry, &best[slot - 1]) {
+                    best[slot] = best[slot - 1];
+                    slot -= 1;
+                }
+                best[slot] = entry;
+            }
+            let fifth = if kept == best.len() { best[TRACKED].0 } else { f64::INFINITY };
+            min.max(fifth + 2.0 * b_max)
+        });
+        if nan || kept < best.len() {
+            return None;
+        }
+        let smallest = best[0].0;
+        let deepest = if smallest < 0.0 { -smallest } else { 0.0 };
+        let spheres = std::array::from_fn(|s| best[s].1);
+        let margins = std::array::from_fn(|s| best[s].0);
+        Some(self.fact(&seg, min, smallest, deepest, false, spheres, margins, best[TRACKED].0))
+    }
+
+    /// [`Ledger::record`] by a scan of every sphere.
+    fn record_scan(&self, p: DVec3, l: DVec3) -> Fact {
         let seg = Segment::new(p, l);
         let endpoints = max_abs(p).max(max_abs(l));
         // Endpoints outside the proven domain (or NaN) leave every margin NaN: never certified.
@@ -441,6 +512,23 @@ impl Ledger {
             }
             (margins[slot], spheres[slot]) = (m, id);
         }
+        self.fact(&seg, min, smallest, deepest, nan, spheres, margins, rest)
+    }
+
+    /// The fact of a traced segment from its sphere minimum and margins (both record paths).
+    #[allow(clippy::too_many_arguments)]
+    fn fact(
+        &self,
+        seg: &Segment,
+        min: f64,
+        smallest: f64,
+        deepest: f64,
+        nan: bool,
+        spheres: [u32; TRACKED],
+        margins: [f64; TRACKED],
+        rest: f64,
+    ) -> Fact {
+        let n = self.spheres;
         let clearance = seg.clearance_from_min(min, self.current());
         let visible = datagen::oracle::visible_from_clearance(clearance);
         let broken = clearance.is_nan() || nan;
@@ -566,4 +654,65 @@ fn eta_in_domain(eta: f64) -> bool {
 /// (plus radius-change rate) bound `v`; returned rounded down.
 pub fn lifetime(margin: f64, speed_bound: f64) -> f64 {
     if speed_bound <= 0.0 { f64::INFINITY } else { (margin.abs().next_down() / speed_bound.next_up()).next_down() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use datagen::rng::{SceneRng, Stream};
+
+    /// A fact's bits, NaN included (`Fact` compares NaN unequal to itself).
+    fn bits(f: &Fact) -> String {
+        format!("{f:?}")
+    }
+
+    /// Facts recorded through the hierarchy are the scan's, bit for bit: clear, blocked and
+    /// grazing segments (tangent to a sphere within a few ulps), sphere counts from the
+    /// hierarchy's threshold to 2,000, after motion, with and without a guard, and tied
+    /// margins (copies of one sphere).
+    #[test]
+    fn facts_through_the_hierarchy_are_the_scans_bit_for_bit() {
+        let mut rng = SceneRng::new("tests/certificate/hierarchy", Stream::Motion);
+        for (n, guard) in [(HIERARCHY_SPHERES, 0.0), (150, FLOOR36_GUARD), (600, 0.0), (2_000, 1e-6)] {
+            let r = 0.6 / (n as f64).cbrt();
+            let mut spheres: Vec<Sphere> = (0..n)
+                .map(|_| Sphere {
+                    center: DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.2, 3.0)),
+                    radius: r * rng.range(0.3, 1.0),
+                })
+                .collect();
+            // Ties: three copies of one sphere.
+            spheres[n - 1] = spheres[0];
+            spheres[n - 2] = spheres[0];
+            let mut ledger = Ledger::new(&spheres).unwrap().with_guard(guard);
+            assert!(ledger.hierarchy.is_some());
+            for step in 0..2 {
+                if step == 1 {
+                    spheres.iter_mut().for_each(|s| s.center.x += rng.range(-0.01, 0.01));
+                    assert!(ledger.advance(&spheres).unwrap());
+                }
+                let mut checked = [0usize; 3];
+                for k in 0..400 {
+                    let p = DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), 0.0);
+                    let mut l = DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(2.0, 4.0));
+                    if k % 4 == 0 {
+                        // Grazing: aim past a sphere's rim, at exactly its radius from the centre
+                        // along the perpendicular (up to rounding).
+                        let s = spheres[rng.below(n as u64) as usize];
+                        let to = s.center - p;
+                        let side = to.cross(DVec3::Z).normalize() * s.radius;
+                        l = p + (to + side) * 1.5;
+                    }
+                    let (near, scan) = (ledger.record(p, l), ledger.record_scan(p, l));
+                    assert_eq!(bits(&near), bits(&scan), "{n} spheres, step {step}, segment {k}");
+                    checked[(scan.clearance > 0.0) as usize] += 1;
+                    checked[2] += (scan.clearance.abs() < 1e-3) as usize;
+                }
+                assert!(
+                    checked.iter().all(|&c| c > 0),
+                    "{n} spheres: clear, blocked and grazing all seen: {checked:?}"
+                );
+            }
+        }
+    }
 }

@@ -66,6 +66,56 @@ impl<B> Receivers<B> {
         self.blocks.clear();
         self.len = 0;
     }
+
+    /// Apply a frame's `items` to their receivers' blocks: the same blocks as `apply` to each
+    /// item in order (`apply` returns whether the item added a term). A large frame's items come
+    /// in runs of one receiver (a frame's receivers are distinct), so the runs are applied in
+    /// parallel; items within a run keep their order, which is all a block depends on.
+    fn apply_frame<T: Sync>(
+        &mut self,
+        items: &[(TermKey, T)],
+        empty: impl Fn() -> B + Sync,
+        apply: impl Fn(&mut B, usize, &T) -> bool + Sync,
+    ) where
+        B: Send,
+    {
+        /// Below this many items the parallel bookkeeping costs more than it saves.
+        const PARALLEL_ITEMS: usize = 1 << 13;
+        let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
+        for (at, (k, _)) in items.iter().enumerate() {
+            match runs.last_mut() {
+                Some((r, range)) if *r == k.receiver => range.end = at + 1,
+                _ => runs.push((k.receiver, at..at + 1)),
+            }
+        }
+        let distinct = || {
+            let mut seen = rustc_hash::FxHashSet::default();
+            runs.iter().all(|(r, _)| seen.insert(*r))
+        };
+        if items.len() < PARALLEL_ITEMS || !distinct() {
+            for (k, v) in items {
+                let (r, j) = split(*k);
+                let added = apply(self.block_mut(r, &empty), j, v);
+                self.len += added as usize;
+            }
+            return;
+        }
+        let mut blocks: Vec<Box<B>> =
+            runs.iter().map(|(r, _)| self.blocks.remove(r).unwrap_or_else(|| Box::new(empty()))).collect();
+        use rayon::prelude::*;
+        let added: usize = blocks
+            .par_iter_mut()
+            .zip(&runs)
+            .map(|(block, (_, range))| {
+                items[range.clone()].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count()
+            })
+            .sum();
+        self.blocks.reserve(blocks.len());
+        for ((r, _), block) in runs.into_iter().zip(blocks) {
+            self.blocks.insert(r, block);
+        }
+        self.len += added;
+    }
 }
 
 /// Slots of the receivers touched so far: one block per receiver, allocated on first use and
@@ -92,21 +142,7 @@ impl<T: Copy> Blocks<T> {
     /// Insert `fresh` or update the slot in place.
     pub fn upsert(&mut self, k: TermKey, fresh: T, update: impl FnOnce(&mut T)) {
         let (r, j) = split(k);
-        let block = self.0.block_mut(r, Vec::new);
-        if block.len() <= j {
-            block.resize(j + 1, None);
-        }
-        let slot = &mut block[j];
-        let added = match slot {
-            Some(v) => {
-                update(v);
-                false
-            }
-            None => {
-                *slot = Some(fresh);
-                true
-            }
-        };
+        let added = upsert_slot(self.0.block_mut(r, Vec::new), j, fresh, update);
         self.0.len += added as usize;
     }
     /// Terms stored.
@@ -118,6 +154,23 @@ impl<T: Copy> Blocks<T> {
     }
     pub fn clear(&mut self) {
         self.0.clear();
+    }
+}
+
+/// Insert `fresh` at slot `j` of a block or update it in place; true if the slot was empty.
+fn upsert_slot<T: Copy>(block: &mut Vec<Option<T>>, j: usize, fresh: T, update: impl FnOnce(&mut T)) -> bool {
+    if block.len() <= j {
+        block.resize(j + 1, None);
+    }
+    match &mut block[j] {
+        Some(v) => {
+            update(v);
+            false
+        }
+        slot @ None => {
+            *slot = Some(fresh);
+            true
+        }
     }
 }
 
@@ -348,46 +401,11 @@ impl FactStore {
         self.terms.len += fresh as usize;
     }
 
-    /// Record a frame's new facts: the same store as [`FactStore::commit`] of each in order.
-    /// A large frame's facts come in runs of one receiver (a frame's receivers are distinct), so
-    /// the runs are applied to their receivers' blocks in parallel; facts within a run keep
-    /// their order, which is all the store's contents depend on.
+    /// Record a frame's new facts: the same store as [`FactStore::commit`] of each in order
+    /// (receivers' blocks in parallel for a large frame).
     pub fn commit_all(&mut self, facts: Vec<(TermKey, Fact)>) {
-        /// Below this many facts the parallel bookkeeping costs more than it saves.
-        const PARALLEL_FACTS: usize = 1 << 13;
-        let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
-        for (at, (k, _)) in facts.iter().enumerate() {
-            match runs.last_mut() {
-                Some((r, range)) if *r == k.receiver => range.end = at + 1,
-                _ => runs.push((k.receiver, at..at + 1)),
-            }
-        }
-        let distinct = {
-            let mut seen = rustc_hash::FxHashSet::default();
-            runs.iter().all(|(r, _)| seen.insert(*r))
-        };
-        if facts.len() < PARALLEL_FACTS || !distinct {
-            facts.into_iter().for_each(|(k, f)| self.commit(k, f));
-            return;
-        }
         let (rule, margins) = (self.rule, self.margins);
-        let mut blocks: Vec<Box<FactBlock>> = runs
-            .iter()
-            .map(|(r, _)| self.terms.blocks.remove(r).unwrap_or_else(|| Box::new(FactBlock::empty(rule, margins))))
-            .collect();
-        use rayon::prelude::*;
-        let fresh: usize = blocks
-            .par_iter_mut()
-            .zip(&runs)
-            .map(|(block, (_, range))| {
-                facts[range.clone()].iter().filter(|(k, f)| block.commit(k.emitter as usize, *f)).count()
-            })
-            .sum();
-        self.terms.blocks.reserve(blocks.len());
-        for ((r, _), block) in runs.into_iter().zip(blocks) {
-            self.terms.blocks.insert(r, block);
-        }
-        self.terms.len += fresh;
+        self.terms.apply_frame(&facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f));
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
@@ -426,6 +444,15 @@ impl WorldMemory {
     pub fn commit(&mut self, k: TermKey, visible: bool) {
         let r = Record { visible, epoch: self.epoch };
         self.records.upsert(k, r, |old| *old = r);
+    }
+    /// Accept a frame's observations: the same memory as [`WorldMemory::commit`] of each in
+    /// order (receivers' blocks in parallel for a large frame).
+    pub fn commit_all(&mut self, observations: &[(TermKey, bool)]) {
+        let epoch = self.epoch;
+        self.records.0.apply_frame(observations, Vec::new, |block, j, &visible| {
+            let r = Record { visible, epoch };
+            upsert_slot(block, j, r, |old| *old = r)
+        });
     }
     /// The guard: distrust every record (values stay as controls).
     pub fn revoke(&mut self) {
@@ -474,6 +501,34 @@ impl ScreenHistory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A frame's observations accepted at once (receivers in parallel) make the world memory
+    /// that accepting them one by one makes, over two epochs.
+    #[test]
+    fn accepting_a_frame_at_once_is_accepting_it_in_order() {
+        let frame = |shift: usize| -> Vec<(TermKey, bool)> {
+            (0..5_000)
+                .flat_map(|i| {
+                    [(i * 5 + shift) % 36, (i * 13 + 1) % 36].map(move |j| (key(i, j), (i + j + shift) % 3 == 0))
+                })
+                .collect()
+        };
+        let (mut serial, mut parallel) = (WorldMemory::default(), WorldMemory::default());
+        for step in 0..2 {
+            if step == 1 {
+                serial.revoke();
+                parallel.revoke();
+            }
+            let obs = frame(step);
+            assert!(obs.len() >= 1 << 13);
+            obs.iter().for_each(|&(k, v)| serial.commit(k, v));
+            parallel.commit_all(&obs);
+            assert_eq!(serial.len(), parallel.len());
+            for i in 0..5_000 {
+                assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
+            }
+        }
+    }
 
     /// A frame's facts committed at once (receivers in parallel) make the store that committing
     /// them one by one makes, for every rule, including a second frame over existing blocks.

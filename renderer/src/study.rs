@@ -49,7 +49,7 @@ impl Schedule {
 
 /// Physical queries against the scene's *current* geometry, counted.
 struct Oracle<'a> {
-    scene: &'a Scene,
+    scene: &'a Visibility<'a>,
     receiver: usize,
     queries: u64,
 }
@@ -58,6 +58,33 @@ impl PhysicalQueries for Oracle<'_> {
     fn query(&mut self, j: usize) -> bool {
         self.queries += 1;
         self.scene.visible(self.receiver, j)
+    }
+}
+
+/// The engine's exact visibility of a frame's terms: [`Scene::visible`], through the frame's
+/// bounding-sphere hierarchy when the scene has at least
+/// [`datagen::oracle::HIERARCHY_SPHERES`] spheres (bit for bit the same answers, without a
+/// scan of every sphere per segment).
+struct Visibility<'a> {
+    scene: &'a Scene,
+    hierarchy: Option<datagen::oracle::SphereBvh>,
+}
+
+impl<'a> Visibility<'a> {
+    fn of(scene: &'a Scene) -> Self {
+        let hierarchy = (scene.spheres.len() >= datagen::oracle::HIERARCHY_SPHERES)
+            .then(|| datagen::oracle::SphereBvh::build(&scene.spheres).ok())
+            .flatten();
+        Visibility { scene, hierarchy }
+    }
+    #[inline]
+    fn visible(&self, i: usize, j: usize) -> bool {
+        match &self.hierarchy {
+            Some(h) => datagen::oracle::visible_from_clearance(
+                h.clearance(self.scene.receiver(i), self.scene.emitters[j].position),
+            ),
+            None => self.scene.visible(i, j),
+        }
     }
 }
 
@@ -577,6 +604,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
     let receivers = input.receivers;
     let t0 = Instant::now();
+    let engine = Visibility::of(scene);
     let us_all = uniforms(input, receivers.len());
     let state_now: &MethodState = state;
     let tile = |slots: Range<usize>, online: &mut Vec<(Frozen, Rgb, u64)>, observations: &mut Vec<(TermKey, bool)>| {
@@ -594,7 +622,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
             let w = proposal(m, i, &b, &s);
             let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
             let us = if m.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
-            let mut oracle = Oracle { scene, receiver: i, queries: 0 };
+            let mut oracle = Oracle { scene: &engine, receiver: i, queries: 0 };
             let batch = frozen.sample(us, &mut oracle);
             let y = frozen.correct(&batch);
             observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
@@ -604,13 +632,23 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let (online, observations) = over_tiles(receivers.len(), n, tile);
     let queries = online.iter().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
-    if m.guarded() && observations.iter().any(|&(k, v)| state.memory.contradicts(k, v)) {
+    // (A large frame's check and world-memory commit run over receivers in parallel: the same
+    // answer and the same memory as in order.)
+    let contradicts = |&(k, v): &(TermKey, bool)| state.memory.contradicts(k, v);
+    let contradicted = || {
+        if observations.len() > BATCH_TILE {
+            observations.par_iter().any(contradicts)
+        } else {
+            observations.iter().any(contradicts)
+        }
+    };
+    if m.guarded() && contradicted() {
         state.memory.revoke();
     }
+    if m.uses_world_memory() {
+        state.memory.commit_all(&observations);
+    }
     for &(k, v) in &observations {
-        if m.uses_world_memory() {
-            state.memory.commit(k, v);
-        }
         state.screen.record(k, v);
     }
     state.screen.end_frame();
@@ -625,7 +663,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
             .zip(&online)
             .map(|(&i, (frozen, _, _))| {
                 let exact: Vec<Rgb> = (0..scene.emitters.len())
-                    .map(|j| frozen.contributions()[j].map(|x| x * scene.visible(i, j) as u8 as f64))
+                    .map(|j| frozen.contributions()[j].map(|x| x * engine.visible(i, j) as u8 as f64))
                     .collect();
                 let r = if m.draws_rays() {
                     audit::iid_risk(frozen, &exact, n)
@@ -668,6 +706,8 @@ fn certified_frame(
     let emitters = scene.emitters.len();
     let const_shape = vec![residual_scale(input.p_const); emitters];
     let state_now: &MethodState = state;
+    // The counterfactual head's features see the nearest spheres: one view per frame.
+    let cf_view = (m.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
     let tile = |slots: Range<usize>, online: &mut Vec<(Certified, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
         let state = state_now;
         for slot in slots {
@@ -688,8 +728,8 @@ fn certified_frame(
             // Certified terms leave the sampling problem: their weight is never read.
             let mut weights: Vec<f64> =
                 (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
-            if m.counterfactual_control() {
-                counterfactual_controls(input, state, i, &known, &b, &mut vhat, &mut weights);
+            if let Some(view) = &cf_view {
+                counterfactual_controls(input, state, view, i, &known, &b, &mut vhat, &mut weights);
             }
             let c = Certified { b, known, vhat, weights };
             let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
@@ -706,13 +746,14 @@ fn certified_frame(
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
         let spheres = &scene.spheres;
+        let engine = Visibility::of(scene);
         // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
             .zip(&online)
             .map(|(&i, (c, out))| {
                 let p = scene.receiver(i);
-                let truth: Vec<bool> = (0..emitters).map(|j| scene.visible(i, j)).collect();
+                let truth: Vec<bool> = (0..emitters).map(|j| engine.visible(i, j)).collect();
                 let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
                 // (certified, false against the engine's oracle, false against the independent one)
                 let mut counts = [0u64; 3];
@@ -751,6 +792,7 @@ fn certified_frame(
 fn counterfactual_controls(
     input: &FrameInput<'_>,
     state: &MethodState,
+    view: &PriorView<'_>,
     i: usize,
     known: &[Option<bool>],
     b: &[Rgb],
@@ -758,11 +800,6 @@ fn counterfactual_controls(
     weights: &mut [f64],
 ) {
     let (Some(cf), Some(block)) = (input.sampling.counterfactual, state.facts.receiver(i)) else { return };
-    let spheres = &input.scene.spheres;
-    if spheres.is_empty() {
-        return; // the prior's control (exactly 1) needs no correction
-    }
-    let view = PriorView::new(spheres);
     let mut terms = Vec::new();
     let mut feats = Vec::new();
     for j in (0..known.len()).filter(|&j| known[j].is_none()) {

@@ -55,8 +55,9 @@ struct Node {
 #[derive(Clone, Debug)]
 pub struct SphereBvh {
     nodes: Vec<Node>,
-    /// The spheres in leaf order.
+    /// The spheres in leaf order, and their indices in the caller's order.
     order: Vec<Sphere>,
+    order_index: Vec<u32>,
     /// The spheres in the caller's order (for the exact refinement, which must see them as the
     /// scalar oracle does).
     spheres: Vec<Sphere>,
@@ -93,6 +94,7 @@ impl SphereBvh {
         Ok(SphereBvh {
             nodes,
             order: idx.iter().map(|&i| spheres[i]).collect(),
+            order_index: idx.iter().map(|&i| i as u32).collect(),
             spheres: spheres.to_vec(),
             r_sum: spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs()),
             extent: spheres.iter().fold(0.0f64, |a, s| a.max(max_abs(s.center))),
@@ -162,6 +164,59 @@ impl SphereBvh {
             return Segment::refined(p.x, p.y, p.z, l.x, l.y, l.z, &self.spheres);
         }
         best
+    }
+}
+
+impl SphereBvh {
+    /// Visit every sphere whose computed `seg.distance(c) - r` could be at most the caller's
+    /// threshold: `visit(index, d)` gets the sphere's index in the caller's order and that
+    /// value (the oracle's own computation, bit for bit) and returns the threshold from then
+    /// on (it may only fall). A skipped sphere's computed value exceeds the threshold in force
+    /// when its node was skipped, by the same rigorous bound as [`SphereBvh::clearance`], so a
+    /// caller that keeps "the k smallest" (or anything monotone in the value) sees every
+    /// sphere it could keep. `x` is the largest endpoint magnitude of the segment; segments
+    /// outside [`MAX_MAGNITUDE`] are the caller's to handle by brute force.
+    pub fn for_each_within(&self, seg: &Segment, x: f64, threshold: f64, mut visit: impl FnMut(usize, f64) -> f64) {
+        if self.spheres.is_empty() {
+            return;
+        }
+        let slack = 3.0 * clearance_error_bound(x.max(self.extent), self.r_max);
+        let mut limit = threshold;
+        let (mut nodes, mut dists) = ([0u32; STACK], [f64::NEG_INFINITY; STACK]);
+        let mut top = 1usize;
+        while top > 0 {
+            top -= 1;
+            let (at, d_m) = (nodes[top], dists[top]);
+            let node = self.nodes[at as usize];
+            if d_m > limit + node.radius + slack {
+                continue;
+            }
+            if node.count > 0 {
+                let range = node.start as usize..(node.start + node.count) as usize;
+                for (s, &index) in self.order[range.clone()].iter().zip(&self.order_index[range]) {
+                    let d = seg.distance(s.center) - s.radius;
+                    if d <= limit + slack || d.is_nan() {
+                        limit = visit(index as usize, d).min(limit);
+                    }
+                }
+                continue;
+            }
+            let (a, b) = (node.start as usize, node.start as usize + 1);
+            let (da, db) = (seg.distance(self.nodes[a].center), seg.distance(self.nodes[b].center));
+            let (near, far) = if da - self.nodes[a].radius <= db - self.nodes[b].radius {
+                ((a, da), (b, db))
+            } else {
+                ((b, db), (a, da))
+            };
+            (nodes[top], dists[top]) = (far.0 as u32, far.1);
+            (nodes[top + 1], dists[top + 1]) = (near.0 as u32, near.1);
+            top += 2;
+        }
+    }
+
+    /// The largest centre coordinate magnitude and the largest radius of the indexed spheres.
+    pub fn extent(&self) -> (f64, f64) {
+        (self.extent, self.r_max)
     }
 }
 
