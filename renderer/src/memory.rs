@@ -509,7 +509,8 @@ mod tests {
         let frame = |shift: usize| -> Vec<(TermKey, bool)> {
             (0..5_000)
                 .flat_map(|i| {
-                    [(i * 5 + shift) % 36, (i * 13 + 1) % 36].map(move |j| (key(i, j), (i + j + shift) % 3 == 0))
+                    [(i * 5 + shift) % 36, (i * 13 + 1) % 36]
+                        .map(move |j| (key(i, j), (i + j + shift).is_multiple_of(3)))
                 })
                 .collect()
         };

@@ -124,42 +124,15 @@ impl SphereBvh {
             return super::clearance(p, l, &self.spheres);
         }
         let seg = Segment::new(p, l);
-        // 2E covers the node's and the member's rounding; the third E covers the rounding of
-        // `best + R + slack` itself (below 2^-49 x) with room to spare.
-        let slack = 3.0 * clearance_error_bound(xp.max(xl).max(self.extent), self.r_max);
+        // The minimum is the threshold: a node is skipped only if every member's computed
+        // value exceeds the best so far (the bound is [`SphereBvh::for_each_within`]'s).
         let mut best = f64::INFINITY;
-        // Pending nodes with their computed centre distance: re-tested when popped, since
-        // `best` may have dropped since they were pushed.
-        let (mut nodes, mut dists) = ([0u32; STACK], [f64::NEG_INFINITY; STACK]);
-        let mut top = 1usize;
-        while top > 0 {
-            top -= 1;
-            let (at, d_m) = (nodes[top], dists[top]);
-            let node = self.nodes[at as usize];
-            if d_m > best + node.radius + slack {
-                continue;
+        self.for_each_within(&seg, xp.max(xl), f64::INFINITY, |_, d| {
+            if d < best {
+                best = d;
             }
-            if node.count > 0 {
-                for s in &self.order[node.start as usize..(node.start + node.count) as usize] {
-                    let d = seg.distance(s.center) - s.radius;
-                    if d < best {
-                        best = d;
-                    }
-                }
-                continue;
-            }
-            // Children: visit the one with the smaller lower bound first (pushed last).
-            let (a, b) = (node.start as usize, node.start as usize + 1);
-            let (da, db) = (seg.distance(self.nodes[a].center), seg.distance(self.nodes[b].center));
-            let (near, far) = if da - self.nodes[a].radius <= db - self.nodes[b].radius {
-                ((a, da), (b, db))
-            } else {
-                ((b, db), (a, da))
-            };
-            (nodes[top], dists[top]) = (far.0 as u32, far.1);
-            (nodes[top + 1], dists[top + 1]) = (near.0 as u32, near.1);
-            top += 2;
-        }
+            best
+        });
         if best.abs() <= seg.near_zero + NEAR_REL * self.r_sum {
             return Segment::refined(p.x, p.y, p.z, l.x, l.y, l.z, &self.spheres);
         }
@@ -180,6 +153,8 @@ impl SphereBvh {
         if self.spheres.is_empty() {
             return;
         }
+        // 2E covers the node's and the member's rounding; the third E covers the rounding of
+        // `limit + R + slack` itself (below 2^-49 x) with room to spare.
         let slack = 3.0 * clearance_error_bound(x.max(self.extent), self.r_max);
         let mut limit = threshold;
         let (mut nodes, mut dists) = ([0u32; STACK], [f64::NEG_INFINITY; STACK]);
