@@ -5,7 +5,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use datagen::Scene;
 use datagen::oracle::batch::{Kernel, SegmentBatch};
-use datagen::oracle::clearance;
+use datagen::oracle::{Segment, clearance};
 use datagen::scene::{EMITTERS, RECEIVERS, receiver_position};
 use std::hint::black_box;
 
@@ -22,6 +22,17 @@ fn bench(c: &mut Criterion) {
             let mut visible = 0usize;
             for &(p, l) in &segs {
                 visible += (clearance(black_box(p), black_box(l), &scene.spheres) > 0.0) as usize;
+            }
+            visible
+        })
+    });
+    // The same loop without exact signs near tangency: what exactness costs one segment.
+    g.bench_function("clearance_all_terms_floor36_unrefined", |b| {
+        b.iter(|| {
+            let mut visible = 0usize;
+            for &(p, l) in &segs {
+                let seg = Segment::new(black_box(p), black_box(l));
+                visible += (seg.clearance_unrefined(&scene.spheres) > 0.0) as usize;
             }
             visible
         })
@@ -47,6 +58,67 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+    interleaved(&segs, &batch, &scene.spheres);
+}
+
+/// What exact signs cost, measured so machine drift (a shared VM) hits both sides alike: each
+/// round times the exact and the unrefined pass back to back (order alternating), and the
+/// median of the per-round ratios is reported beside each side's median.
+fn interleaved(segs: &[(glam::DVec3, glam::DVec3)], batch: &SegmentBatch, spheres: &[datagen::oracle::Sphere]) {
+    use std::time::Instant;
+    const ROUNDS: usize = 301;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut out = vec![0.0; segs.len()];
+    let mut time = |f: &mut dyn FnMut(&mut [f64]) -> usize| {
+        let t = Instant::now();
+        black_box(f(&mut out));
+        t.elapsed().as_secs_f64()
+    };
+    println!("\nexact signs' cost, {ROUNDS} interleaved rounds (one core): exact / unrefined");
+    let mut sides: Vec<(String, Box<dyn FnMut(&mut [f64]) -> usize>, Box<dyn FnMut(&mut [f64]) -> usize>)> = vec![(
+        "one segment at a time".into(),
+        Box::new(|_: &mut [f64]| segs.iter().filter(|&&(p, l)| clearance(black_box(p), l, spheres) > 0.0).count()),
+        Box::new(|_: &mut [f64]| {
+            segs.iter().filter(|&&(p, l)| Segment::new(black_box(p), l).clearance_unrefined(spheres) > 0.0).count()
+        }),
+    )];
+    for kernel in Kernel::available() {
+        sides.push((
+            format!("batch {kernel:?}"),
+            Box::new(move |o: &mut [f64]| {
+                black_box(batch).clearances_into(spheres, o, kernel);
+                o.iter().filter(|&&d| d > 0.0).count()
+            }),
+            Box::new(move |o: &mut [f64]| {
+                black_box(batch).clearances_unrefined_into(spheres, o, kernel);
+                o.iter().filter(|&&d| d > 0.0).count()
+            }),
+        ));
+    }
+    for (name, exact, unrefined) in &mut sides {
+        let (mut a, mut b, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+        for round in 0..ROUNDS {
+            let (ta, tb) = if round % 2 == 0 {
+                let ta = time(exact.as_mut());
+                (ta, time(unrefined.as_mut()))
+            } else {
+                let tb = time(unrefined.as_mut());
+                (time(exact.as_mut()), tb)
+            };
+            a.push(ta);
+            b.push(tb);
+            ratio.push(ta / tb);
+        }
+        println!(
+            "  {name:<24} exact {:>8.1} us   unrefined {:>8.1} us   ratio (median of rounds) {:.3}",
+            median(&mut a) * 1e6,
+            median(&mut b) * 1e6,
+            median(&mut ratio)
+        );
+    }
 }
 
 criterion_group!(benches, bench, many_spheres);

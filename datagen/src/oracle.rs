@@ -112,6 +112,20 @@ impl Segment {
         self.settle(acc, r_sum, spheres)
     }
 
+    /// The f64 clearance without the exact-sign step near tangency: **not** the oracle (a
+    /// sign within rounding of zero may be wrong), with its NaN rules. It exists so the
+    /// benchmark can state what exact signs cost the one-segment path, in the same sitting.
+    #[doc(hidden)]
+    #[inline]
+    pub fn clearance_unrefined(&self, spheres: &[Sphere]) -> f64 {
+        let mut acc = f64::INFINITY;
+        for s in spheres {
+            let d = self.distance(s.center) - s.radius;
+            acc = if d < acc || d.is_nan() { d } else { acc };
+        }
+        acc
+    }
+
     /// [`Segment::clearance`] for a caller that has already computed every sphere's
     /// `distance(c) - r` (e.g. to keep per-sphere margins): `min` must be their minimum in
     /// `spheres` order with a NaN propagating (`if d < min || d.is_nan() { d } else { min }`),
