@@ -300,7 +300,7 @@ fn every_method_is_sound_and_certifies_the_exact_image(
         schedule: None,
     };
     let out = render(scene, &all, &prior, 0.64, || {}).unwrap();
-    for m in out.methods.iter().filter(|m| !m.method.negative_control()) {
+    for m in out.methods.iter().filter(|m| !m.method.spec().negative_control()) {
         assert_eq!(m.estimate.len(), scene.receivers.len(), "{case}");
         for f in &m.frames {
             assert_eq!(f.false_accepts, 0, "{case}, {:?} frame {}: false certificate", m.method, f.frame);
@@ -499,7 +499,7 @@ fn announced_motion_renders_frame_by_frame_with_certificates_that_follow_it() {
         assert!(phases[1..].iter().all(|&p| p == Phase::Moving), "the ball moves until the last frame");
         let shown: Vec<usize> = m.frames.iter().map(|f| f.receivers).collect();
         assert_eq!(shown, [[768; 9].as_slice(), &[1152; 3]].concat(), "24 x 32 window, then the whole floor");
-        if m.method.negative_control() {
+        if m.method.spec().negative_control() {
             let stale: u64 = m.frames.iter().map(|f| f.false_accepts).sum();
             assert!(stale > 0, "unsafe elimination must be caught serving stale visibility under motion");
             continue;

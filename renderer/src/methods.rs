@@ -82,6 +82,179 @@ pub fn shaped_weight(b: Rgb, p: f64) -> f64 {
     luminance(b) * residual_scale(p)
 }
 
+/// What a method is: the choices the frame runner acts on, composed. The runner reads these
+/// fields and never names a method, so a new method is a new combination in [`TABLE`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MethodSpec {
+    /// What the method keeps between frames, and how far it believes it.
+    pub memory: Memory,
+    /// The visibility guess of a term its memory does not settle (control `h = b vhat`).
+    pub guess: Guess,
+    /// Where the rays go.
+    pub proposal: Proposal,
+    /// How many rays and how they are drawn.
+    pub sampler: Sampler,
+}
+
+/// What a method remembers between frames. Every method keeps a screen history and a world
+/// memory; only the one named here is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Memory {
+    /// Nothing: each frame starts from the guess.
+    None,
+    /// The previous frame's observation of the same term.
+    Screen,
+    /// Every observation ever made, trusted within the current trust epoch; with `guard`, a
+    /// fresh sample that contradicts a trusted record revokes the epoch before the next batch.
+    World { guard: bool },
+    /// Stored facts of traced terms: those the support makes exact leave the sampling problem
+    /// (the certified family).
+    Facts(Support),
+}
+
+/// Where an unsettled term's visibility guess comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Guess {
+    /// `vhat = 0` (no control).
+    Zero,
+    /// `p_const`, the training set's mean visibility.
+    Constant,
+    /// The neural prior `p` at the frame's geometry.
+    Prior,
+    /// The counterfactual head for a term whose fact has expired (prior features plus the
+    /// fact's bit, clearance and the motion since), the prior otherwise. Needs stored margins.
+    Counterfactual,
+}
+
+/// The proposal `q` of the draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Proposal {
+    /// `q ∝ lum(b)` over every term.
+    Luminance,
+    /// `q = 0.9 q_value + 0.1 uniform`, `q_value ∝ lum(b)` on terms without a trusted record
+    /// (`q ∝ lum(b)` when none remain).
+    Active,
+    /// Over the unresolved terms only, `∝ lum(b) max(sqrt(g (1 - g)), SHAPING_FLOOR)` with `g`
+    /// the guess (the certified family; see [`shaped_weight`]).
+    Shaped,
+}
+
+/// How a receiver's rays are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampler {
+    /// No rays: the control's sum is the output (a plug-in, biased by design).
+    PlugIn,
+    /// Independent draws from the proposal (C1 over the unresolved terms when certified).
+    Iid,
+    /// C2 sequential elimination: each draw leaves the problem once traced.
+    Sequential,
+}
+
+impl MethodSpec {
+    /// The certified family's support rule (`None`: a memory method).
+    pub const fn support(self) -> Option<Support> {
+        match self.memory {
+            Memory::Facts(s) => Some(s),
+            _ => None,
+        }
+    }
+    pub fn sequential(self) -> bool {
+        self.sampler == Sampler::Sequential
+    }
+    pub fn draws_rays(self) -> bool {
+        self.sampler != Sampler::PlugIn
+    }
+    pub fn uses_world_memory(self) -> bool {
+        matches!(self.memory, Memory::World { .. })
+    }
+    pub fn guarded(self) -> bool {
+        self.memory == Memory::World { guard: true }
+    }
+    /// Needs the counterfactual head (and a fact store that keeps margins).
+    pub fn counterfactual_control(self) -> bool {
+        self.guess == Guess::Counterfactual
+    }
+    /// A negative control, wrong by design (every old fact trusted): reported, never on a
+    /// matched-time front.
+    pub fn negative_control(self) -> bool {
+        self.memory == Memory::Facts(Support::Unsafe)
+    }
+    /// Why the runner cannot render this combination, if it cannot: certified methods (facts)
+    /// and only they shape their proposal over the unresolved terms and may eliminate
+    /// sequentially; a counterfactual guess needs certified facts; a plug-in needs a memory.
+    pub fn check(self) -> Result<(), &'static str> {
+        let facts = self.support().is_some();
+        if facts != (self.proposal == Proposal::Shaped) {
+            return Err("the shaped proposal is the certified family's, and only theirs");
+        }
+        if self.sampler == Sampler::Sequential && !facts {
+            return Err("sequential elimination needs stored facts");
+        }
+        if self.sampler == Sampler::PlugIn && (facts || self.memory == Memory::None) {
+            return Err("a plug-in is a memory method's control summed, without rays");
+        }
+        if self.guess == Guess::Counterfactual && !matches!(self.memory, Memory::Facts(Support::Certificates(_))) {
+            return Err("the counterfactual guess reads certificate facts' margins");
+        }
+        if self.guess == Guess::Zero && facts {
+            return Err("certified methods correct a guess; zero leaves nothing to certify against");
+        }
+        Ok(())
+    }
+}
+
+const fn spec(memory: Memory, guess: Guess, proposal: Proposal, sampler: Sampler) -> MethodSpec {
+    MethodSpec { memory, guess, proposal, sampler }
+}
+
+/// Every method: its identity, its display and serde name, and what it is. The one place a
+/// method is defined (rows in declaration order; a unit test checks the order and the names).
+const TABLE: [(Method, &str, MethodSpec); 16] = {
+    use Guess::{Constant, Counterfactual, Prior, Zero};
+    use Proposal::{Active, Luminance, Shaped};
+    use Sampler::{Iid, PlugIn, Sequential};
+    const WORLD: Memory = Memory::World { guard: false };
+    const CERTIFIED: Memory = Memory::Facts(Support::Certificates(Rule::GlobalLedger));
+    [
+        (Method::RawImportance, "raw_importance", spec(Memory::None, Zero, Luminance, Iid)),
+        (Method::NeuralCv, "neural_cv", spec(Memory::None, Prior, Luminance, Iid)),
+        (Method::ScreenCv, "screen_cv", spec(Memory::Screen, Prior, Luminance, Iid)),
+        (Method::ConstantWorldCv, "constant_world_cv", spec(WORLD, Constant, Luminance, Iid)),
+        (Method::WorldCv, "world_cv", spec(WORLD, Prior, Luminance, Iid)),
+        (Method::ActiveWorldCv, "active_world_cv", spec(WORLD, Prior, Active, Iid)),
+        (Method::WorldPlugIn, "world_plug_in", spec(WORLD, Prior, Luminance, PlugIn)),
+        (Method::GuardedActive, "guarded_active", spec(Memory::World { guard: true }, Prior, Active, Iid)),
+        (Method::GlobalReset, "global_reset", spec(Memory::Facts(Support::Reset), Prior, Shaped, Sequential)),
+        (Method::CertificateIid, "certificate_iid", spec(CERTIFIED, Prior, Shaped, Iid)),
+        (Method::CertificateElimination, "certificate_elimination", spec(CERTIFIED, Prior, Shaped, Sequential)),
+        (
+            Method::CertificateEliminationPerSphere,
+            "certificate_elimination_per_sphere",
+            spec(Memory::Facts(Support::Certificates(Rule::PerSphere)), Prior, Shaped, Sequential),
+        ),
+        (
+            Method::CertificateEliminationSnapshot,
+            "certificate_elimination_snapshot",
+            spec(Memory::Facts(Support::Certificates(Rule::Snapshot)), Prior, Shaped, Sequential),
+        ),
+        (
+            Method::ConstantPriorCertificates,
+            "constant_prior_certificates",
+            spec(CERTIFIED, Constant, Shaped, Sequential),
+        ),
+        (
+            Method::UnsafeElimination,
+            "unsafe_elimination",
+            spec(Memory::Facts(Support::Unsafe), Prior, Shaped, Sequential),
+        ),
+        (
+            Method::CertificateEliminationCf,
+            "certificate_elimination_cf",
+            spec(CERTIFIED, Counterfactual, Shaped, Sequential),
+        ),
+    ]
+};
+
 impl Method {
     pub const E8: [Method; 7] = [
         Method::RawImportance,
@@ -107,45 +280,24 @@ impl Method {
         Method::CertificateEliminationSnapshot,
         Method::CertificateEliminationCf,
     ];
-    /// Every method, in declaration order.
-    pub const ALL: [Method; 16] = [
-        Method::RawImportance,
-        Method::NeuralCv,
-        Method::ScreenCv,
-        Method::ConstantWorldCv,
-        Method::WorldCv,
-        Method::ActiveWorldCv,
-        Method::WorldPlugIn,
-        Method::GuardedActive,
-        Method::GlobalReset,
-        Method::CertificateIid,
-        Method::CertificateElimination,
-        Method::CertificateEliminationPerSphere,
-        Method::CertificateEliminationSnapshot,
-        Method::ConstantPriorCertificates,
-        Method::UnsafeElimination,
-        Method::CertificateEliminationCf,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::RawImportance => "raw_importance",
-            Method::NeuralCv => "neural_cv",
-            Method::ScreenCv => "screen_cv",
-            Method::ConstantWorldCv => "constant_world_cv",
-            Method::WorldCv => "world_cv",
-            Method::ActiveWorldCv => "active_world_cv",
-            Method::WorldPlugIn => "world_plug_in",
-            Method::GuardedActive => "guarded_active",
-            Method::GlobalReset => "global_reset",
-            Method::CertificateIid => "certificate_iid",
-            Method::CertificateElimination => "certificate_elimination",
-            Method::CertificateEliminationPerSphere => "certificate_elimination_per_sphere",
-            Method::CertificateEliminationSnapshot => "certificate_elimination_snapshot",
-            Method::ConstantPriorCertificates => "constant_prior_certificates",
-            Method::UnsafeElimination => "unsafe_elimination",
-            Method::CertificateEliminationCf => "certificate_elimination_cf",
+    /// Every method, in declaration order (the rows of the table).
+    pub const ALL: [Method; TABLE.len()] = {
+        let mut all = [Method::RawImportance; TABLE.len()];
+        let mut k = 0;
+        while k < TABLE.len() {
+            all[k] = TABLE[k].0;
+            k += 1;
         }
+        all
+    };
+
+    /// What the method is.
+    pub const fn spec(self) -> MethodSpec {
+        TABLE[self as usize].2
+    }
+    /// Display name, also the serde name in every record.
+    pub const fn name(self) -> &'static str {
+        TABLE[self as usize].1
     }
     /// The method's part of every random-number seed keyed by method (the studies' bootstrap
     /// resamples). Frozen: it must never change, so that renaming a method for display cannot
@@ -161,53 +313,6 @@ impl Method {
     pub fn parse(s: &str) -> Option<Method> {
         Self::ALL.iter().copied().find(|m| m.name() == s)
     }
-    /// The certified family: which facts count as exact (None for memory methods).
-    pub fn support(self) -> Option<Support> {
-        Some(match self {
-            Method::GlobalReset => Support::Reset,
-            Method::CertificateIid
-            | Method::CertificateElimination
-            | Method::ConstantPriorCertificates
-            | Method::CertificateEliminationCf => Support::Certificates(Rule::GlobalLedger),
-            Method::CertificateEliminationPerSphere => Support::Certificates(Rule::PerSphere),
-            Method::CertificateEliminationSnapshot => Support::Certificates(Rule::Snapshot),
-            Method::UnsafeElimination => Support::Unsafe,
-            _ => return None,
-        })
-    }
-    /// C2 sequential elimination (certified methods other than certificate iid).
-    pub fn sequential(self) -> bool {
-        self.support().is_some() && self != Method::CertificateIid
-    }
-    /// Control and proposal from p_const instead of the neural prior.
-    pub fn constant_prior(self) -> bool {
-        self == Method::ConstantPriorCertificates
-    }
-    pub fn uses_world_memory(self) -> bool {
-        matches!(
-            self,
-            Method::ConstantWorldCv
-                | Method::WorldCv
-                | Method::ActiveWorldCv
-                | Method::WorldPlugIn
-                | Method::GuardedActive
-        )
-    }
-    pub fn draws_rays(self) -> bool {
-        self != Method::WorldPlugIn
-    }
-    pub fn guarded(self) -> bool {
-        self == Method::GuardedActive
-    }
-    /// An unresolved term with an expired fact takes its control from the counterfactual head,
-    /// so the method's fact store keeps each fact's margin and geometry.
-    pub fn counterfactual_control(self) -> bool {
-        self == Method::CertificateEliminationCf
-    }
-    /// A negative control, wrong by design: reported, but never on a matched-time front.
-    pub fn negative_control(self) -> bool {
-        self == Method::UnsafeElimination
-    }
 }
 
 /// What a method may read when it freezes a receiver's control and proposal.
@@ -220,40 +325,34 @@ pub struct OnlineState<'a> {
     pub p_const: f64,
 }
 
-/// The visibility guesses `vhat_j` (control `h_j = b_j vhat_j`) of one receiver.
-pub fn control(m: Method, receiver: usize, s: &OnlineState<'_>) -> Vec<f64> {
+/// The visibility guesses `vhat_j` (control `h_j = b_j vhat_j`) of one receiver of a memory
+/// method: its memory's value where it has one, else its guess. (A certified method's
+/// unresolved terms take the guess; the runner builds them with the certificates.)
+pub fn control(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>) -> Vec<f64> {
     let block = s.memory.receiver(receiver);
     let control = |j: usize| {
-        let k = key(receiver, j);
-        let stored = block.and_then(|b| b.get(j).copied().flatten()).map(|r| r.visible as u8 as f64);
-        let prior = s.prior[j] as f64;
-        match m {
-            Method::RawImportance => 0.0,
-            Method::NeuralCv => prior,
-            Method::ScreenCv => s.screen.get(k).map_or(prior, |v| v as u8 as f64),
-            Method::ConstantWorldCv => stored.unwrap_or(s.p_const),
-            Method::WorldCv | Method::ActiveWorldCv | Method::WorldPlugIn | Method::GuardedActive => {
-                stored.unwrap_or(prior)
-            }
-            // Certified methods: the control of an *unresolved* term (certified terms are exact).
-            Method::ConstantPriorCertificates => s.p_const,
-            Method::GlobalReset
-            | Method::CertificateIid
-            | Method::CertificateElimination
-            | Method::CertificateEliminationPerSphere
-            | Method::CertificateEliminationSnapshot
-            | Method::CertificateEliminationCf
-            | Method::UnsafeElimination => prior,
-        }
+        let remembered = match spec.memory {
+            Memory::Screen => s.screen.get(key(receiver, j)),
+            Memory::World { .. } => block.and_then(|b| b.get(j).copied().flatten()).map(|r| r.visible),
+            Memory::None | Memory::Facts(_) => None,
+        };
+        let guess = match spec.guess {
+            Guess::Zero => 0.0,
+            Guess::Constant => s.p_const,
+            Guess::Prior | Guess::Counterfactual => s.prior[j] as f64,
+        };
+        remembered.map_or(guess, |v| v as u8 as f64)
     };
     (0..s.prior.len()).map(control).collect()
 }
 
-/// Unnormalised proposal weights of one receiver. Every term with `b != 0` keeps positive mass.
-pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> Vec<f64> {
+/// Unnormalised proposal weights of one receiver of a memory method. Every term with `b != 0`
+/// keeps positive mass. (The shaped proposal depends on the certificates of the frame: the
+/// runner builds it with them, from [`shaped_weight`].)
+pub fn proposal(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> Vec<f64> {
     let base: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
-    match m {
-        Method::ActiveWorldCv | Method::GuardedActive => {
+    match spec.proposal {
+        Proposal::Active => {
             let block = s.memory.receiver(receiver);
             let trusted =
                 |j: usize| block.and_then(|b| b.get(j).copied().flatten()).is_some_and(|r| s.memory.is_trusted(&r));
@@ -267,7 +366,7 @@ pub fn proposal(m: Method, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> V
             let terms = base.len() as f64;
             value.iter().map(|&v| 0.9 * v / vsum + 0.1 / terms).collect()
         }
-        _ => base,
+        Proposal::Luminance | Proposal::Shaped => base,
     }
 }
 
@@ -301,6 +400,58 @@ mod tests {
                 "certificate_elimination_cf_control",
             ]
         );
+    }
+
+    /// The table's rows are in declaration order (so `spec` and `name` index it by
+    /// discriminant) and every method is a combination the runner can render.
+    #[test]
+    fn the_table_is_in_declaration_order_and_every_spec_is_renderable() {
+        for (k, (m, name, spec)) in super::TABLE.iter().enumerate() {
+            assert_eq!(*m as usize, k, "{name}: row {k} is out of declaration order");
+            assert_eq!(m.spec(), *spec);
+            assert_eq!(spec.check(), Ok(()), "{name}");
+        }
+        let names: std::collections::BTreeSet<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+        assert_eq!(names.len(), Method::ALL.len(), "names are unique");
+    }
+
+    /// The checks refuse the combinations the runner has no path for.
+    #[test]
+    fn combinations_without_a_runner_path_are_refused() {
+        use super::{Guess, Memory, MethodSpec, Proposal, Sampler, Support};
+        use crate::certificate::Rule;
+        let certified = Memory::Facts(Support::Certificates(Rule::GlobalLedger));
+        let bad = [
+            MethodSpec { memory: certified, guess: Guess::Prior, proposal: Proposal::Luminance, sampler: Sampler::Iid },
+            MethodSpec { memory: Memory::None, guess: Guess::Prior, proposal: Proposal::Shaped, sampler: Sampler::Iid },
+            MethodSpec {
+                memory: Memory::World { guard: false },
+                guess: Guess::Prior,
+                proposal: Proposal::Luminance,
+                sampler: Sampler::Sequential,
+            },
+            MethodSpec {
+                memory: Memory::None,
+                guess: Guess::Prior,
+                proposal: Proposal::Luminance,
+                sampler: Sampler::PlugIn,
+            },
+            MethodSpec {
+                memory: Memory::Facts(Support::Reset),
+                guess: Guess::Counterfactual,
+                proposal: Proposal::Shaped,
+                sampler: Sampler::Sequential,
+            },
+            MethodSpec {
+                memory: certified,
+                guess: Guess::Zero,
+                proposal: Proposal::Shaped,
+                sampler: Sampler::Sequential,
+            },
+        ];
+        for spec in bad {
+            assert!(spec.check().is_err(), "{spec:?}");
+        }
     }
 
     /// `parse` is the inverse of `name`, and `name` is the serde name (records and tables

@@ -182,7 +182,7 @@ impl RenderConfig {
         if self.methods.is_empty() {
             return Err(RenderError::NoMethod);
         }
-        if let Some(m) = self.methods.iter().find(|m| m.counterfactual_control())
+        if let Some(m) = self.methods.iter().find(|m| m.spec().counterfactual_control())
             && self.counterfactual.is_none()
         {
             return Err(RenderError::NoCounterfactualHead(m.name()));

@@ -21,7 +21,7 @@ use crate::certificate::{Fact, Ledger};
 use crate::elimination::{Certified, Eliminated, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
-use crate::methods::{Method, OnlineState, Support, control, proposal, residual_scale};
+use crate::methods::{Guess, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
 };
@@ -362,11 +362,12 @@ impl MethodState {
             memory: WorldMemory::default(),
             screen: ScreenHistory::default(),
             facts: {
-                let rule = match m.support() {
+                let spec = m.spec();
+                let rule = match spec.support() {
                     Some(Support::Certificates(rule)) => Some(rule),
                     _ => None,
                 };
-                if m.counterfactual_control() { FactStore::with_margins(rule) } else { FactStore::new(rule) }
+                if spec.counterfactual_control() { FactStore::with_margins(rule) } else { FactStore::new(rule) }
             },
             ledger: Ledger::new(&scene.spheres)?.with_guard(crate::certificate::FLOOR36_GUARD),
         })
@@ -549,9 +550,9 @@ fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
 }
 
 pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
-    match m.support() {
-        Some(support) => certified_frame(input, m, support, state, audit_on),
-        None => memory_frame(input, m, state, audit_on),
+    match m.spec().memory {
+        Memory::Facts(support) => certified_frame(input, m, support, state, audit_on),
+        Memory::None | Memory::Screen | Memory::World { .. } => memory_frame(input, m, state, audit_on),
     }
 }
 
@@ -577,7 +578,7 @@ impl Tally {
         receivers: usize,
     ) -> (FrameRecord, Vec<(Rgb, Rgb)>) {
         let n = receivers as f64;
-        let memory_records = if m.support().is_some() { state.facts.len() } else { state.memory.len() };
+        let memory_records = if m.spec().support().is_some() { state.facts.len() } else { state.memory.len() };
         let record = FrameRecord {
             scene: input.scene.id,
             replicate: input.replicate,
@@ -602,7 +603,7 @@ impl Tally {
 /// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
 fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
-    let receivers = input.receivers;
+    let (receivers, spec) = (input.receivers, m.spec());
     let t0 = Instant::now();
     let engine = Visibility::of(scene);
     let us_all = uniforms(input, receivers.len());
@@ -618,10 +619,10 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
                 prior: &input.prior[slot],
                 p_const: input.p_const,
             };
-            let vhat = control(m, i, &s);
-            let w = proposal(m, i, &b, &s);
+            let vhat = control(spec, i, &s);
+            let w = proposal(spec, i, &b, &s);
             let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
-            let us = if m.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
+            let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
             let mut oracle = Oracle { scene: &engine, receiver: i, queries: 0 };
             let batch = frozen.sample(us, &mut oracle);
             let y = frozen.correct(&batch);
@@ -642,10 +643,10 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
             observations.iter().any(contradicts)
         }
     };
-    if m.guarded() && contradicted() {
+    if spec.guarded() && contradicted() {
         state.memory.revoke();
     }
-    if m.uses_world_memory() {
+    if spec.uses_world_memory() {
         state.memory.commit_all(&observations);
     }
     for &(k, v) in &observations {
@@ -665,7 +666,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
                 let exact: Vec<Rgb> = (0..scene.emitters.len())
                     .map(|j| frozen.contributions()[j].map(|x| x * engine.visible(i, j) as u8 as f64))
                     .collect();
-                let r = if m.draws_rays() {
+                let r = if spec.draws_rays() {
                     audit::iid_risk(frozen, &exact, n)
                 } else {
                     audit::plug_in_risk(frozen, &exact)
@@ -695,7 +696,7 @@ fn certified_frame(
     audit_on: bool,
 ) -> Rendered {
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
-    let receivers = input.receivers;
+    let (receivers, spec) = (input.receivers, m.spec());
     let t0 = Instant::now();
     // The announced geometry reaches the ledger before any fact is read.
     let moved = state.ledger.advance(&scene.spheres).expect("announced floor36 motion stays finite and small");
@@ -707,7 +708,7 @@ fn certified_frame(
     let const_shape = vec![residual_scale(input.p_const); emitters];
     let state_now: &MethodState = state;
     // The counterfactual head's features see the nearest spheres: one view per frame.
-    let cf_view = (m.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
+    let cf_view = (spec.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
     let tile = |slots: Range<usize>, online: &mut Vec<(Certified, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
         let state = state_now;
         for slot in slots {
@@ -720,7 +721,7 @@ fn certified_frame(
                     (0..emitters).map(|j| block.newest_visible(j)).collect()
                 }
             };
-            let (mut vhat, shape): (Vec<f64>, &[f64]) = if m.constant_prior() {
+            let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.guess == Guess::Constant {
                 (vec![input.p_const; emitters], &const_shape)
             } else {
                 (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
@@ -734,7 +735,7 @@ fn certified_frame(
             let c = Certified { b, known, vhat, weights };
             let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
             let us = &us_all[slot * n..(slot + 1) * n];
-            let out = if m.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
+            let out = if spec.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
             online.push((c, out));
         }
     };
@@ -754,7 +755,7 @@ fn certified_frame(
             .map(|(&i, (c, out))| {
                 let p = scene.receiver(i);
                 let truth: Vec<bool> = (0..emitters).map(|j| engine.visible(i, j)).collect();
-                let (r, kind) = risk(c, &truth, n, m.sequential(), &out.traced);
+                let (r, kind) = risk(c, &truth, n, spec.sequential(), &out.traced);
                 // (certified, false against the engine's oracle, false against the independent one)
                 let mut counts = [0u64; 3];
                 for (j, k) in c.known.iter().enumerate() {

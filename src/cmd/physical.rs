@@ -677,7 +677,7 @@ fn known_motion_tables(
             .methods
             .iter()
             .zip(palette())
-            .filter(|(m, _)| !m.negative_control())
+            .filter(|(m, _)| !m.spec().negative_control())
             .map(|(&m, color)| Series {
                 name: m.name(),
                 points: pareto
@@ -780,7 +780,7 @@ fn figures_for(
         None,
         true,
     )?;
-    let ray_methods = || plan.methods.iter().zip(palette()).filter(|(m, _)| m.draws_rays());
+    let ray_methods = || plan.methods.iter().zip(palette()).filter(|(m, _)| m.spec().draws_rays());
     if plan.schedule == Schedule::UnannouncedChange {
         // Per-frame response around the unannounced change (Figure 10).
         let first = records.iter().filter(|r| r.phase == Phase::HiddenChange).map(|r| r.frame).min().unwrap_or(0);

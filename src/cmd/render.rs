@@ -283,7 +283,7 @@ pub fn run(a: Args) -> Result<()> {
     let p_const = prior.train_mean_visibility()?;
     let counterfactual = methods
         .iter()
-        .any(|m| m.counterfactual_control())
+        .any(|m| m.spec().counterfactual_control())
         .then(crate::embedded::counterfactual)
         .transpose()?
         .map(Arc::new);
