@@ -37,7 +37,7 @@ fn controls_follow_the_protocol_table() {
     screen.end_frame();
     let prior = [0.3f32; 36];
     let s = state(&memory, &screen, &prior);
-    let v = |m| control(m, 0, &s);
+    let v = |m: Method| control(m.spec(), 0, &s);
     assert!(v(Method::RawImportance).iter().all(|&x| x == 0.0));
     assert_eq!(v(Method::NeuralCv)[1], 0.3f32 as f64);
     assert_eq!(v(Method::ScreenCv)[2], 1.0);
@@ -63,7 +63,7 @@ fn p14_detection_delay_bound_holds_for_the_active_proposal() {
         for j in open..36 {
             memory.commit(key(9, j), true);
         }
-        let w = proposal(Method::ActiveWorldCv, 9, &b, &state(&memory, &screen, &prior));
+        let w = proposal(Method::ActiveWorldCv.spec(), 9, &b, &state(&memory, &screen, &prior));
         let total: f64 = w.iter().sum();
         assert!((total - 1.0).abs() < 1e-12, "the proposal is normalised");
         for j in 0..36 {
@@ -91,7 +91,7 @@ fn every_method_keeps_support_on_every_contributing_term() {
     let prior = [0.0f32; 36];
     let b: Vec<renderer::Rgb> = (0..36).map(|j| [0.1 * j as f64 + 0.01, 0.2, 0.3]).collect();
     for m in Method::E8.iter().chain(&[Method::GuardedActive]) {
-        let w = proposal(*m, 1, &b, &state(&memory, &screen, &prior));
+        let w = proposal(m.spec(), 1, &b, &state(&memory, &screen, &prior));
         assert!(w.iter().all(|&x| x > 0.0), "{m:?}");
     }
 }
@@ -605,4 +605,22 @@ fn large_frames_render_the_same_bytes_on_any_thread_count() {
     let one = on(1);
     assert!(one.0.contains("\"certified_terms\":"), "records were written");
     assert_eq!(one, on(2), "records and estimates on 1 and 2 threads");
+}
+
+/// One control-source type, and each consumer refuses the sources it cannot evaluate with a
+/// typed error that names them, before any scene is rendered: the ahead study has no facts for
+/// a counterfactual head, the budgeted E11 no motion history for the future heads.
+#[test]
+fn control_sources_a_consumer_cannot_evaluate_are_refused_by_name() {
+    use renderer::methods::ControlSource;
+    let prior = shipped_prior();
+    let e = renderer::ahead::run(&[0], &[("cf", ControlSource::Counterfactual(&prior))], 0.5, 2).unwrap_err();
+    assert_eq!(e.control, "counterfactual head");
+    assert!(e.to_string().contains("takes: zero, constant, prior, future student, future teacher"), "{e}");
+    let e = renderer::transfer::budgeted(&[600], &[("s", ControlSource::Student(&prior))], 0.5, &[2]).unwrap_err();
+    assert_eq!(e.control, "future student");
+    assert!(e.to_string().contains("budgeted E11"), "{e}");
+    // The sources they do take run (zero and constant need no network).
+    let ok = renderer::ahead::run(&[0], &[("zero", ControlSource::Zero)], 0.5, 2).unwrap();
+    assert!(!ok.is_empty() && ok.iter().all(|r| r.expected_mse > 0.0));
 }

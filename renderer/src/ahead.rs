@@ -11,19 +11,19 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::audit;
 use crate::estimator::Frozen;
+use crate::methods::{ControlSource, UnsupportedControl};
 use crate::schedule::viewport;
 
-/// Where a control's visibility guesses come from, all evaluated with frame t's knowledge
-/// (the teacher additionally with the privileged future state: a reference, not a method).
-pub enum Source<'a> {
-    Constant(f64),
-    /// The 16-feature prior at the geometry of frame t.
-    StalePrior(&'a infer::Checkpoint),
-    /// A causal student (29 features: the prior's at t, displacements t-1 -> t, horizon).
-    Student(&'a infer::Checkpoint),
-    /// The privileged teacher (causal features plus the sphere state at t + tau).
-    Teacher(&'a infer::Checkpoint),
-}
+/// The sources a control prepared ahead can come from, all evaluated with frame t's knowledge
+/// (the prior at frame t's geometry, i.e. stale; the teacher additionally with the privileged
+/// future state: a reference, not a method).
+pub const TAKES: [ControlSource; 5] = [
+    ControlSource::Zero,
+    ControlSource::Constant,
+    ControlSource::Prior(()),
+    ControlSource::Student(()),
+    ControlSource::Teacher(()),
+];
 
 /// Frames t at which controls are prepared (t + 8 stays inside the sequence).
 pub const FRAMES_T: [usize; 3] = [4, 10, 16];
@@ -39,26 +39,49 @@ pub struct AheadRecord {
     pub expected_mse: f64,
 }
 
-fn guesses(src: &Source<'_>, seq: &MotionSequence, t: usize, tau: usize, receivers: &[usize]) -> Vec<f32> {
+type Source<'a> = ControlSource<&'a infer::Checkpoint>;
+
+fn guesses(
+    src: &Source<'_>,
+    p_const: f64,
+    seq: &MotionSequence,
+    t: usize,
+    tau: usize,
+    receivers: &[usize],
+) -> Vec<f32> {
     let terms: Vec<(usize, usize)> = receivers.iter().flat_map(|&i| (0..EMITTERS).map(move |j| (i, j))).collect();
     let causal = |&(i, j): &(usize, usize)| {
         causal_features(&seq.frames[t - 1], &seq.frames[t], seq.scene.emitters[j].position, i, tau).0
     };
     match src {
-        Source::Constant(p) => vec![*p as f32; terms.len()],
-        Source::StalePrior(ck) => ck.predict(&terms.iter().flat_map(|x| causal(x)[..16].to_vec()).collect::<Vec<_>>()),
-        Source::Student(ck) => ck.predict(&terms.iter().flat_map(causal).collect::<Vec<_>>()),
-        Source::Teacher(ck) => ck.predict(
+        ControlSource::Zero => vec![0.0; terms.len()],
+        ControlSource::Constant => vec![p_const as f32; terms.len()],
+        ControlSource::Prior(ck) => {
+            ck.predict(&terms.iter().flat_map(|x| causal(x)[..16].to_vec()).collect::<Vec<_>>())
+        }
+        ControlSource::Student(ck) => ck.predict(&terms.iter().flat_map(causal).collect::<Vec<_>>()),
+        ControlSource::Teacher(ck) => ck.predict(
             &terms
                 .iter()
                 .flat_map(|x| causal(x).into_iter().chain(privileged(seq, t, tau, x.0, x.1).future))
                 .collect::<Vec<_>>(),
         ),
+        // Refused by `run` before any scene is rendered (not in TAKES).
+        ControlSource::Counterfactual(_) => Vec::new(),
     }
 }
 
 /// Run every (scene, t, horizon) with every control; parallel over scenes, deterministic order.
-pub fn run(scenes: &[u32], sources: &[(&str, Source<'_>)], draws: usize) -> Vec<AheadRecord> {
+/// `p_const` is the value of [`ControlSource::Constant`]; a source not in [`TAKES`] is refused.
+pub fn run(
+    scenes: &[u32],
+    sources: &[(&str, Source<'_>)],
+    p_const: f64,
+    draws: usize,
+) -> Result<Vec<AheadRecord>, UnsupportedControl> {
+    for (_, src) in sources {
+        src.supported_by("a control prepared ahead", &TAKES)?;
+    }
     let receivers = viewport(0);
     let per_scene: Vec<Vec<AheadRecord>> = scenes
         .par_iter()
@@ -68,7 +91,7 @@ pub fn run(scenes: &[u32], sources: &[(&str, Source<'_>)], draws: usize) -> Vec<
             for t in FRAMES_T {
                 for tau in HORIZONS {
                     for (name, src) in sources {
-                        let v = guesses(src, &seq, t, tau, &receivers);
+                        let v = guesses(src, p_const, &seq, t, tau, &receivers);
                         let mut total = 0.0;
                         for (slot, &i) in receivers.iter().enumerate() {
                             let b: Vec<Rgb> = (0..EMITTERS).map(|j| seq.scene.unoccluded(i, j)).collect();
@@ -103,5 +126,5 @@ pub fn run(scenes: &[u32], sources: &[(&str, Source<'_>)], draws: usize) -> Vec<
             out
         })
         .collect();
-    per_scene.into_iter().flatten().collect()
+    Ok(per_scene.into_iter().flatten().collect())
 }

@@ -89,7 +89,7 @@ pub struct MethodSpec {
     /// What the method keeps between frames, and how far it believes it.
     pub memory: Memory,
     /// The visibility guess of a term its memory does not settle (control `h = b vhat`).
-    pub guess: Guess,
+    pub control: ControlSource,
     /// Where the rays go.
     pub proposal: Proposal,
     /// How many rays and how they are drawn.
@@ -112,18 +112,73 @@ pub enum Memory {
     Facts(Support),
 }
 
-/// Where an unsettled term's visibility guess comes from.
+/// Where a control's visibility guesses `vhat` come from (control `h = b vhat`). One type for
+/// every place a control is made: a method's guess for the terms its memory does not settle
+/// (`W = ()`: the run supplies the networks), the controls prepared ahead of a frame
+/// ([`crate::ahead`], §11) and the transfer study's budgeted controls ([`crate::transfer`]),
+/// where `W` is the network evaluated. Each consumer takes the sources that make sense to it
+/// and refuses the others with [`UnsupportedControl`] (a method's spec: [`MethodSpec::check`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Guess {
+pub enum ControlSource<W = ()> {
     /// `vhat = 0` (no control).
     Zero,
-    /// `p_const`, the training set's mean visibility.
+    /// `p_const`, the training set's mean visibility (the consumer is given its value).
     Constant,
-    /// The neural prior `p` at the frame's geometry.
-    Prior,
+    /// The 16-feature neural prior at the geometry the consumer knows: the frame's for a
+    /// method and the transfer study, frame t's (stale) for a control prepared ahead.
+    Prior(W),
     /// The counterfactual head for a term whose fact has expired (prior features plus the
-    /// fact's bit, clearance and the motion since), the prior otherwise. Needs stored margins.
-    Counterfactual,
+    /// fact's bit, clearance and the motion since), the prior otherwise. Reads facts' margins.
+    Counterfactual(W),
+    /// A causal future student (the prior's features at t, displacements t-1 -> t, horizon).
+    Student(W),
+    /// The privileged future teacher (causal features plus the sphere state at t + tau): a
+    /// reference, not a method.
+    Teacher(W),
+}
+
+impl<W> ControlSource<W> {
+    /// What kind of source it is, without its network.
+    pub fn kind(&self) -> ControlSource {
+        match self {
+            ControlSource::Zero => ControlSource::Zero,
+            ControlSource::Constant => ControlSource::Constant,
+            ControlSource::Prior(_) => ControlSource::Prior(()),
+            ControlSource::Counterfactual(_) => ControlSource::Counterfactual(()),
+            ControlSource::Student(_) => ControlSource::Student(()),
+            ControlSource::Teacher(_) => ControlSource::Teacher(()),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControlSource::Zero => "zero",
+            ControlSource::Constant => "constant",
+            ControlSource::Prior(_) => "prior",
+            ControlSource::Counterfactual(_) => "counterfactual head",
+            ControlSource::Student(_) => "future student",
+            ControlSource::Teacher(_) => "future teacher",
+        }
+    }
+    /// `Ok` if `self` is among the kinds `study` takes.
+    pub fn supported_by(&self, study: &'static str, takes: &[ControlSource]) -> Result<(), UnsupportedControl> {
+        if takes.contains(&self.kind()) {
+            return Ok(());
+        }
+        Err(UnsupportedControl {
+            study,
+            control: self.name(),
+            takes: takes.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+        })
+    }
+}
+
+/// A control source handed to a consumer that has no way to evaluate it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{study} cannot use a {control} control (it takes: {takes})")]
+pub struct UnsupportedControl {
+    pub study: &'static str,
+    pub control: &'static str,
+    pub takes: String,
 }
 
 /// The proposal `q` of the draws.
@@ -172,7 +227,7 @@ impl MethodSpec {
     }
     /// Needs the counterfactual head (and a fact store that keeps margins).
     pub fn counterfactual_control(self) -> bool {
-        self.guess == Guess::Counterfactual
+        self.control == ControlSource::Counterfactual(())
     }
     /// A negative control, wrong by design (every old fact trusted): reported, never on a
     /// matched-time front.
@@ -193,49 +248,56 @@ impl MethodSpec {
         if self.sampler == Sampler::PlugIn && (facts || self.memory == Memory::None) {
             return Err("a plug-in is a memory method's control summed, without rays");
         }
-        if self.guess == Guess::Counterfactual && !matches!(self.memory, Memory::Facts(Support::Certificates(_))) {
-            return Err("the counterfactual guess reads certificate facts' margins");
+        if self.control == ControlSource::Counterfactual(())
+            && !matches!(self.memory, Memory::Facts(Support::Certificates(_)))
+        {
+            return Err("the counterfactual head reads certificate facts' margins");
         }
-        if self.guess == Guess::Zero && facts {
+        if self.control == ControlSource::Zero && facts {
             return Err("certified methods correct a guess; zero leaves nothing to certify against");
+        }
+        if matches!(self.control, ControlSource::Student(()) | ControlSource::Teacher(())) {
+            return Err("the future heads are controls prepared ahead of a frame, not a frame method's");
         }
         Ok(())
     }
 }
 
-const fn spec(memory: Memory, guess: Guess, proposal: Proposal, sampler: Sampler) -> MethodSpec {
-    MethodSpec { memory, guess, proposal, sampler }
+const fn spec(memory: Memory, control: ControlSource, proposal: Proposal, sampler: Sampler) -> MethodSpec {
+    MethodSpec { memory, control, proposal, sampler }
 }
 
 /// Every method: its identity, its display and serde name, and what it is. The one place a
 /// method is defined (rows in declaration order; a unit test checks the order and the names).
 const TABLE: [(Method, &str, MethodSpec); 16] = {
-    use Guess::{Constant, Counterfactual, Prior, Zero};
+    use ControlSource::{Constant, Zero};
+    const PRIOR: ControlSource = ControlSource::Prior(());
+    const COUNTERFACTUAL: ControlSource = ControlSource::Counterfactual(());
     use Proposal::{Active, Luminance, Shaped};
     use Sampler::{Iid, PlugIn, Sequential};
     const WORLD: Memory = Memory::World { guard: false };
     const CERTIFIED: Memory = Memory::Facts(Support::Certificates(Rule::GlobalLedger));
     [
         (Method::RawImportance, "raw_importance", spec(Memory::None, Zero, Luminance, Iid)),
-        (Method::NeuralCv, "neural_cv", spec(Memory::None, Prior, Luminance, Iid)),
-        (Method::ScreenCv, "screen_cv", spec(Memory::Screen, Prior, Luminance, Iid)),
+        (Method::NeuralCv, "neural_cv", spec(Memory::None, PRIOR, Luminance, Iid)),
+        (Method::ScreenCv, "screen_cv", spec(Memory::Screen, PRIOR, Luminance, Iid)),
         (Method::ConstantWorldCv, "constant_world_cv", spec(WORLD, Constant, Luminance, Iid)),
-        (Method::WorldCv, "world_cv", spec(WORLD, Prior, Luminance, Iid)),
-        (Method::ActiveWorldCv, "active_world_cv", spec(WORLD, Prior, Active, Iid)),
-        (Method::WorldPlugIn, "world_plug_in", spec(WORLD, Prior, Luminance, PlugIn)),
-        (Method::GuardedActive, "guarded_active", spec(Memory::World { guard: true }, Prior, Active, Iid)),
-        (Method::GlobalReset, "global_reset", spec(Memory::Facts(Support::Reset), Prior, Shaped, Sequential)),
-        (Method::CertificateIid, "certificate_iid", spec(CERTIFIED, Prior, Shaped, Iid)),
-        (Method::CertificateElimination, "certificate_elimination", spec(CERTIFIED, Prior, Shaped, Sequential)),
+        (Method::WorldCv, "world_cv", spec(WORLD, PRIOR, Luminance, Iid)),
+        (Method::ActiveWorldCv, "active_world_cv", spec(WORLD, PRIOR, Active, Iid)),
+        (Method::WorldPlugIn, "world_plug_in", spec(WORLD, PRIOR, Luminance, PlugIn)),
+        (Method::GuardedActive, "guarded_active", spec(Memory::World { guard: true }, PRIOR, Active, Iid)),
+        (Method::GlobalReset, "global_reset", spec(Memory::Facts(Support::Reset), PRIOR, Shaped, Sequential)),
+        (Method::CertificateIid, "certificate_iid", spec(CERTIFIED, PRIOR, Shaped, Iid)),
+        (Method::CertificateElimination, "certificate_elimination", spec(CERTIFIED, PRIOR, Shaped, Sequential)),
         (
             Method::CertificateEliminationPerSphere,
             "certificate_elimination_per_sphere",
-            spec(Memory::Facts(Support::Certificates(Rule::PerSphere)), Prior, Shaped, Sequential),
+            spec(Memory::Facts(Support::Certificates(Rule::PerSphere)), PRIOR, Shaped, Sequential),
         ),
         (
             Method::CertificateEliminationSnapshot,
             "certificate_elimination_snapshot",
-            spec(Memory::Facts(Support::Certificates(Rule::Snapshot)), Prior, Shaped, Sequential),
+            spec(Memory::Facts(Support::Certificates(Rule::Snapshot)), PRIOR, Shaped, Sequential),
         ),
         (
             Method::ConstantPriorCertificates,
@@ -245,12 +307,12 @@ const TABLE: [(Method, &str, MethodSpec); 16] = {
         (
             Method::UnsafeElimination,
             "unsafe_elimination",
-            spec(Memory::Facts(Support::Unsafe), Prior, Shaped, Sequential),
+            spec(Memory::Facts(Support::Unsafe), PRIOR, Shaped, Sequential),
         ),
         (
             Method::CertificateEliminationCf,
             "certificate_elimination_cf",
-            spec(CERTIFIED, Counterfactual, Shaped, Sequential),
+            spec(CERTIFIED, COUNTERFACTUAL, Shaped, Sequential),
         ),
     ]
 };
@@ -336,10 +398,12 @@ pub fn control(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>) -> Vec<f6
             Memory::World { .. } => block.and_then(|b| b.get(j).copied().flatten()).map(|r| r.visible),
             Memory::None | Memory::Facts(_) => None,
         };
-        let guess = match spec.guess {
-            Guess::Zero => 0.0,
-            Guess::Constant => s.p_const,
-            Guess::Prior | Guess::Counterfactual => s.prior[j] as f64,
+        // A method's spec never holds the future heads (MethodSpec::check).
+        let guess = match spec.control {
+            ControlSource::Zero => 0.0,
+            ControlSource::Constant => s.p_const,
+            ControlSource::Prior(()) | ControlSource::Counterfactual(()) => s.prior[j] as f64,
+            ControlSource::Student(()) | ControlSource::Teacher(()) => s.prior[j] as f64,
         };
         remembered.map_or(guess, |v| v as u8 as f64)
     };
@@ -418,33 +482,43 @@ mod tests {
     /// The checks refuse the combinations the runner has no path for.
     #[test]
     fn combinations_without_a_runner_path_are_refused() {
-        use super::{Guess, Memory, MethodSpec, Proposal, Sampler, Support};
+        use super::{ControlSource, Memory, MethodSpec, Proposal, Sampler, Support};
         use crate::certificate::Rule;
         let certified = Memory::Facts(Support::Certificates(Rule::GlobalLedger));
         let bad = [
-            MethodSpec { memory: certified, guess: Guess::Prior, proposal: Proposal::Luminance, sampler: Sampler::Iid },
-            MethodSpec { memory: Memory::None, guess: Guess::Prior, proposal: Proposal::Shaped, sampler: Sampler::Iid },
+            MethodSpec {
+                memory: certified,
+                control: ControlSource::Prior(()),
+                proposal: Proposal::Luminance,
+                sampler: Sampler::Iid,
+            },
+            MethodSpec {
+                memory: Memory::None,
+                control: ControlSource::Prior(()),
+                proposal: Proposal::Shaped,
+                sampler: Sampler::Iid,
+            },
             MethodSpec {
                 memory: Memory::World { guard: false },
-                guess: Guess::Prior,
+                control: ControlSource::Prior(()),
                 proposal: Proposal::Luminance,
                 sampler: Sampler::Sequential,
             },
             MethodSpec {
                 memory: Memory::None,
-                guess: Guess::Prior,
+                control: ControlSource::Prior(()),
                 proposal: Proposal::Luminance,
                 sampler: Sampler::PlugIn,
             },
             MethodSpec {
                 memory: Memory::Facts(Support::Reset),
-                guess: Guess::Counterfactual,
+                control: ControlSource::Counterfactual(()),
                 proposal: Proposal::Shaped,
                 sampler: Sampler::Sequential,
             },
             MethodSpec {
                 memory: certified,
-                guess: Guess::Zero,
+                control: ControlSource::Zero,
                 proposal: Proposal::Shaped,
                 sampler: Sampler::Sequential,
             },

@@ -21,7 +21,7 @@ use crate::certificate::{Fact, Ledger};
 use crate::elimination::{Certified, Eliminated, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
-use crate::methods::{Guess, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
+use crate::methods::{ControlSource, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
 };
@@ -721,7 +721,7 @@ fn certified_frame(
                     (0..emitters).map(|j| block.newest_visible(j)).collect()
                 }
             };
-            let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.guess == Guess::Constant {
+            let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.control == ControlSource::Constant {
                 (vec![input.p_const; emitters], &const_shape)
             } else {
                 (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))

@@ -16,6 +16,7 @@ use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::certificate::{FLOOR36_GUARD, Fact, Ledger, Rule, displacement_bound};
+use crate::methods::{ControlSource, UnsupportedControl};
 
 /// The prescribed query times.
 pub use datagen::counterfactual::TIMES;
@@ -205,14 +206,10 @@ pub fn run(scenes: &[u32], rules: &[Rule], preview_times: &[f64], tick: impl Fn(
     out
 }
 
-/// Where the controls of the budgeted E11 come from (evaluated at the query's time).
-pub enum ControlSource<'a> {
-    Constant(f64),
-    /// The 16-feature prior at the query's geometry.
-    Prior(&'a infer::Checkpoint),
-    /// The counterfactual head: prior features plus the frozen anchor's evidence.
-    Counterfactual(&'a infer::Checkpoint),
-}
+/// The sources the budgeted E11's controls can come from, evaluated at the query's time and
+/// geometry (the counterfactual head with the frozen anchor's evidence).
+pub const BUDGETED_TAKES: [ControlSource; 4] =
+    [ControlSource::Zero, ControlSource::Constant, ControlSource::Prior(()), ControlSource::Counterfactual(())];
 
 /// One (scene, time, control, budget) record of the budgeted E11 (base readout).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -233,7 +230,17 @@ pub struct BudgetRecord {
 /// Budgeted E11: as [`run`] with the global ledger, but the unresolved complement of each
 /// receiver is sampled with `n` sequential residual queries (C2) behind the control, instead of
 /// traced in full. Unbiased for every control; the error depends on the control.
-pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: &[usize]) -> Vec<BudgetRecord> {
+/// `p_const` is the value of [`ControlSource::Constant`]; a source not in [`BUDGETED_TAKES`] is
+/// refused.
+pub fn budgeted(
+    scenes: &[u32],
+    sources: &[(&str, ControlSource<&infer::Checkpoint>)],
+    p_const: f64,
+    budgets: &[usize],
+) -> Result<Vec<BudgetRecord>, UnsupportedControl> {
+    for (_, src) in sources {
+        src.supported_by("the budgeted E11", &BUDGETED_TAKES)?;
+    }
     use crate::elimination::{Certified, risk};
     use crate::estimator::PhysicalQueries;
     use datagen::counterfactual::{cf_features, evidence, motion_since_snapshot};
@@ -263,7 +270,10 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
                 for (name, src) in sources {
                     // Control guesses for every term of the grid at this time.
                     let p: Vec<f32> = match src {
-                        ControlSource::Constant(c) => vec![*c as f32; RECEIVERS * EMITTERS],
+                        ControlSource::Zero => vec![0.0; RECEIVERS * EMITTERS],
+                        ControlSource::Constant => vec![p_const as f32; RECEIVERS * EMITTERS],
+                        // Refused above (not in BUDGETED_TAKES).
+                        ControlSource::Student(_) | ControlSource::Teacher(_) => continue,
                         ControlSource::Prior(ck) => {
                             let canon = datagen::scene::prior_spheres(&g).expect("floor36 geometry");
                             let f: Vec<f64> = (0..RECEIVERS * EMITTERS)
@@ -330,5 +340,5 @@ pub fn budgeted(scenes: &[u32], sources: &[(&str, ControlSource<'_>)], budgets: 
             out
         })
         .collect();
-    parts.into_iter().flatten().collect()
+    Ok(parts.into_iter().flatten().collect())
 }

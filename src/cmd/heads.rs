@@ -151,16 +151,17 @@ fn ahead_ablation(
     teacher: &Checkpoint,
     p_const: f64,
 ) -> Result<String> {
-    use renderer::ahead::{FRAMES_T, Source, run};
+    use renderer::ahead::{FRAMES_T, run};
+    use renderer::methods::ControlSource;
     let sources = [
-        ("constant", Source::Constant(p_const)),
-        ("stale prior", Source::StalePrior(prior)),
-        ("hard student", Source::Student(hard)),
-        ("distilled student", Source::Student(distilled)),
-        ("teacher (privileged reference)", Source::Teacher(teacher)),
+        ("constant", ControlSource::Constant),
+        ("stale prior", ControlSource::Prior(prior)),
+        ("hard student", ControlSource::Student(hard)),
+        ("distilled student", ControlSource::Student(distilled)),
+        ("teacher (privileged reference)", ControlSource::Teacher(teacher)),
     ];
     let scenes: Vec<u32> = TEST.ids().collect();
-    let recs = run(&scenes, &sources, 2);
+    let recs = run(&scenes, &sources, p_const, 2)?;
     super::write_csv(&out.join("ahead.csv"), &recs)?;
     let per_scene = |control: &str, tau: usize| -> Vec<f64> {
         super::scene_means(
@@ -315,7 +316,8 @@ pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(C
 /// stored bit and the constant on test snapshots, then the budgeted E11 (scenes 600-607).
 pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Result<()> {
     use datagen::counterfactual::CfRows;
-    use renderer::transfer::{ControlSource, budgeted};
+    use renderer::methods::ControlSource;
+    use renderer::transfer::budgeted;
     if out.join("table.md").exists() && !force {
         bail!("{} already holds cf results (pass --force to replace them)", out.display());
     }
@@ -343,11 +345,11 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
     let scenes: Vec<u32> = (600..=607).collect();
     let budgets = [1, 2, 4, 8];
     let sources = [
-        ("constant", ControlSource::Constant(p_const)),
+        ("constant", ControlSource::Constant),
         ("plain prior", ControlSource::Prior(prior)),
         ("counterfactual head", ControlSource::Counterfactual(&cf)),
     ];
-    let recs = budgeted(&scenes, &sources, &budgets);
+    let recs = budgeted(&scenes, &sources, p_const, &budgets)?;
     super::write_csv(&out.join("budgeted-e11.csv"), &recs)?;
     let per_scene = |c: &str, n: usize| -> Vec<f64> {
         super::scene_means(&scenes, &recs, |r| r.scene, |r| (r.control == c && r.budget == n).then_some(r.expected_mse))

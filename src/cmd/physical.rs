@@ -1,7 +1,7 @@
 //! `aureole study e8|e9|e10`: the physical studies' outputs (records, summary, table, figures).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -11,9 +11,54 @@ use renderer::schedule::Phase;
 use renderer::stats::reduction_interval;
 use renderer::study::{FrameRecord, Schedule, StudyConfig, Timing};
 
-use super::study::PhysicalArgs;
 use super::write_csv;
 use crate::figures::{self, Series};
+
+/// E8 (paper §29.5) / E9 (§29.6): the physical ray benchmark over the camera schedule.
+///
+/// 44 frames per scene (cold 4, warm 16, a 500-tick gap, revisit 8, relight 8, hidden change 8),
+/// a 16 x 20 receiver viewport, 2 fresh shadow rays per receiver per frame, 3 sampling
+/// replicates, common random numbers across methods. E8 runs raw importance, neural CV, constant
+/// world CV, screen CV, world CV, active world CV and world plug-in on scenes 100-107; E9 runs
+/// raw importance, world CV, active world CV, screen CV and the guarded active method on scenes
+/// 300-307 with new sampling seeds. Expected MSE is exact (R2, computed offline after each
+/// estimate); the plug-in row is its squared bias. Writes records.csv (one row per scene,
+/// replicate, frame and method), summary.json, table.md and figures: mse-intervals.png
+/// (scene-bootstrap intervals per method and phase), previews.png (actual estimates beside the
+/// exact reference), hidden-change.png (response to the change) and mse-by-phase.png.
+#[derive(clap::Args)]
+pub struct PhysicalArgs {
+    /// Output directory (default studies/<study>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Prior checkpoint (default: the embedded prior).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Scene ids (default 100-107 for E8, 300-307 for E9, 400-411 for E10).
+    #[arg(long)]
+    pub scenes: Option<String>,
+    /// Run the study on your own scene files instead of generated scenes (repeat the flag, or
+    /// give several: `--scenes-file a.toml b.toml`); their ids must be distinct and
+    /// contiguous. The schedule's relight, hidden change and announced motion are drawn per
+    /// scene id and sphere, as for floor36. Needs --out (the shipped study directories hold
+    /// the floor36 runs).
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["scenes", "shard"], requires = "out")]
+    pub scenes_file: Vec<PathBuf>,
+    #[arg(long, default_value_t = 3)]
+    pub replicates: u32,
+    /// Per-receiver query budgets, comma-separated; must include 2 (the protocol's budget,
+    /// used by the tables). Default 2 for E8/E9 and 2,1,4,8 for E10.
+    #[arg(long)]
+    pub budgets: Option<String>,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub force: bool,
+    /// Run only shard i of n of the scenes (e.g. 0/8), writing its records and shard.json
+    /// into --out; `aureole study merge` then makes the whole study from all n shards,
+    /// byte-identical to the single run's records. For array jobs (docs/SCALE-OUT.md).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<datagen::Shard>,
+}
 
 /// The physical studies (paper §29.5-29.7); the serde name is the study's name in files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -47,8 +47,8 @@ pub enum Study {
     /// measured risk. Writes e6.json, risk.csv, table.md, risk.png.
     E6(super::witness::WitnessArgs),
     E7(E7Args),
-    E8(PhysicalArgs),
-    E9(PhysicalArgs),
+    E8(super::physical::PhysicalArgs),
+    E9(super::physical::PhysicalArgs),
     /// E10 (paper §29.7): certificates under announced known motion.
     ///
     /// 72 frames per scene on scenes 400-411: the E8 schedule up to relight, then 16 frames of
@@ -65,7 +65,7 @@ pub enum Study {
     /// Pareto fronts. Writes records.csv, timings.csv, pareto.csv, summary.json, table.md and
     /// figures mse-intervals.png, known-motion.png (Figure 11), queries.png, pareto-time.png,
     /// pareto-queries.png, previews.png. About two minutes on 2 cores (one budget: 30 s).
-    E10(PhysicalArgs),
+    E10(super::physical::PhysicalArgs),
     E11(super::transfer::E11Args),
     /// The future-teacher head (paper §11, P3; PROTOCOL §5.1).
     ///
@@ -142,52 +142,6 @@ pub fn run(s: Study) -> Result<()> {
             &super::checkpoint(a.checkpoint.as_deref())?,
         ),
     }
-}
-
-/// E8 (paper §29.5) / E9 (§29.6): the physical ray benchmark over the camera schedule.
-///
-/// 44 frames per scene (cold 4, warm 16, a 500-tick gap, revisit 8, relight 8, hidden change 8),
-/// a 16 x 20 receiver viewport, 2 fresh shadow rays per receiver per frame, 3 sampling
-/// replicates, common random numbers across methods. E8 runs raw importance, neural CV, constant
-/// world CV, screen CV, world CV, active world CV and world plug-in on scenes 100-107; E9 runs
-/// raw importance, world CV, active world CV, screen CV and the guarded active method on scenes
-/// 300-307 with new sampling seeds. Expected MSE is exact (R2, computed offline after each
-/// estimate); the plug-in row is its squared bias. Writes records.csv (one row per scene,
-/// replicate, frame and method), summary.json, table.md and figures: mse-intervals.png
-/// (scene-bootstrap intervals per method and phase), previews.png (actual estimates beside the
-/// exact reference), hidden-change.png (response to the change) and mse-by-phase.png.
-#[derive(clap::Args)]
-pub struct PhysicalArgs {
-    /// Output directory (default studies/<study>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Prior checkpoint (default: the embedded prior).
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-    /// Scene ids (default 100-107 for E8, 300-307 for E9, 400-411 for E10).
-    #[arg(long)]
-    pub scenes: Option<String>,
-    /// Run the study on your own scene files instead of generated scenes (repeat the flag, or
-    /// give several: `--scenes-file a.toml b.toml`); their ids must be distinct and
-    /// contiguous. The schedule's relight, hidden change and announced motion are drawn per
-    /// scene id and sphere, as for floor36. Needs --out (the shipped study directories hold
-    /// the floor36 runs).
-    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with_all = ["scenes", "shard"], requires = "out")]
-    pub scenes_file: Vec<PathBuf>,
-    #[arg(long, default_value_t = 3)]
-    pub replicates: u32,
-    /// Per-receiver query budgets, comma-separated; must include 2 (the protocol's budget,
-    /// used by the tables). Default 2 for E8/E9 and 2,1,4,8 for E10.
-    #[arg(long)]
-    pub budgets: Option<String>,
-    /// Replace existing outputs.
-    #[arg(long)]
-    pub force: bool,
-    /// Run only shard i of n of the scenes (e.g. 0/8), writing its records and shard.json
-    /// into --out; `aureole study merge` then makes the whole study from all n shards,
-    /// byte-identical to the single run's records. For array jobs (docs/SCALE-OUT.md).
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<datagen::Shard>,
 }
 
 /// Merge the shards of an E8, E9 or E10 run (`--shard i/n`) into the whole study.
