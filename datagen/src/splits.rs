@@ -104,9 +104,14 @@ impl std::str::FromStr for SceneRange {
 
 /// The three prior-training splits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Split {
+    /// The scenes the prior is fitted on (default 0-47).
     Train,
+    /// The scenes that choose the checkpoint's epoch (default 48-55; alias `validation`).
+    #[cfg_attr(feature = "clap", value(alias = "validation"))]
     Val,
+    /// Held out for the reported scores (default 56-63).
     Test,
 }
 

@@ -32,5 +32,6 @@ pub mod render;
 pub mod schedule;
 pub mod sphere_counts;
 pub mod stats;
+pub mod studies;
 pub mod study;
 pub mod transfer;

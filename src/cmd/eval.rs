@@ -15,9 +15,9 @@ pub struct Args {
     /// Checkpoint file (default: the prior embedded in this binary).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
-    /// train, val or test.
-    #[arg(long, default_value = "test")]
-    split: String,
+    /// Which split's scenes to score.
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    split: Split,
     /// Scene family of the split's scenes: floor36 (the paper's, default), varied (1-12 spheres,
     /// features from the 3 spheres nearest each ray) or files (your own scene files, labelled by
     /// `aureole datagen --scenes-dir`: pass --data; the split's ids and rays are the file's).
@@ -40,7 +40,7 @@ fn row(name: &str, s: &Scores) {
 
 pub fn run(a: Args) -> Result<()> {
     let ck = super::checkpoint(a.checkpoint.as_deref())?;
-    let split = Split::parse(&a.split)?;
+    let split = a.split;
     let m = ck.metadata();
     let range: SceneRange = match split {
         Split::Train => m.get("train_scene_ids").map(|s| s.parse()).transpose()?,

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use datagen::SceneRange;
 use renderer::methods::Method;
 use renderer::schedule::Phase;
-use renderer::stats::reduction_interval;
+use renderer::studies::{KnownMotion, MAIN_BUDGET, PhysicalStudy, SceneMeans, StudyPlan, batch_median};
 use renderer::study::{FrameRecord, Schedule, StudyConfig, Timing};
 
 use super::write_csv;
@@ -60,109 +60,11 @@ pub struct PhysicalArgs {
     pub shard: Option<datagen::Shard>,
 }
 
-/// The physical studies (paper §29.5-29.7); the serde name is the study's name in files.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Which {
-    E8,
-    E9,
-    E10,
-}
-
-impl std::fmt::Display for Which {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(plan(*self).name)
-    }
-}
-
-/// What each study runs and reports.
-struct Plan {
-    name: &'static str,
-    default_scenes: &'static str,
-    default_budgets: &'static str,
-    methods: Vec<Method>,
-    seed: &'static str,
-    schedule: Schedule,
-    phases: Vec<Phase>,
-    preview_frames: Vec<usize>,
-    /// (A, B, phase): "A vs B" reductions.
-    comparisons: Vec<(Method, Method, Phase)>,
-}
-
-/// The protocol's per-receiver budget; tables and comparisons use it.
-const MAIN_BUDGET: usize = 2;
-
-fn plan(w: Which) -> Plan {
-    use Method::*;
-    match w {
-        Which::E8 | Which::E9 => Plan {
-            name: if w == Which::E8 { "e8" } else { "e9" },
-            default_scenes: if w == Which::E8 { "100-107" } else { "300-307" },
-            default_budgets: "2",
-            methods: if w == Which::E8 { Method::E8.to_vec() } else { Method::E9.to_vec() },
-            seed: if w == Which::E8 { "aureole/e8/sampling" } else { "aureole/e9/sampling" },
-            schedule: Schedule::UnannouncedChange,
-            phases: Phase::E8.to_vec(),
-            preview_frames: renderer::study::PREVIEW_FRAMES.to_vec(),
-            comparisons: if w == Which::E8 {
-                vec![
-                    (WorldCv, ScreenCv, Phase::Revisit),
-                    (WorldCv, RawImportance, Phase::Revisit),
-                    (ActiveWorldCv, WorldCv, Phase::HiddenChange),
-                    (WorldCv, ScreenCv, Phase::HiddenChange),
-                    (WorldCv, ConstantWorldCv, Phase::Revisit),
-                    (NeuralCv, RawImportance, Phase::Cold),
-                ]
-            } else {
-                vec![
-                    (GuardedActive, ActiveWorldCv, Phase::HiddenChange),
-                    (GuardedActive, WorldCv, Phase::HiddenChange),
-                    (GuardedActive, RawImportance, Phase::HiddenChange),
-                    (GuardedActive, ScreenCv, Phase::HiddenChange),
-                ]
-            },
-        },
-        Which::E10 => Plan {
-            name: "e10",
-            default_scenes: "400-411",
-            default_budgets: "2,1,4,8",
-            methods: Method::E10.to_vec(),
-            seed: "aureole/e10/sampling",
-            schedule: Schedule::AnnouncedMotion,
-            phases: Phase::E10.to_vec(),
-            preview_frames: renderer::study::E10_PREVIEW_FRAMES.to_vec(),
-            comparisons: vec![
-                (CertificateElimination, GlobalReset, Phase::Smooth),
-                (CertificateElimination, GuardedActive, Phase::Smooth),
-                (CertificateElimination, CertificateIid, Phase::Smooth),
-                (CertificateElimination, ConstantPriorCertificates, Phase::Smooth),
-                (CertificateElimination, GlobalReset, Phase::Jump),
-                (CertificateElimination, GlobalReset, Phase::Return),
-                (CertificateEliminationPerSphere, CertificateElimination, Phase::Smooth),
-                (CertificateEliminationSnapshot, CertificateElimination, Phase::Smooth),
-                (CertificateEliminationPerSphere, CertificateElimination, Phase::Return),
-                (CertificateEliminationSnapshot, CertificateElimination, Phase::Return),
-                (CertificateElimination, UnsafeElimination, Phase::Jump),
-                (CertificateEliminationCf, CertificateElimination, Phase::Smooth),
-                (CertificateEliminationCf, CertificateElimination, Phase::Jump),
-            ],
-        },
-    }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// What the aggregation needs besides the records: the run's settings and the prior's identity
 /// (a shard writes it to `shard.json`; `aureole study merge` checks the shards agree on it).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunMeta {
-    pub study: Which,
+    pub study: PhysicalStudy,
     pub scenes: SceneRange,
     pub replicates: u32,
     pub budgets: Vec<usize>,
@@ -198,8 +100,8 @@ pub struct Simulation {
     pub wall_seconds: f64,
 }
 
-pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
-    let plan = plan(w);
+pub fn run(a: PhysicalArgs, w: PhysicalStudy) -> Result<()> {
+    let plan = w.plan();
     let name = plan.name;
     let out = a.out.clone().unwrap_or_else(|| Path::new("studies").join(name));
     if out.join("records.csv").exists() && !a.force {
@@ -307,14 +209,15 @@ pub fn run(a: PhysicalArgs, w: Which) -> Result<()> {
 /// Runs the study's scenes `range` (every replicate and budget): the floor36 scenes of those
 /// ids, or `given` (a user's scene files, covering `range`).
 fn simulate(
-    plan: &Plan,
-    w: Which,
+    plan: &StudyPlan,
+    w: PhysicalStudy,
     meta: &RunMeta,
     range: SceneRange,
     ck: &infer::Checkpoint,
     given: Option<std::sync::Arc<Vec<datagen::Scene>>>,
 ) -> Result<Simulation> {
-    let counterfactual = (w == Which::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
+    let counterfactual =
+        (w == PhysicalStudy::E10).then(crate::embedded::counterfactual).transpose()?.map(std::sync::Arc::new);
     let pb = super::progress((range.len() as u32 * meta.replicates) as u64 * meta.budgets.len() as u64, plan.name);
     let t0 = Instant::now();
     let mut sim =
@@ -409,7 +312,7 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<(
         bail!("shard {missing}/{count} is missing: every shard of the split is needed");
     }
     let w = meta.study;
-    let plan = plan(w);
+    let plan = w.plan();
     if out.join("records.csv").exists() && !force {
         bail!("{} already holds {} results (pass --force to replace them)", out.display(), meta.study);
     }
@@ -437,25 +340,15 @@ pub fn merge(out: &Path, shards: &[std::path::PathBuf], force: bool) -> Result<(
 }
 
 /// Summary, tables and figures of a whole study from its simulation.
-fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation) -> Result<()> {
+fn aggregate(out: &Path, plan: &StudyPlan, w: PhysicalStudy, meta: &RunMeta, sim: Simulation) -> Result<()> {
     let name = plan.name;
     let (scenes, budgets) = (meta.scenes, &meta.budgets);
     let Simulation { records, timings, previews: shown, prior_seconds, wall_seconds: wall } = sim;
     write_csv(&out.join("records.csv"), &records)?;
     write_csv(&out.join("timings.csv"), &timings)?;
     let main: Vec<&FrameRecord> = records.iter().filter(|r| r.budget == MAIN_BUDGET).collect();
-    // (method, phase) -> scene -> (sum of expected MSE, count)
-    let mut per_scene: BTreeMap<(Method, Phase), BTreeMap<u32, (f64, usize)>> = BTreeMap::new();
-    for r in &main {
-        let e = per_scene.entry((r.method, r.phase)).or_default().entry(r.scene).or_insert((0.0, 0));
-        e.0 += r.expected_mse;
-        e.1 += 1;
-    }
-    let means = |m: Method, p: Phase| -> Vec<f64> { per_scene[&(m, p)].values().map(|(s, n)| s / *n as f64).collect() };
-    let overall = |m: Method, p: Phase| -> f64 {
-        let v = means(m, p);
-        v.iter().sum::<f64>() / v.len() as f64
-    };
+    let scene_means = SceneMeans::of(&main);
+    let overall = |m: Method, p: Phase| scene_means.overall(m, p);
 
     let mut md = format!(
         "Expected linear-RGB MSE per method and phase (mean over receivers, channels, frames, {} replicates, scenes {}; budget {MAIN_BUDGET} queries per receiver), prior {} (selected epoch {}).\n\n| method |",
@@ -481,35 +374,22 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
     }
     md += "\n| comparison | expected MSE reduction | 95% scene-bootstrap interval |\n|---|---|---|\n";
     let mut reductions = Vec::new();
-    for &(x, y, p) in &plan.comparisons {
-        let (point, lo, hi) = reduction_interval(
-            &means(x, p),
-            &means(y, p),
-            renderer::stats::RESAMPLES,
-            &format!("aureole/{name}/bootstrap/{}/{}/{}", x.seed_key(), y.seed_key(), p.name()),
-        );
+    for &c in &plan.comparisons {
+        let r = scene_means.reduction(name, c);
         md += &format!(
             "| {} vs {}, {} | {:.2}% | [{:.2}%, {:.2}%] |\n",
-            x.name(),
-            y.name(),
-            p.name(),
-            100.0 * point,
-            100.0 * lo,
-            100.0 * hi
+            c.a.name(),
+            c.b.name(),
+            c.phase.name(),
+            100.0 * r.point,
+            100.0 * r.lo,
+            100.0 * r.hi
         );
-        reductions.push(
-            serde_json::json!({"a": x.name(), "b": y.name(), "phase": p.name(), "reduction": point, "ci95": [lo, hi]}),
-        );
+        reductions.push(serde_json::json!({
+            "a": c.a.name(), "b": c.b.name(), "phase": c.phase.name(), "reduction": r.point, "ci95": [r.lo, r.hi]
+        }));
     }
-    let batch_median = |m: Method, p: Option<Phase>, budget: usize| -> f64 {
-        median(
-            timings
-                .iter()
-                .filter(|t| t.method == m && t.budget == budget && p.is_none_or(|p| t.phase == p))
-                .map(|t| t.batch_us)
-                .collect(),
-        )
-    };
+    let batch_median = |m: Method, p: Option<Phase>, budget: usize| batch_median(&timings, m, p, budget);
     let timing: Vec<_> = plan
         .methods
         .iter()
@@ -539,7 +419,7 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
         summary["scene_files"] = serde_json::json!(meta.scene_files);
         md += &format!("\nScenes from files: {}.\n", meta.scene_files.join(", "));
     }
-    if w == Which::E10 {
+    if w == PhysicalStudy::E10 {
         md += &known_motion_tables(out, &records, &timings, plan, budgets, &mut summary)?;
     }
     datagen::tensorfile::write_atomic(
@@ -561,13 +441,8 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
             plan.methods
                 .iter()
                 .map(|&m| {
-                    let v = means(m, p);
-                    let (mean, lo, hi) = renderer::stats::mean_interval(
-                        &v,
-                        renderer::stats::RESAMPLES,
-                        &format!("aureole/{name}/bootstrap/mean/{}/{}", m.seed_key(), p.name()),
-                    );
-                    figures::Estimate { mean, lo, hi }
+                    let i = scene_means.mean(name, m, p);
+                    figures::Estimate { mean: i.point, lo: i.lo, hi: i.hi }
                 })
                 .collect()
         })
@@ -585,85 +460,25 @@ fn aggregate(out: &Path, plan: &Plan, w: Which, meta: &RunMeta, sim: Simulation)
     Ok(())
 }
 
-/// One (method, budget) point of the matched-time comparison, over the smooth phase.
-#[derive(serde::Serialize)]
-struct ParetoRow {
-    method: Method,
-    budget: usize,
-    smooth_expected_mse: f64,
-    smooth_queries_per_receiver: f64,
-    smooth_median_batch_us: f64,
-}
-
-/// One method's row of E10's known-motion table (`summary.json` key `known_motion`), budget
-/// [`MAIN_BUDGET`]; per-receiver figures are means over the phase's frames.
-#[derive(serde::Serialize)]
-struct KnownMotionRow {
-    smooth_mse: f64,
-    smooth_queries_per_receiver: f64,
-    jump_mse: f64,
-    return_mse: f64,
-    return_queries_per_receiver: f64,
-    served_exact_per_receiver_last_smooth: f64,
-    served_exact_per_receiver_return: f64,
-    median_smooth_batch_us: f64,
-    false_accepts: u64,
-    false_accepts_engine: u64,
-    served_exact_terms: u64,
-}
-
 /// E10's §29.7 table (smooth MSE, queries, jump and return MSE, median smooth batch, false
 /// accepts) and the matched-time Pareto fronts over budgets.
 fn known_motion_tables(
     out: &Path,
     records: &[FrameRecord],
     timings: &[Timing],
-    plan: &Plan,
+    plan: &StudyPlan,
     budgets: &[usize],
     summary: &mut serde_json::Value,
 ) -> Result<String> {
-    let phase_mean = |m: Method, p: Phase, b: usize, f: &dyn Fn(&FrameRecord) -> f64| -> f64 {
-        let v: Vec<f64> = records.iter().filter(|r| r.method == m && r.phase == p && r.budget == b).map(f).collect();
-        v.iter().sum::<f64>() / v.len() as f64
-    };
-    let batch = |m: Method, p: Phase, b: usize| -> f64 {
-        median(timings.iter().filter(|t| t.method == m && t.phase == p && t.budget == b).map(|t| t.batch_us).collect())
-    };
-    let qpr = |r: &FrameRecord| r.queries as f64 / 320.0;
-    let served = |r: &FrameRecord| r.certified_terms as f64 / 320.0;
-    let last_smooth = records.iter().filter(|r| r.phase == Phase::Smooth).map(|r| r.frame).max().unwrap_or(0);
-    let served_at = |m: Method, frame: usize| -> f64 {
-        let v: Vec<f64> = records
-            .iter()
-            .filter(|r| r.method == m && r.frame == frame && r.budget == MAIN_BUDGET)
-            .map(served)
-            .collect();
-        v.iter().sum::<f64>() / v.len() as f64
-    };
+    let known = KnownMotion::new(records, timings);
     let mut md = format!(
         "\n### Known motion (paper §29.7 columns), budget {MAIN_BUDGET}\n\n| method | smooth MSE | queries/receiver (smooth) | jump MSE | return MSE | queries/receiver (return) | served exact per receiver (last smooth frame / return) | median smooth batch | false accepts, all phases (quadratic oracle / engine) | served-exact terms |\n|---|---|---|---|---|---|---|---|---|---|\n"
     );
     let mut rows = serde_json::Map::new();
     for &m in &plan.methods {
-        let main: Vec<&FrameRecord> = records.iter().filter(|r| r.method == m && r.budget == MAIN_BUDGET).collect();
-        let fa: u64 = main.iter().map(|r| r.false_accepts).sum();
-        let fe: u64 = main.iter().map(|r| r.false_accepts_engine).sum();
-        let total_served: u64 = main.iter().map(|r| r.certified_terms).sum();
-        let row = KnownMotionRow {
-            smooth_mse: phase_mean(m, Phase::Smooth, MAIN_BUDGET, &|r| r.expected_mse),
-            smooth_queries_per_receiver: phase_mean(m, Phase::Smooth, MAIN_BUDGET, &qpr),
-            jump_mse: phase_mean(m, Phase::Jump, MAIN_BUDGET, &|r| r.expected_mse),
-            return_mse: phase_mean(m, Phase::Return, MAIN_BUDGET, &|r| r.expected_mse),
-            return_queries_per_receiver: phase_mean(m, Phase::Return, MAIN_BUDGET, &qpr),
-            served_exact_per_receiver_last_smooth: served_at(m, last_smooth),
-            served_exact_per_receiver_return: phase_mean(m, Phase::Return, MAIN_BUDGET, &served),
-            median_smooth_batch_us: batch(m, Phase::Smooth, MAIN_BUDGET),
-            false_accepts: fa,
-            false_accepts_engine: fe,
-            served_exact_terms: total_served,
-        };
+        let row = known.row(m);
         md += &format!(
-            "| {} | {:.7} | {:.3} | {:.7} | {:.7} | {:.3} | {:.2} / {:.2} | {:.0} us | {fa} / {fe} | {total_served} |\n",
+            "| {} | {:.7} | {:.3} | {:.7} | {:.7} | {:.3} | {:.2} / {:.2} | {:.0} us | {} / {} | {} |\n",
             m.name(),
             row.smooth_mse,
             row.smooth_queries_per_receiver,
@@ -673,24 +488,15 @@ fn known_motion_tables(
             row.served_exact_per_receiver_last_smooth,
             row.served_exact_per_receiver_return,
             row.median_smooth_batch_us,
+            row.false_accepts,
+            row.false_accepts_engine,
+            row.served_exact_terms,
         );
         rows.insert(m.name().into(), serde_json::to_value(&row)?);
     }
     summary["known_motion"] = rows.into();
 
-    let mut pareto = Vec::new();
-    for &m in &plan.methods {
-        for &b in budgets {
-            pareto.push(ParetoRow {
-                method: m,
-                budget: b,
-                smooth_expected_mse: phase_mean(m, Phase::Smooth, b, &|r| r.expected_mse),
-                smooth_queries_per_receiver: phase_mean(m, Phase::Smooth, b, &qpr),
-                smooth_median_batch_us: batch(m, Phase::Smooth, b),
-            });
-        }
-    }
-    pareto.sort_by_key(|r| (r.method, r.budget));
+    let pareto = known.pareto(&plan.methods, budgets);
     write_csv(&out.join("pareto.csv"), &pareto)?;
     md += "\nMatched time (smooth phase, budgets ";
     md += &budgets.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", ");
@@ -711,6 +517,7 @@ fn known_motion_tables(
         }
         md += "\n";
     }
+    use renderer::studies::ParetoRow;
     let log_time = |r: &ParetoRow| r.smooth_median_batch_us.log10();
     let queries = |r: &ParetoRow| r.smooth_queries_per_receiver;
     let axes: [(&str, &str, &dyn Fn(&ParetoRow) -> f64); 2] = [
@@ -797,7 +604,7 @@ fn per_frame_series<'a>(
 fn figures_for(
     out: &Path,
     records: &[&FrameRecord],
-    plan: &Plan,
+    plan: &StudyPlan,
     overall: &dyn Fn(Method, Phase) -> f64,
 ) -> Result<()> {
     let phase_axis: Vec<String> = plan.phases.iter().enumerate().map(|(k, p)| format!("{k} {}", p.name())).collect();
@@ -878,7 +685,7 @@ fn figures_for(
 /// Figure 8: the first scene's replicate-0 estimates, one column per preview frame, rows the
 /// exact reference then each method in table order. Display clips negatives and applies the
 /// sRGB curve; every metric is computed on the unclipped linear values.
-fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &Plan) -> Result<()> {
+fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &StudyPlan) -> Result<()> {
     use datagen::image::from_grid;
     let (rows, cols) = (16, 20);
     let mut tiles = Vec::new();

@@ -32,8 +32,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     terms: Option<PathBuf>,
     /// A prior split (train, val, test) rendered as a contact sheet.
-    #[arg(long, conflicts_with = "ids")]
-    split: Option<String>,
+    #[arg(long, value_enum, conflicts_with = "ids")]
+    split: Option<Split>,
     /// An inclusive id range (`a-b`) rendered as a contact sheet.
     #[arg(long)]
     ids: Option<String>,
@@ -87,7 +87,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let range: SceneRange = match (a.id, &a.split, &a.ids) {
         (Some(id), _, _) => SceneRange::new(id, id)?,
-        (None, Some(s), _) => SplitPlan::default().range(Split::parse(s)?),
+        (None, Some(s), _) => SplitPlan::default().range(*s),
         (None, None, Some(r)) => r.parse()?,
         _ => bail!("give --id N, --file FILE, --split NAME or --ids a-b"),
     };

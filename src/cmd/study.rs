@@ -117,9 +117,9 @@ pub struct HeadStudyArgs {
 pub fn run(s: Study) -> Result<()> {
     match s {
         Study::E7(a) => e7(a),
-        Study::E8(a) => super::physical::run(a, super::physical::Which::E8),
-        Study::E9(a) => super::physical::run(a, super::physical::Which::E9),
-        Study::E10(a) => super::physical::run(a, super::physical::Which::E10),
+        Study::E8(a) => super::physical::run(a, renderer::studies::PhysicalStudy::E8),
+        Study::E9(a) => super::physical::run(a, renderer::studies::PhysicalStudy::E9),
+        Study::E10(a) => super::physical::run(a, renderer::studies::PhysicalStudy::E10),
         Study::E11(a) => super::transfer::run(a),
         Study::Merge(a) => super::physical::merge(&a.out, &a.shards, a.force),
         Study::SphereCounts(a) => super::sphere_counts::run_study(a),
