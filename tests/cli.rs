@@ -81,7 +81,10 @@ fn scene_png_and_contact_sheet() {
     let o = aureole(&["scene", "--split", "val", "--png", sheet.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_png(&sheet, 6 * (128 + 4) + 4, 2 * (64 + 4) + 4);
-    assert_refused(&aureole(&["scene", "--split", "nope", "--png", sheet.to_str().unwrap()]), "unknown split");
+    assert_refused(
+        &aureole(&["scene", "--split", "nope", "--png", sheet.to_str().unwrap()]),
+        "possible values: train, val, test",
+    );
 }
 
 fn assert_png(p: &Path, w: u32, h: u32) {

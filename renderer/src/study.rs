@@ -67,15 +67,24 @@ impl PhysicalQueries for Oracle<'_> {
 /// scan of every sphere per segment).
 struct Visibility<'a> {
     scene: &'a Scene,
-    hierarchy: Option<datagen::oracle::SphereBvh>,
+    hierarchy: Option<std::sync::Arc<datagen::oracle::SphereBvh>>,
 }
 
 impl<'a> Visibility<'a> {
     fn of(scene: &'a Scene) -> Self {
         let hierarchy = (scene.spheres.len() >= datagen::oracle::HIERARCHY_SPHERES)
-            .then(|| datagen::oracle::SphereBvh::build(&scene.spheres).ok())
+            .then(|| datagen::oracle::SphereBvh::build(&scene.spheres).ok().map(std::sync::Arc::new))
             .flatten();
         Visibility { scene, hierarchy }
+    }
+    /// The frame's visibility through a ledger that has advanced to this frame's spheres: its
+    /// hierarchy is that geometry's, so it is shared rather than built twice.
+    fn through(scene: &'a Scene, ledger: &Ledger) -> Self {
+        debug_assert_eq!(ledger.current(), &scene.spheres[..], "the ledger is at the frame's geometry");
+        match ledger.hierarchy() {
+            Some(h) => Visibility { scene, hierarchy: Some(h.clone()) },
+            None => Visibility::of(scene),
+        }
     }
     #[inline]
     fn visible(&self, i: usize, j: usize) -> bool {
@@ -747,7 +756,7 @@ fn certified_frame(
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
         let spheres = &scene.spheres;
-        let engine = Visibility::of(scene);
+        let engine = Visibility::through(scene, &state.ledger);
         // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
