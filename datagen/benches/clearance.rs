@@ -78,7 +78,9 @@ fn interleaved(segs: &[(glam::DVec3, glam::DVec3)], batch: &SegmentBatch, sphere
         t.elapsed().as_secs_f64()
     };
     println!("\nexact signs' cost, {ROUNDS} interleaved rounds (one core): exact / unrefined");
-    let mut sides: Vec<(String, Box<dyn FnMut(&mut [f64]) -> usize>, Box<dyn FnMut(&mut [f64]) -> usize>)> = vec![(
+    // One timed pass: fills the buffer it is given, returns the visible count.
+    type Pass<'a> = Box<dyn FnMut(&mut [f64]) -> usize + 'a>;
+    let mut sides: Vec<(String, Pass, Pass)> = vec![(
         "one segment at a time".into(),
         Box::new(|_: &mut [f64]| segs.iter().filter(|&&(p, l)| clearance(black_box(p), l, spheres) > 0.0).count()),
         Box::new(|_: &mut [f64]| {
