@@ -296,35 +296,54 @@ fn report(t: &Tally) {
     }
 }
 
-/// The normal run: what fits the CI budget (see docs/RELIABILITY.md for the long run).
-#[test]
-fn certificates_never_accept_a_false_fact_on_adversarial_geometry() {
-    let t = run(1_000_000, "normal", FEW);
-    report(&t);
+/// Zero false accepts and exact labels, with the tally showing the run was not vacuous.
+fn assert_sound_and_useful(t: &Tally, min_accepted_share: f64, ordinary: bool) {
     assert_eq!(t.false_accepts, [0; 3], "false accepts against exact arithmetic");
     assert_eq!(t.label_disagreements, 0, "the oracle's labels are exact");
-    assert!(t.plain_disagreements.iter().sum::<u64>() > 0, "the adversarial set does reach the f64 formula's limits");
-    // Not vacuous: every rule accepts most of what it could, at ordinary scale nearly all.
+    assert!(!ordinary || t.ordinary_keepable > 0, "no trial at ordinary scale: {t:?}");
     for k in 0..3 {
-        assert!(t.accepted[k] > t.trials / 10, "rule {k} accepts real work: {t:?}");
+        assert!(t.accepted[k] as f64 > min_accepted_share * t.trials as f64, "rule {k} accepts real work: {t:?}");
+        // At ordinary scale each rule keeps nearly all of what exact arithmetic would.
         assert!(
-            t.ordinary_kept[k] as f64 >= 0.999 * t.ordinary_keepable as f64,
+            !ordinary || t.ordinary_kept[k] as f64 >= 0.999 * t.ordinary_keepable as f64,
             "rounding costs more than it should at ordinary scale: {t:?}"
         );
     }
 }
 
+/// The normal run: 1e6 trials, what fits the CI budget (see docs/RELIABILITY.md for the long
+/// run).
+#[test]
+fn slow_certificates_never_accept_a_false_fact_on_adversarial_geometry() {
+    let t = run(1_000_000, "normal", FEW);
+    report(&t);
+    assert_sound_and_useful(&t, 0.1, true);
+    assert!(t.plain_disagreements.iter().sum::<u64>() > 0, "the adversarial set does reach the f64 formula's limits");
+}
+
+/// The fast tier's sample of the same trials.
+#[test]
+fn certificates_never_accept_a_false_fact_on_a_quick_adversarial_sample() {
+    let t = run(40_000, "quick", FEW);
+    report(&t);
+    assert_sound_and_useful(&t, 0.1, true);
+}
+
 /// Scenes with more spheres than a fact tracks by name (issue 14): the same adversarial
 /// motion, every sphere pushed toward the unsafe side, zero false accepts.
 #[test]
-fn certificates_with_untracked_spheres_never_accept_a_false_fact() {
+fn slow_certificates_with_untracked_spheres_never_accept_a_false_fact() {
     let t = run(200_000, "many", MANY);
     report(&t);
-    assert_eq!(t.false_accepts, [0; 3], "false accepts against exact arithmetic");
-    assert_eq!(t.label_disagreements, 0, "the oracle's labels are exact");
-    for k in 0..3 {
-        assert!(t.accepted[k] > t.trials / 20, "rule {k} accepts real work: {t:?}");
-    }
+    assert_sound_and_useful(&t, 0.05, false);
+}
+
+/// The fast tier's sample with untracked spheres.
+#[test]
+fn certificates_with_untracked_spheres_never_accept_a_false_fact_on_a_quick_sample() {
+    let t = run(8_000, "many-quick", MANY);
+    report(&t);
+    assert_sound_and_useful(&t, 0.05, false);
 }
 
 /// The long run (`cargo test --release --test adversarial -- --ignored`; trials from

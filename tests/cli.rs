@@ -503,19 +503,22 @@ fn render_a_hand_edited_scene_file_with_several_methods() {
     let scene = tmp.path().join("mine.toml");
     std::fs::write(&scene, edited).unwrap();
     let methods = "raw-importance,guarded-active,certificate-elimination,constant-prior-certificates";
-    let render = |out: &Path, extra: &[&str]| {
-        let mut args = vec!["render", "--scene", scene.to_str().unwrap(), "--method", methods, "--frames", "19"];
+    // 19 frames for the determinism and certification checks; the two-budget and overwrite
+    // checks need only what they name, so they render 2 (the fast tier's time).
+    let render_frames = |out: &Path, frames: &str, extra: &[&str]| {
+        let mut args = vec!["render", "--scene", scene.to_str().unwrap(), "--method", methods, "--frames", frames];
         args.extend_from_slice(&["--out", out.to_str().unwrap()]);
         args.extend_from_slice(extra);
         aureole(&args)
     };
+    let render = |out: &Path, extra: &[&str]| render_frames(out, "19", extra);
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     for d in [&a, &b] {
         let o = render(d, &[]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
     let c = tmp.path().join("c");
-    let stdout = String::from_utf8_lossy(&render(&c, &["--budget", "1,4"]).stdout).into_owned();
+    let stdout = String::from_utf8_lossy(&render_frames(&c, "2", &["--budget", "1,4"]).stdout).into_owned();
     assert!(stdout.contains("scene 9001") && stdout.contains("budget 4 rays"), "{stdout}");
     for f in ["comparison-b1.png", "comparison-b4.png", "certificate-elimination-b4.exr", "trade.png"] {
         assert!(c.join(f).is_file(), "{f} missing from a two-budget render");
@@ -549,8 +552,8 @@ fn render_a_hand_edited_scene_file_with_several_methods() {
         assert_eq!(get("certificate_elimination", "18", c), 0.0, "frame 18 is fully certified: {c}");
     }
     assert!(get("raw_importance", "18", "max_abs_error") > 0.0);
-    assert_refused(&render(&a, &[]), "already exists");
-    assert!(render(&a, &["--force"]).status.success());
+    assert_refused(&render_frames(&a, "2", &[]), "already exists");
+    assert!(render_frames(&a, "2", &["--force"]).status.success());
     assert_refused(&aureole(&["render", "--id", "5", "--method", "no-such", "--out", "x"]), "unknown method");
     assert_refused(&aureole(&["render", "--id", "5", "--budget", "0", "--out", "x"]), "--budget");
 }

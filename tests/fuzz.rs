@@ -110,19 +110,39 @@ fn scene_campaign(executions: u64, tag: &str) -> Campaign {
     c
 }
 
-#[test]
-fn fuzz_loaders_and_scene_validation() {
-    let c = campaign("checkpoint", &checkpoint_seeds(), 40_000, checkpoint_target);
+/// One campaign over every target: `n` executions for (checkpoint, dataset, scene, scene
+/// file); `suffix` names the campaign, so the quick sample and the normal run mutate
+/// differently.
+fn fuzz_every_target(n: [u64; 4], suffix: &str) {
+    let c = campaign(&format!("checkpoint{suffix}"), &checkpoint_seeds(), n[0], checkpoint_target);
     report("checkpoint", &c);
     assert!(c.accepted >= 3, "the valid seeds load");
-    let c = campaign("dataset", &dataset_seeds(), 20_000, dataset_target);
+    let c = campaign(&format!("dataset{suffix}"), &dataset_seeds(), n[1], dataset_target);
     report("dataset", &c);
     assert!(c.accepted >= 1);
-    let c = scene_campaign(20_000, "tests/fuzz/scene");
+    let c = scene_campaign(n[2], &format!("tests/fuzz/scene{suffix}"));
     report("scene", &c);
-    let c = mutate::campaign_with("scene-file", &scene_file_seeds(), 3_000, mutate::Mutator::text, scene_file_target);
+    let c = mutate::campaign_with(
+        &format!("scene-file{suffix}"),
+        &scene_file_seeds(),
+        n[3],
+        mutate::Mutator::text,
+        scene_file_target,
+    );
     report("scene-file", &c);
     assert!(c.accepted >= 1, "the exported scene loads");
+}
+
+/// The fast tier's sample (a few seconds).
+#[test]
+fn fuzz_loaders_and_scene_validation_quick() {
+    fuzz_every_target([2_000, 1_000, 1_000, 200], "-quick");
+}
+
+/// The normal run: 83,000 executions, what fits the CI budget (the long run is below).
+#[test]
+fn slow_fuzz_loaders_and_scene_validation() {
+    fuzz_every_target([40_000, 20_000, 20_000, 3_000], "");
 }
 
 fn scene_file_seeds() -> Vec<Vec<u8>> {

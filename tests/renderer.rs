@@ -320,13 +320,30 @@ fn every_method_is_sound_and_certifies_the_exact_image(
 /// hand-placed spheres, through a scene file) render with every method: the prior sees the
 /// nearest spheres per segment (or none), certificates track any count, no sound method
 /// serves a false certificate, and certificate elimination reaches the exact image.
+///
+/// The small edge cases (no sphere, one emitter, seven) run in the fast tier; the ordinary
+/// counts, the crowded scene and more emitters than a 64-bit word (36 frames) in `slow_`.
 #[test]
-fn scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
+fn scenes_with_edge_sphere_and_emitter_counts_render_with_every_method() {
+    any_sphere_and_emitter_count(&[(0, 36), (4, 1), (5, 7)]);
+}
+
+/// The rest of the sweep: 1, 2, 5 and 30 spheres under 36 emitters, and 3 under 70.
+#[test]
+fn slow_scenes_with_any_sphere_and_emitter_count_render_with_every_method() {
+    any_sphere_and_emitter_count(&[(1, 36), (2, 36), (5, 36), (30, 36), (3, 70)]);
+}
+
+/// `(spheres, emitters)` cases; each case's geometry comes from a stream named by its counts,
+/// so a case renders the same scene in whichever test runs it.
+fn any_sphere_and_emitter_count(cases: &[(usize, usize)]) {
     use datagen::oracle::Sphere;
     use datagen::scene::{Emitter, RECEIVERS};
-    let mut rng = datagen::rng::SceneRng::new("tests/renderer/any-sphere-count", datagen::rng::Stream::Motion);
-    // (spheres, emitters): 70 emitters is more than one 64-bit word of a receiver's terms.
-    for (n, emitters) in [(0usize, 36usize), (1, 36), (2, 36), (5, 36), (30, 36), (4, 1), (5, 7), (3, 70)] {
+    for &(n, emitters) in cases {
+        let mut rng = datagen::rng::SceneRng::new(
+            &format!("tests/renderer/any-sphere-count/{n}-{emitters}"),
+            datagen::rng::Stream::Motion,
+        );
         let mut scene = datagen::Scene::generate(104);
         let radius = 1.0 / (1.0 + n as f64).sqrt();
         scene.spheres = (0..n)
