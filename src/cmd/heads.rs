@@ -2,77 +2,51 @@
 //! §11, P3; `aureole train --head future-teacher`, `aureole study ft`) and the counterfactual
 //! head (eq. 13; `aureole train --head counterfactual`, `aureole study cf`).
 //!
-//! Three networks on the prior's disjoint scene splits (train 0-47, validation 48-55, test
-//! 56-63): a privileged *teacher* (causal inputs plus the sphere state at t + tau) trained on
-//! exact future labels; a causal *distilled student* trained on the teacher's probabilities
-//! (soft BCE); and, for comparison, a causal *hard-label student* trained on the exact future
-//! labels. The students' training calls receive only causal rows and their targets.
+//! The heads' definitions and fits are `train::heads`; here they are loaded or saved, scored on
+//! the test split, used as renderer controls, and formatted (tables, CSV, figures).
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use datagen::SceneRange;
-use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, PRIVILEGED_FEATURES, causal_names, teacher_names};
+use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, PRIVILEGED_FEATURES};
+use datagen::scene::PRIOR_FEATURES;
 use infer::Checkpoint;
-use train::head::{HeadData, HeadSpec, augment_rows, fit_head};
+use train::heads::{COUNTERFACTUAL_FILE, FutureHead, TEST, TRAIN, VAL};
 
 use crate::figures::{self, Series};
 
-pub const TRAIN: SceneRange = SceneRange { first: 0, last: 47 };
-pub const VAL: SceneRange = SceneRange { first: 48, last: 55 };
-pub const TEST: SceneRange = SceneRange { first: 56, last: 63 };
-
-/// Checkpoint file names, in training order.
-pub const TEACHER: &str = "future-teacher.safetensors";
-pub const DISTILLED: &str = "future-student-distilled.safetensors";
-pub const HARD: &str = "future-student-hard.safetensors";
-
-/// Per-sphere 4-wide blocks of the rows: prior spheres, displacements (and future states).
-const CAUSAL_BLOCKS: [usize; 2] = [4, 16];
-const TEACHER_BLOCKS: [usize; 3] = [4, 16, CAUSAL_FEATURES];
-
-fn causal_rows(r: &HeadRows) -> Vec<f64> {
-    r.causal.iter().flat_map(|c| c.0).collect()
+/// A fitted head's selected epoch and training seconds, read back from a run directory.
+fn load_head(path: &Path, head: infer::Head, width: usize) -> Result<(Checkpoint, usize)> {
+    let ck = Checkpoint::load(path)?.expect_head(path, head, width)?;
+    let e = ck.selected_epoch().with_context(|| format!("{}: no selected_epoch", path.display()))?;
+    Ok((ck, e))
 }
 
-/// The teacher's rows: causal then privileged features.
-fn teacher_rows(r: &HeadRows) -> Vec<f64> {
-    r.causal.iter().zip(&r.privileged).flat_map(|(c, p)| c.0.into_iter().chain(p.future)).collect()
-}
-
-fn labels(r: &HeadRows) -> Vec<f32> {
-    r.privileged.iter().map(|p| p.label as u8 as f32).collect()
-}
-
-fn spec(head: &str, names: Vec<String>, seed: u64, targets: &str) -> HeadSpec {
-    let mut s = HeadSpec::standard(head, names, seed);
-    for (k, v) in [
-        ("train_scene_ids", TRAIN.to_string()),
-        ("val_scene_ids", VAL.to_string()),
-        ("targets", targets.to_string()),
-        ("horizons", format!("{HORIZONS:?}")),
-        (
-            "augmentation",
-            "24 exact symmetry variants of every training row (x/y reflections x sphere-slot orders)".to_string(),
-        ),
-        ("command", "aureole train --head future-teacher".to_string()),
-    ] {
-        s.provenance.insert(k.into(), v);
+/// Save a fitted head and its curve beside it, and say what was chosen.
+fn save_head(run: &train::RunOutcome, path: &Path, quiet: bool) -> Result<()> {
+    run.checkpoint.save(path, true)?;
+    super::write_csv(&path.with_extension("curve.csv"), &run.curve)?;
+    if !quiet {
+        eprintln!(
+            "{}: epoch {} of {} selected, validation BCE {:.4}, {:.1} s",
+            path.display(),
+            run.selected_epoch,
+            run.curve.len(),
+            run.curve[run.selected_epoch - 1].val_bce,
+            run.train_seconds
+        );
     }
-    s
+    Ok(())
 }
 
 /// Train (or load, when `out` already holds them and not `retrain`) the teacher and both
-/// students; returns them with their training curves' selected epochs and seconds.
+/// students (`train::heads::train_future_heads`); returns them with their selected epochs and
+/// training seconds.
 pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoint, usize, f64); 3]> {
-    let paths = [TEACHER, DISTILLED, HARD].map(|f| out.join(f));
+    let paths = FutureHead::ALL.map(|h| out.join(h.file()));
     if paths.iter().all(|p| p.exists()) && !retrain {
-        let heads = [infer::Head::FutureTeacher, infer::Head::FutureStudentDistilled, infer::Head::FutureStudentHard];
-        let widths = [teacher_names().len(), causal_names().len(), causal_names().len()];
-        let load = |k: usize| -> Result<(Checkpoint, usize, f64)> {
-            let p = paths[k].as_path();
-            let ck = Checkpoint::load(p)?.expect_head(p, heads[k], widths[k])?;
-            let e = ck.selected_epoch().with_context(|| format!("{}: no selected_epoch", p.display()))?;
+        let load = |h: FutureHead, p: &Path| -> Result<(Checkpoint, usize, f64)> {
+            let (ck, e) = load_head(p, h.head(), h.feature_names().len())?;
             // Training time is not part of the checkpoint bytes; it is in the curve beside it.
             let mut secs = 0.0;
             for r in csv::Reader::from_path(p.with_extension("curve.csv"))?.deserialize::<train::EpochRecord>() {
@@ -80,61 +54,26 @@ pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoi
             }
             Ok((ck, e, secs))
         };
-        return Ok([load(0)?, load(1)?, load(2)?]);
+        let [a, b, c] = FutureHead::ALL;
+        return Ok([load(a, &paths[0])?, load(b, &paths[1])?, load(c, &paths[2])?]);
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let say = |m: &str| {
-        if !quiet {
-            eprintln!("{m}");
-        }
-    };
-    say("future-teacher: generating motion sequences and rows (train 0-47, val 48-55)");
-    let (tr, va) = (HeadRows::generate(TRAIN), HeadRows::generate(VAL));
-    let (yt, yv) = (labels(&tr), labels(&va));
+    if !quiet {
+        eprintln!("future-teacher: generating motion sequences and rows (train {TRAIN}, val {VAL})");
+    }
     let pb = super::progress(3, "heads");
     if quiet {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let fit = |spec: &HeadSpec, x: &[f64], y: &[f32], xv: &[f64]| -> Result<train::RunOutcome> {
-        Ok(fit_head(spec, &HeadData { x_train: x, y_train: y, x_val: xv, y_val: &yv })?)
-    };
-    // Training rows get the 24 exact symmetry variants (the prior's improved recipe);
-    // validation rows stay as they are.
-    let yt24: Vec<f32> = (0..24).flat_map(|_| yt.iter().copied()).collect();
-    let teacher_train = augment_rows(&teacher_rows(&tr), CAUSAL_FEATURES + PRIVILEGED_FEATURES, &TEACHER_BLOCKS);
-    let teacher = fit(
-        &spec("future-teacher", teacher_names(), 11, "exact future labels"),
-        &teacher_train,
-        &yt24,
-        &teacher_rows(&va),
-    )?;
-    pb.inc(1);
-    // The students see causal rows only; the distilled one learns the teacher's probabilities
-    // on the same (augmented) rows.
-    let soft = teacher.checkpoint.predict(&teacher_train);
-    drop(teacher_train);
-    let ct = augment_rows(&causal_rows(&tr), CAUSAL_FEATURES, &CAUSAL_BLOCKS);
-    let cv = causal_rows(&va);
-    let distilled = fit(
-        &spec("future-student-distilled", causal_names(), 12, "teacher probabilities (soft BCE)"),
-        &ct,
-        &soft,
-        &cv,
-    )?;
-    pb.inc(1);
-    let hard = fit(&spec("future-student-hard", causal_names(), 13, "exact future labels"), &ct, &yt24, &cv)?;
+    let mut started = 0;
+    let runs = train::heads::train_future_heads(|_| {
+        pb.set_position(started);
+        started += 1;
+    })?;
     pb.finish_and_clear();
     let mut done = Vec::new();
-    for (run, path) in [teacher, distilled, hard].into_iter().zip(&paths) {
-        run.checkpoint.save(path, true)?;
-        super::write_csv(&path.with_extension("curve.csv"), &run.curve)?;
-        say(&format!(
-            "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
-            path.display(),
-            run.selected_epoch,
-            run.curve[run.selected_epoch - 1].val_bce,
-            run.train_seconds
-        ));
+    for (run, path) in runs.into_iter().zip(&paths) {
+        save_head(&run, path, quiet)?;
         done.push((run.checkpoint, run.selected_epoch, run.train_seconds));
     }
     done.try_into().map_err(|_| anyhow::anyhow!("three runs"))
@@ -209,15 +148,15 @@ pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Resu
     let [(teacher, te, ts), (distilled, de, ds), (hard, he, hs)] = train_future(out, retrain, false)?;
     let test = HeadRows::generate(TEST);
     let train_rows = HeadRows::generate(TRAIN);
-    let p_const = train_rows.privileged.iter().filter(|p| p.label).count() as f64 / train_rows.rows() as f64;
+    let p_const = train::heads::future_mean_visibility(&train_rows);
     let y: Vec<u8> = test.privileged.iter().map(|p| p.label as u8).collect();
     let stale: Vec<f64> = test.stale_prior_features.iter().flat_map(|f| *f).collect();
     let preds: Vec<(&'static str, Vec<f32>)> = vec![
         ("constant", vec![p_const as f32; test.rows()]),
         ("prior at stale geometry t", prior.predict(&stale)),
-        ("student, hard future labels", hard.predict(&causal_rows(&test))),
-        ("student, distilled from the teacher", distilled.predict(&causal_rows(&test))),
-        ("teacher (privileged future state)", teacher.predict(&teacher_rows(&test))),
+        ("student, hard future labels", hard.predict(&FutureHead::HardStudent.rows(&test))),
+        ("student, distilled from the teacher", distilled.predict(&FutureHead::DistilledStudent.rows(&test))),
+        ("teacher (privileged future state)", teacher.predict(&FutureHead::Teacher.rows(&test))),
     ];
     let mut rows = Vec::new();
     let mut md = format!(
@@ -270,45 +209,19 @@ pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Resu
     Ok(())
 }
 
-/// The counterfactual head's checkpoint file.
-pub const COUNTERFACTUAL: &str = "counterfactual.safetensors";
-
 /// Train (or load, unless `retrain`) the counterfactual head (PROTOCOL §5.1, eq. 13) into `out`.
 pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(Checkpoint, usize)> {
-    use datagen::counterfactual::{BRANCHES, CF_FEATURES, CfRows, cf_names};
-    let path = out.join(COUNTERFACTUAL);
+    use datagen::counterfactual::{BRANCHES, cf_names};
+    let path = out.join(COUNTERFACTUAL_FILE);
     if path.exists() && !retrain {
-        let ck = Checkpoint::load(&path)?.expect_head(&path, infer::Head::Counterfactual, cf_names().len())?;
-        let e = ck.selected_epoch().with_context(|| format!("{}: no selected_epoch", path.display()))?;
-        return Ok((ck, e));
+        return load_head(&path, infer::Head::Counterfactual, cf_names().len());
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     if !quiet {
         eprintln!("counterfactual: snapshots of scenes {TRAIN} (train) and {VAL} (val), {BRANCHES} branches each");
     }
-    let (tr, va) = (CfRows::generate(TRAIN), CfRows::generate(VAL));
-    let flat = |r: &CfRows| -> Vec<f64> { r.x.iter().flat_map(|x| *x).collect() };
-    let lab = |r: &CfRows| -> Vec<f32> { r.label.iter().map(|&l| l as u8 as f32).collect() };
-    // The evidence columns are scalars, invariant under the floor's reflections and slot orders.
-    let xt = augment_rows(&flat(&tr), CF_FEATURES, &[4]);
-    let yt: Vec<f32> = (0..24).flat_map(|_| lab(&tr)).collect();
-    let mut s =
-        spec("counterfactual", cf_names(), 14, "exact visibility of counterfactual queries, all branches (eq. 13)");
-    s.provenance.insert("command".into(), "aureole train --head counterfactual".into());
-    s.provenance.insert("branches_per_snapshot".into(), BRANCHES.to_string());
-    s.provenance.remove("horizons");
-    let run = fit_head(&s, &HeadData { x_train: &xt, y_train: &yt, x_val: &flat(&va), y_val: &lab(&va) })?;
-    run.checkpoint.save(&path, true)?;
-    super::write_csv(&path.with_extension("curve.csv"), &run.curve)?;
-    if !quiet {
-        eprintln!(
-            "{}: epoch {} of 40 selected, validation BCE {:.4}, {:.1} s",
-            path.display(),
-            run.selected_epoch,
-            run.curve[run.selected_epoch - 1].val_bce,
-            run.train_seconds
-        );
-    }
+    let run = train::heads::train_counterfactual_head()?;
+    save_head(&run, &path, quiet)?;
     Ok((run.checkpoint, run.selected_epoch))
 }
 
@@ -324,13 +237,13 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
     let (cf, epoch) = train_counterfactual(out, retrain, false)?;
     let test = CfRows::generate(TEST);
     let train_rows = CfRows::generate(TRAIN);
-    let p_const = train_rows.label.iter().filter(|&&l| l).count() as f64 / train_rows.label.len() as f64;
+    let p_const = train::heads::counterfactual_mean_visibility(&train_rows);
     let y: Vec<u8> = test.label.iter().map(|&l| l as u8).collect();
-    let x: Vec<f64> = test.x.iter().flat_map(|x| *x).collect();
-    let plain: Vec<f64> = test.x.iter().flat_map(|x| x[..16].to_vec()).collect();
+    let x = train::heads::counterfactual_rows(&test);
+    let plain: Vec<f64> = test.x.iter().flat_map(|x| x[..PRIOR_FEATURES].to_vec()).collect();
     let preds: Vec<(&str, Vec<f32>)> = vec![
         ("constant", vec![p_const as f32; y.len()]),
-        ("nearest anchor's stored visibility", test.x.iter().map(|x| x[16] as f32).collect()),
+        ("nearest anchor's stored visibility", test.x.iter().map(|x| x[PRIOR_FEATURES] as f32).collect()),
         ("plain prior at the query geometry", prior.predict(&plain)),
         ("counterfactual head", cf.predict(&x)),
     ];
@@ -355,7 +268,7 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
         super::scene_means(&scenes, &recs, |r| r.scene, |r| (r.control == c && r.budget == n).then_some(r.expected_mse))
     };
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let init = 512 * 36 * scenes.len() as u64;
+    let init = renderer::transfer::INIT_QUERIES_PER_SCENE * scenes.len() as u64;
     md += &format!(
         "\n### Budgeted E11 (scenes 600-607, global ledger): n residual queries per receiver over the unresolved terms (C2) instead of tracing them all\n\nExpected linear-RGB MSE of the base readout, mean over receivers, times and scenes (`budgeted-e11.csv`); total queries include the {init} initialisation queries. Tracing every unresolved term (E11) is exact. Reductions: 95% scene-bootstrap intervals.\n\n| n | total queries | constant | plain prior | counterfactual head | head vs plain prior | head vs constant |\n|---|---|---|---|---|---|---|\n"
     );

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use datagen::{SceneRange, Split, SplitPlan};
-use train::{Augment, TrainConfig};
+use datagen::{Split, SplitPlan};
+use train::TrainConfig;
+use train::config::SelectionArm;
 
 use super::train::run_into;
 use crate::figures::{self, Marker, Series};
@@ -189,6 +190,9 @@ pub struct E7Args {
 #[derive(serde::Serialize)]
 struct Row {
     run: String,
+    /// Not a column: e7.csv's columns are what they were.
+    #[serde(skip)]
+    arm: SelectionArm,
     recipe: String,
     train_scenes: usize,
     train_ids: String,
@@ -209,7 +213,7 @@ struct Row {
 
 /// Median evaluations/s of `ck` on `features` (one thread, 15 repetitions).
 fn throughput(ck: &infer::Checkpoint, features: &[f64]) -> f64 {
-    let rows = features.len() / 16;
+    let rows = features.len() / datagen::scene::PRIOR_FEATURES;
     let mut out = vec![0.0f32; rows];
     let mut t: Vec<f64> = (0..15)
         .map(|_| {
@@ -227,27 +231,19 @@ fn e7(a: E7Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let test_ids = SplitPlan::default().range(Split::Test);
     let test = datagen::RayDataset::generate("test", test_ids, datagen::dataset::RAYS_PER_SCENE, || {})?;
-    let paper = TrainConfig::paper();
-    let improved = TrainConfig::improved();
-    let scaled =
-        |n: u32| TrainConfig { train_ids: SceneRange { first: 1000, last: 1000 + n - 1 }, ..TrainConfig::paper() };
-    let wide = |h: usize| TrainConfig { hidden: vec![h, h], ..TrainConfig::improved() };
-    let mut plan: Vec<(&str, TrainConfig)> = vec![("paper", paper), ("improved", improved)];
-    if !a.quick {
-        plan.extend([("scale-48", scaled(48)), ("scale-192", scaled(192)), ("scale-768", scaled(768))]);
-        plan.extend([("width-8", wide(8)), ("width-16", wide(16)), ("width-96", wide(96))]);
-    }
+    let plan = train::config::selection_plan(!a.quick);
     let mut rows = Vec::new();
     let mut curves = Vec::new();
-    for (k, (name, cfg)) in plan.iter().enumerate() {
+    for (k, run) in plan.iter().enumerate() {
+        let (name, cfg) = (run.name, &run.config);
         let dir = a.out.join(name);
         eprintln!("[{}/{}] {name}: {}", k + 1, plan.len(), cfg.command());
         let finished = dir.join("checkpoint.safetensors").exists() && !a.force;
         if !finished {
             run_into(cfg, test_ids, None, &dir, a.force, None, false)?;
         }
-        rows.push(summarise(name, cfg, &dir, &test)?);
-        if *name == "paper" || *name == "improved" {
+        rows.push(summarise(name, run.arm, cfg, &dir, &test)?);
+        if run.arm == SelectionArm::Recipe {
             curves.push((name.to_string(), read_curve(&dir)?));
         }
     }
@@ -258,17 +254,14 @@ fn read_curve(dir: &Path) -> Result<Vec<(f64, f64, bool)>> {
     Ok(super::train::read_curve(dir)?.iter().map(|r| (r.epoch as f64, r.val_bce, r.selected == 1)).collect())
 }
 
-fn summarise(name: &str, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDataset) -> Result<Row> {
+fn summarise(name: &str, arm: SelectionArm, cfg: &TrainConfig, dir: &Path, test: &datagen::RayDataset) -> Result<Row> {
     let run = super::train::RunReport::read(dir)?;
     let ck = super::checkpoint(Some(&dir.join("checkpoint.safetensors")))?;
-    let recipe = match cfg.augment {
-        Augment::None => "paper (no augmentation)",
-        Augment::Reflections => "reflections",
-        Augment::Symmetries => "symmetries (reflections x slot orders)",
-    };
+    let recipe = cfg.augment.describe();
     let (tb, cb) = (run.test.brier, run.test_constant.brier);
     Ok(Row {
         run: name.into(),
+        arm,
         recipe: recipe.into(),
         train_scenes: cfg.train_ids.len(),
         train_ids: cfg.train_ids.to_string(),
@@ -334,7 +327,7 @@ fn write_outputs(out: &Path, rows: &[Row], curves: &[(String, Vec<(f64, f64, boo
     )?;
     let scale: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.run.starts_with("scale-"))
+        .filter(|r| r.arm == SelectionArm::DataScaling)
         .map(|r| ((r.train_scenes as f64).log2(), r.test_brier))
         .collect();
     if !scale.is_empty() {
@@ -366,7 +359,7 @@ fn write_outputs(out: &Path, rows: &[Row], curves: &[(String, Vec<(f64, f64, boo
     }
     let mut width: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.run.starts_with("width-") || r.run == "improved")
+        .filter(|r| r.arm == SelectionArm::Width || r.run == "improved")
         .map(|r| ((r.parameters as f64).log2(), r.test_brier))
         .collect();
     width.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -308,14 +308,14 @@ pub fn run(a: Args) -> Result<()> {
     match a.head {
         None => {}
         Some(ExtraHead::FutureTeacher) => {
-            if a.out.join(super::heads::TEACHER).exists() && !a.force {
+            if a.out.join(train::heads::FutureHead::Teacher.file()).exists() && !a.force {
                 bail!("{} already holds future-teacher heads (pass --force to train again)", a.out.display());
             }
             super::heads::train_future(&a.out, true, false)?;
             return Ok(());
         }
         Some(ExtraHead::Counterfactual) => {
-            if a.out.join(super::heads::COUNTERFACTUAL).exists() && !a.force {
+            if a.out.join(train::heads::COUNTERFACTUAL_FILE).exists() && !a.force {
                 bail!("{} already holds a counterfactual head (pass --force to train again)", a.out.display());
             }
             super::heads::train_counterfactual(&a.out, true, false)?;

@@ -116,3 +116,90 @@ impl TrainConfig {
         )
     }
 }
+
+impl Augment {
+    /// A reader's name of the recipe, for tables.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Augment::None => "paper (no augmentation)",
+            Augment::Reflections => "reflections",
+            Augment::Symmetries => "symmetries (reflections x slot orders)",
+        }
+    }
+}
+
+/// What a run of the prior-selection study (E7, paper §29.4 and beyond) varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SelectionArm {
+    /// The paper protocol and the improved recipe on the same 48 scenes: their curves are
+    /// drawn.
+    Recipe,
+    /// The paper recipe on more training scenes (nested ranges from id 1000).
+    DataScaling,
+    /// The improved recipe with other hidden widths.
+    Width,
+}
+
+/// One run of the prior-selection study: a directory name, what it varies, its recipe.
+#[derive(Clone, Debug)]
+pub struct SelectionRun {
+    pub name: &'static str,
+    pub arm: SelectionArm,
+    pub config: TrainConfig,
+}
+
+/// The prior-selection study's runs in order: the paper protocol and the improved recipe,
+/// then (with `sweeps`) the data-scaling curve on 48, 192 and 768 training scenes (ids
+/// 1000-1047, 1000-1191, 1000-1767, nested) and the width sweep of the improved recipe with 8,
+/// 16 and 96 hidden units per layer (48 is the improved run itself).
+pub fn selection_plan(sweeps: bool) -> Vec<SelectionRun> {
+    let run = |name, arm, config| SelectionRun { name, arm, config };
+    let scaled =
+        |n: u32| TrainConfig { train_ids: SceneRange { first: 1000, last: 1000 + n - 1 }, ..TrainConfig::paper() };
+    let wide = |h: usize| TrainConfig { hidden: vec![h, h], ..TrainConfig::improved() };
+    let mut plan = vec![
+        run("paper", SelectionArm::Recipe, TrainConfig::paper()),
+        run("improved", SelectionArm::Recipe, TrainConfig::improved()),
+    ];
+    if sweeps {
+        plan.extend([
+            run("scale-48", SelectionArm::DataScaling, scaled(48)),
+            run("scale-192", SelectionArm::DataScaling, scaled(192)),
+            run("scale-768", SelectionArm::DataScaling, scaled(768)),
+            run("width-8", SelectionArm::Width, wide(8)),
+            run("width-16", SelectionArm::Width, wide(16)),
+            run("width-96", SelectionArm::Width, wide(96)),
+        ]);
+    }
+    plan
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plan's runs are distinct, nested where they scale, and every arm is what it says.
+    #[test]
+    fn the_selection_plan_varies_one_thing_per_arm() {
+        let plan = selection_plan(true);
+        assert_eq!(selection_plan(false).len(), 2);
+        let names: std::collections::BTreeSet<_> = plan.iter().map(|r| r.name).collect();
+        assert_eq!(names.len(), plan.len(), "run names are unique (they are directories)");
+        for r in &plan {
+            let base = if r.config.augment == Augment::None { TrainConfig::paper() } else { TrainConfig::improved() };
+            match r.arm {
+                SelectionArm::Recipe => {
+                    assert!(r.config == TrainConfig::paper() || r.config == TrainConfig::improved())
+                }
+                SelectionArm::DataScaling => {
+                    assert_eq!(r.config.train_ids.first, 1000, "{}", r.name);
+                    assert_eq!(TrainConfig { train_ids: base.train_ids, ..r.config.clone() }, base, "{}", r.name);
+                }
+                SelectionArm::Width => {
+                    assert_ne!(r.config.hidden, base.hidden, "{}", r.name);
+                    assert_eq!(TrainConfig { hidden: base.hidden.clone(), ..r.config.clone() }, base, "{}", r.name);
+                }
+            }
+        }
+    }
+}

@@ -9,16 +9,15 @@
 //! how well it imitates.
 
 use std::collections::BTreeMap;
-use std::time::Instant;
 
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::prelude::*;
+use burn::optim::{AdamConfig, ModuleOptimizer};
 use infer::Checkpoint;
 use model::{PriorConfig, VisibilityPrior};
 
 use crate::config::Backend;
 use crate::data::standardisation_of;
-use crate::run::{EpochRecord, RunOutcome, TrainError, device, epoch_order, logits_of, scores};
+use crate::fit::{FitMetadata, FitRows, Progress, Steps, Targets, check_recipe, device, fit};
+use crate::run::{RunOutcome, TrainError};
 use datagen::scene::SPHERES;
 use datagen::symmetry::{REFLECTIONS, canonical_slots, sphere_orders};
 
@@ -123,13 +122,8 @@ fn standardise(x: &[f64], mean: &[f32], std: &[f32]) -> Vec<f32> {
 /// Train a head and keep the epoch with the lowest validation BCE (first on ties).
 pub fn fit_head(spec: &HeadSpec, data: &HeadData<'_>) -> Result<RunOutcome, TrainError> {
     let width = spec.feature_names.len();
+    check_recipe(spec.epochs, spec.batch_size, spec.learning_rate, &spec.hidden)?;
     let bad = |why: String| Err(TrainError::Config(why));
-    if spec.epochs == 0 || spec.batch_size == 0 || !(spec.learning_rate > 0.0 && spec.learning_rate.is_finite()) {
-        return bad("epochs, batch size and learning rate must be positive".into());
-    }
-    if spec.hidden.is_empty() || spec.hidden.contains(&0) {
-        return bad("hidden widths must be positive".into());
-    }
     if data.x_train.len() != data.y_train.len() * width || data.x_val.len() != data.y_val.len() * width {
         return bad(format!("rows must have {width} features, one target each"));
     }
@@ -145,71 +139,26 @@ pub fn fit_head(spec: &HeadSpec, data: &HeadData<'_>) -> Result<RunOutcome, Trai
     let ad = base.clone().autodiff();
     let (mean, std) = standardisation_of(data.x_train, width);
     let (xt, xv) = (standardise(data.x_train, &mean, &std), standardise(data.x_val, &mean, &std));
-    let cfg = PriorConfig { inputs: width, hidden: spec.hidden.clone() };
-    let mut model = VisibilityPrior::from_dense(&cfg.init_dense(spec.seed), &ad);
+    let init = PriorConfig { inputs: width, hidden: spec.hidden.clone() }.init_dense(spec.seed);
+    let model = VisibilityPrior::from_dense(&init, &ad);
     let mut optim: ModuleOptimizer = AdamConfig::new().init();
-    let n = data.y_train.len();
-    let (mut best, mut best_epoch, mut best_bce) = (model.valid().to_dense(), 0, f64::INFINITY);
-    let mut curve = Vec::new();
-    let (mut xb, mut yb) = (Vec::with_capacity(spec.batch_size * width), Vec::with_capacity(spec.batch_size));
-    for epoch in 1..=spec.epochs {
-        let t0 = Instant::now();
-        let mut loss_sum = 0.0f64;
-        for batch in epoch_order(spec.seed, epoch, n).chunks(spec.batch_size) {
-            xb.clear();
-            yb.clear();
-            for &r in batch {
-                let r = r as usize;
-                xb.extend_from_slice(&xt[r * width..(r + 1) * width]);
-                yb.push(data.y_train[r]);
-            }
-            let b = batch.len();
-            let x = Tensor::<2>::from_data(TensorData::new(xb.clone(), [b, width]), &ad);
-            let y = Tensor::<2>::from_data(TensorData::new(yb.clone(), [b, 1]), &ad);
-            let z = model.forward(x);
-            // Soft BCE with logits, stable for any |z|.
-            let loss = (z.clone().clamp_min(0.0) - z.clone() * y + z.abs().neg().exp().log1p()).mean();
-            loss_sum += loss.clone().into_scalar::<f32>() as f64 * b as f64;
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(spec.learning_rate, model, grads);
-        }
-        let train_bce = loss_sum / n as f64;
-        if !train_bce.is_finite() {
-            return Err(TrainError::Diverged { epoch });
-        }
-        let valid = model.valid();
-        let (val_bce, val_brier) = scores(&logits_of(&valid, &xv, width, &base), data.y_val);
-        if !val_bce.is_finite() {
-            return Err(TrainError::Diverged { epoch });
-        }
-        if val_bce < best_bce {
-            (best, best_epoch, best_bce) = (valid.to_dense(), epoch, val_bce);
-        }
-        curve.push(EpochRecord { epoch, train_bce, val_bce, val_brier, seconds: t0.elapsed().as_secs_f64() });
-    }
-    let rec = &curve[best_epoch - 1];
+    let mut progress = Progress::start(init);
+    let rows = FitRows { width, x_train: &xt, targets: Targets::Soft(data.y_train), x_val: &xv, y_val: data.y_val };
+    let steps = Steps { seed: spec.seed, batch_size: spec.batch_size, learning_rate: spec.learning_rate };
+    fit(&rows, &steps, model, &mut optim, &mut progress, spec.epochs, (&base, &ad), |_, _| Ok(()))?;
     let mut m = spec.provenance.clone();
-    let mut put = |k: &str, v: String| m.insert(k.to_string(), v);
-    put("head", spec.head.clone());
-    put("activation", "relu hidden layers, one logit, sigmoid output".into());
-    put("family", datagen::scene::FAMILY.into());
-    put("generator_version", datagen::scene::GENERATOR_VERSION.into());
-    put("feature_names", serde_json::to_string(&spec.feature_names).expect("strings"));
-    put("standardization", "z = (float32(x) - input.mean) / input.std, statistics of the training rows".into());
-    put("selected_epoch", best_epoch.to_string());
-    put("epochs", spec.epochs.to_string());
-    put("selection", "lowest validation BCE against exact labels (first on ties)".into());
-    put("validation_bce", format!("{:.9}", rec.val_bce));
-    put("validation_brier", format!("{:.9}", rec.val_brier));
-    put("seed", spec.seed.to_string());
-    put("backend", spec.backend.name().into());
-    put("config", serde_json::to_string(spec).expect("spec serialises"));
-    let checkpoint = Checkpoint::new(best, mean, std, m)?;
-    Ok(RunOutcome {
-        checkpoint,
-        train_seconds: curve.iter().map(|r| r.seconds).sum(),
-        epochs_run_here: spec.epochs,
-        selected_epoch: best_epoch,
-        curve,
-    })
+    FitMetadata {
+        head: &spec.head,
+        family: (datagen::scene::FAMILY, datagen::scene::GENERATOR_VERSION),
+        feature_names_json: serde_json::to_string(&spec.feature_names).expect("strings"),
+        standardization: "z = (float32(x) - input.mean) / input.std, statistics of the training rows",
+        selection: "lowest validation BCE against exact labels (first on ties)",
+        epochs: spec.epochs,
+        seed: spec.seed,
+        backend: spec.backend,
+        config_json: serde_json::to_string(spec).expect("spec serialises"),
+    }
+    .put(&mut m, &progress);
+    let checkpoint = Checkpoint::new(progress.best.clone(), mean, std, m)?;
+    Ok(progress.outcome(checkpoint, spec.epochs))
 }

@@ -14,9 +14,12 @@
 
 pub mod config;
 pub mod data;
+mod fit;
 pub mod head;
+pub mod heads;
 pub mod run;
 
 pub use config::{Augment, Backend, TrainConfig};
 pub use data::{PreparedSplit, TrainingData};
+pub use fit::scores;
 pub use run::{EpochRecord, RESUME_STATE_FILE, RunOutcome, TrainError, check_resume_state, train};
