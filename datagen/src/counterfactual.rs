@@ -15,14 +15,15 @@ use glam::DVec3;
 use crate::oracle::Sphere;
 use crate::rng::{SceneRng, Stream};
 use crate::scene::{
-    COLS, EMITTERS, FEATURE_NAMES, RECEIVERS, ROWS, SPHERES, Scene, prior_features, prior_spheres, receiver_position,
+    COLS, EMITTERS, FEATURE_NAMES, PRIOR_FEATURES, RECEIVERS, ROWS, SPHERES, Scene, prior_features, prior_spheres,
+    receiver_position,
 };
 use crate::splits::SceneRange;
 
 /// The prescribed query times.
 pub const TIMES: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 /// Inputs: the 16 prior features, then stored visibility, clearance, displacement, motion.
-pub const CF_FEATURES: usize = 20;
+pub const CF_FEATURES: usize = PRIOR_FEATURES + 4;
 /// Branches (affine paths) replayed per training snapshot.
 pub const BRANCHES: usize = 4;
 /// Rows per training scene (spread over its branches).
@@ -98,8 +99,8 @@ pub fn cf_features_sorted(
     e: &Evidence,
 ) -> [f64; CF_FEATURES] {
     let mut out = [0.0; CF_FEATURES];
-    out[..16].copy_from_slice(&prior_features(receiver, emitter, canonical));
-    out[16..].copy_from_slice(&[e.visible as u8 as f64, e.clearance, e.displacement, e.motion]);
+    out[..PRIOR_FEATURES].copy_from_slice(&prior_features(receiver, emitter, canonical));
+    out[PRIOR_FEATURES..].copy_from_slice(&[e.visible as u8 as f64, e.clearance, e.displacement, e.motion]);
     out
 }
 

@@ -23,7 +23,8 @@ pub const FORMAT: &str = "aureole-ray-dataset";
 pub const FORMAT_VERSION: &str = "1";
 /// PROTOCOL §2: 1,536 labelled rays per scene.
 pub const RAYS_PER_SCENE: usize = 1536;
-pub const FEATURES: usize = 16;
+/// Features per row: the prior's ([`crate::scene::PRIOR_FEATURES`]).
+pub const FEATURES: usize = crate::scene::PRIOR_FEATURES;
 
 /// A labelled ray dataset of one split, in memory.
 #[derive(Clone, Debug, PartialEq)]

@@ -18,7 +18,7 @@ use glam::DVec3;
 use crate::oracle::Sphere;
 use crate::rng::{SceneRng, Stream};
 use crate::scene::{
-    EMITTERS, FEATURE_NAMES, RECEIVERS, SPHERES, Scene, canonical_order, prior_features, prior_spheres,
+    EMITTERS, FEATURE_NAMES, PRIOR_FEATURES, RECEIVERS, SPHERES, Scene, canonical_order, prior_features, prior_spheres,
     receiver_position,
 };
 use crate::splits::SceneRange;
@@ -28,7 +28,7 @@ pub const FRAMES: usize = 24;
 /// The horizons a head is trained and evaluated for.
 pub const HORIZONS: [usize; 4] = [1, 2, 4, 8];
 /// Causal inputs: 16 prior features at t, 12 displacements t-1 -> t, the horizon.
-pub const CAUSAL_FEATURES: usize = 16 + 4 * SPHERES + 1;
+pub const CAUSAL_FEATURES: usize = PRIOR_FEATURES + 4 * SPHERES + 1;
 /// Privileged inputs: the sphere state (cx, cy, cz, r) at t + tau, in the canonical order at t.
 pub const PRIVILEGED_FEATURES: usize = 4 * SPHERES;
 /// Rows per scene (as for the prior's datasets).
@@ -130,7 +130,7 @@ pub fn causal_features(
     let order = canonical_indices(now);
     let sorted = prior_spheres(now).unwrap_or_else(|e| panic!("causal features: {e}"));
     let mut out = [0.0; CAUSAL_FEATURES];
-    out[..16].copy_from_slice(&prior_features(receiver_position(receiver), emitter, &sorted));
+    out[..PRIOR_FEATURES].copy_from_slice(&prior_features(receiver_position(receiver), emitter, &sorted));
     for (slot, &k) in order.iter().enumerate() {
         let d = now[k].center - before[k].center;
         out[16 + 4 * slot..16 + 4 * slot + 4].copy_from_slice(&[d.x, d.y, d.z, now[k].radius - before[k].radius]);
@@ -161,7 +161,7 @@ pub struct HeadRows {
     /// Visibility of the same term at frame t (the stale-geometry baseline's label, for scoring).
     pub stale_label: Vec<bool>,
     /// Prior features of the term at frame t (for the stale-geometry prior baseline).
-    pub stale_prior_features: Vec<[f64; 16]>,
+    pub stale_prior_features: Vec<[f64; crate::scene::PRIOR_FEATURES]>,
 }
 
 impl HeadRows {
@@ -193,7 +193,7 @@ impl HeadRows {
                 let j = rng.below(EMITTERS as u64) as usize;
                 let e = seq.scene.emitters[j].position;
                 let c = causal_features(&seq.frames[t - 1], &seq.frames[t], e, i, tau);
-                out.stale_prior_features.push(c.0[..16].try_into().expect("16"));
+                out.stale_prior_features.push(c.0[..PRIOR_FEATURES].try_into().expect("the prior's features lead"));
                 out.causal.push(c);
                 out.privileged.push(privileged(seq, t, tau, i, j));
                 out.stale_label.push(seq.visible(t, i, j));

@@ -25,9 +25,12 @@ pub const EMITTERS: usize = 36;
 /// Most emitters one scene may hold (a render bounds receivers x emitters again:
 /// `renderer::render::MAX_RENDER_TERMS`).
 pub const MAX_EMITTERS: usize = 10_000;
-/// Spheres per floor36 scene, and the spheres the prior's 16 features describe
+/// Spheres per floor36 scene, and the spheres the prior's features describe
 /// ([`prior_spheres`] refuses any other count).
 pub const SPHERES: usize = 3;
+/// The prior's input width, derived from the layout it reads: receiver x, y and emitter x, y,
+/// then `cx, cy, cz, r` of each of the [`SPHERES`] nearest spheres ([`FEATURE_NAMES`]).
+pub const PRIOR_FEATURES: usize = 4 + 4 * SPHERES;
 /// Every (receiver, emitter) pair is one term of the direct-light sum: a floor36 scene's count
 /// ([`Scene::terms`] for any scene).
 pub const TERMS: usize = RECEIVERS * EMITTERS;
@@ -249,7 +252,7 @@ impl Scene {
 
     /// The 16 prior features of term (i, j) (PROTOCOL §2): receiver (x, y), emitter (x, y), then
     /// (cx, cy, cz, r) of each sphere in canonical order.
-    pub fn features(&self, i: usize, j: usize, canonical: &[Sphere; SPHERES]) -> [f64; 16] {
+    pub fn features(&self, i: usize, j: usize, canonical: &[Sphere; SPHERES]) -> [f64; PRIOR_FEATURES] {
         prior_features(self.receiver(i), self.emitters[j].position, canonical)
     }
 
@@ -400,8 +403,8 @@ fn canonical_nearest(spheres: &[Sphere], best: &[(f64, usize); SPHERES], found: 
 
 /// The prior's feature vector from raw geometry; `canonical` must already be sorted
 /// ([`prior_spheres`]).
-pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere; SPHERES]) -> [f64; 16] {
-    let mut f = [0.0; 16];
+pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere; SPHERES]) -> [f64; PRIOR_FEATURES] {
+    let mut f = [0.0; PRIOR_FEATURES];
     f[..4].copy_from_slice(&[p.x, p.y, l.x, l.y]);
     for (k, s) in canonical.iter().enumerate() {
         f[4 + 4 * k..8 + 4 * k].copy_from_slice(&[s.center.x, s.center.y, s.center.z, s.radius]);
@@ -409,8 +412,8 @@ pub fn prior_features(p: DVec3, l: DVec3, canonical: &[Sphere; SPHERES]) -> [f64
     f
 }
 
-/// Names of the 16 prior features, in order; they travel in dataset and checkpoint metadata.
-pub const FEATURE_NAMES: [&str; 16] = [
+/// Names of the prior features, in order; they travel in dataset and checkpoint metadata.
+pub const FEATURE_NAMES: [&str; PRIOR_FEATURES] = [
     "receiver_x",
     "receiver_y",
     "emitter_x",

@@ -56,9 +56,9 @@ fn guesses(
     match src {
         ControlSource::Zero => vec![0.0; terms.len()],
         ControlSource::Constant => vec![p_const as f32; terms.len()],
-        ControlSource::Prior(ck) => {
-            ck.predict(&terms.iter().flat_map(|x| causal(x)[..16].to_vec()).collect::<Vec<_>>())
-        }
+        ControlSource::Prior(ck) => ck.predict(
+            &terms.iter().flat_map(|x| causal(x)[..datagen::scene::PRIOR_FEATURES].to_vec()).collect::<Vec<_>>(),
+        ),
         ControlSource::Student(ck) => ck.predict(&terms.iter().flat_map(causal).collect::<Vec<_>>()),
         ControlSource::Teacher(ck) => ck.predict(
             &terms

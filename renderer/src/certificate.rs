@@ -67,6 +67,19 @@ pub enum Rule {
     Snapshot,
 }
 
+impl Rule {
+    pub const ALL: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
+
+    /// The serde name (records, summaries, figure legends).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Rule::GlobalLedger => "global_ledger",
+            Rule::PerSphere => "per_sphere",
+            Rule::Snapshot => "snapshot",
+        }
+    }
+}
+
 /// Geometry a ledger refuses: outside the domain where the certificate's error bound is proven.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GeometryError {

@@ -22,6 +22,10 @@ use crate::methods::{ControlSource, UnsupportedControl};
 pub use datagen::counterfactual::TIMES;
 /// Fresh shared visibility: every term of the fine grid traced at every time.
 pub const FRESH_QUERIES_PER_SCENE: u64 = (RECEIVERS * EMITTERS * TIMES.len()) as u64;
+/// Initialisation: every anchor term (every other row and column) traced once at t = 0.
+/// (`anchors().len() * EMITTERS`, unit-tested.)
+pub const INIT_QUERIES_PER_SCENE: u64 =
+    (datagen::scene::ROWS.div_ceil(2) * datagen::scene::COLS.div_ceil(2) * EMITTERS) as u64;
 
 /// The three known appearance readouts served by each visibility field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -67,6 +71,54 @@ pub struct TransferRecord {
     pub false_accepts_engine: u64,
     /// max |output - independent reference| over receivers, channels and readouts.
     pub max_abs_diff: f64,
+}
+
+/// E11 as the paper runs it: scenes 600-607, every rule, previews at t = 0, 0.5 and 1.
+pub const STUDY_SCENES: datagen::SceneRange = datagen::SceneRange { first: 600, last: 607 };
+pub const PREVIEW_TIMES: [f64; 3] = [0.0, 0.5, 1.0];
+
+/// One rule's totals over a study's records (E11's table and `summary.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RuleSummary {
+    pub init_queries: u64,
+    pub residual_queries: u64,
+    /// Initialisation plus residual.
+    pub total_queries: u64,
+    /// `1 - total / fresh`: against tracing every term fresh at every time.
+    pub savings_including_init: f64,
+    /// `1 - residual / fresh`.
+    pub savings_after_init: f64,
+    pub transferred_terms: u64,
+    pub false_accepts: u64,
+    pub false_accepts_engine: u64,
+    pub max_abs_output_diff: f64,
+}
+
+impl RuleSummary {
+    /// `rule`'s totals over `records` of `scenes` scenes.
+    pub fn of(records: &[TransferRecord], rule: Rule, scenes: usize) -> Self {
+        let of = || records.iter().filter(move |r| r.rule == rule);
+        let sum = |f: fn(&TransferRecord) -> u64| of().map(f).sum::<u64>();
+        let fresh = (FRESH_QUERIES_PER_SCENE * scenes as u64) as f64;
+        let (init, residual) = (sum(|r| r.init_queries), sum(|r| r.residual_queries));
+        let total = init + residual;
+        RuleSummary {
+            init_queries: init,
+            residual_queries: residual,
+            total_queries: total,
+            savings_including_init: 1.0 - total as f64 / fresh,
+            savings_after_init: 1.0 - residual as f64 / fresh,
+            transferred_terms: sum(|r| r.transferred_terms),
+            false_accepts: sum(|r| r.false_accepts),
+            false_accepts_engine: sum(|r| r.false_accepts_engine),
+            max_abs_output_diff: of().map(|r| r.max_abs_diff).fold(0.0f64, f64::max),
+        }
+    }
+
+    /// `rule`'s residual queries at known time `t`, all scenes.
+    pub fn residual_at(records: &[TransferRecord], rule: Rule, t: f64) -> u64 {
+        records.iter().filter(|r| r.rule == rule && r.time == t).map(|r| r.residual_queries).sum()
+    }
 }
 
 /// One scene's visibility fields and readouts at the preview times, for Figure 13.
@@ -341,4 +393,44 @@ pub fn budgeted(
         })
         .collect();
     Ok(parts.into_iter().flatten().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_initialisation_count_is_every_anchor_term() {
+        assert_eq!(INIT_QUERIES_PER_SCENE, (anchors().len() * EMITTERS) as u64);
+    }
+
+    /// A rule's totals from hand-made records: sums, the savings against fresh visibility, the
+    /// largest difference, and nothing of another rule.
+    #[test]
+    fn rule_summaries_total_their_own_records() {
+        let rec = |rule, time, init, residual, diff| TransferRecord {
+            scene: 600,
+            rule,
+            time,
+            init_queries: init,
+            residual_queries: residual,
+            transferred_terms: 10,
+            false_accepts: 0,
+            false_accepts_engine: 1,
+            max_abs_diff: diff,
+        };
+        let records = [
+            rec(Rule::GlobalLedger, 0.0, 100, 5, 1e-9),
+            rec(Rule::GlobalLedger, 0.5, 0, 7, 3e-9),
+            rec(Rule::Snapshot, 0.5, 0, 1_000, 1.0),
+        ];
+        let s = RuleSummary::of(&records, Rule::GlobalLedger, 1);
+        let fresh = FRESH_QUERIES_PER_SCENE as f64;
+        assert_eq!((s.init_queries, s.residual_queries, s.total_queries), (100, 12, 112));
+        assert_eq!((s.transferred_terms, s.false_accepts_engine, s.max_abs_output_diff), (20, 2, 3e-9));
+        assert_eq!(s.savings_including_init, 1.0 - 112.0 / fresh);
+        assert_eq!(s.savings_after_init, 1.0 - 12.0 / fresh);
+        assert_eq!(RuleSummary::residual_at(&records, Rule::GlobalLedger, 0.5), 7);
+        assert_eq!(RuleSummary::residual_at(&records, Rule::PerSphere, 0.5), 0);
+    }
 }

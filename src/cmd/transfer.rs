@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use datagen::SceneRange;
 use renderer::certificate::Rule;
-use renderer::transfer::{FRESH_QUERIES_PER_SCENE, Readout, TIMES, TransferRecord};
+use renderer::transfer::{FRESH_QUERIES_PER_SCENE, PREVIEW_TIMES, Readout, RuleSummary, TIMES, TransferRecord};
 
 use crate::figures::{self, Series};
 
@@ -30,22 +30,11 @@ pub struct E11Args {
     #[arg(long, default_value = "studies/e11")]
     out: PathBuf,
     /// Scene ids.
-    #[arg(long, default_value = "600-607")]
-    scenes: String,
+    #[arg(long, default_value_t = renderer::transfer::STUDY_SCENES)]
+    scenes: SceneRange,
     /// Replace existing outputs.
     #[arg(long)]
     force: bool,
-}
-
-const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
-const PREVIEW_TIMES: [f64; 3] = [0.0, 0.5, 1.0];
-
-fn rule_name(r: Rule) -> &'static str {
-    match r {
-        Rule::GlobalLedger => "global_ledger",
-        Rule::PerSphere => "per_sphere",
-        Rule::Snapshot => "snapshot",
-    }
 }
 
 pub fn run(a: E11Args) -> Result<()> {
@@ -53,44 +42,38 @@ pub fn run(a: E11Args) -> Result<()> {
         bail!("{} already holds e11 results (pass --force to replace them)", a.out.display());
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let scenes: SceneRange = a.scenes.parse()?;
+    let scenes = a.scenes;
     let ids: Vec<u32> = scenes.ids().collect();
     let pb = super::progress(ids.len() as u64, "e11");
     let t0 = Instant::now();
-    let res = renderer::transfer::run(&ids, &RULES, &PREVIEW_TIMES, || pb.inc(1));
+    let res = renderer::transfer::run(&ids, &Rule::ALL, &PREVIEW_TIMES, || pb.inc(1));
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
 
     super::write_csv(&a.out.join("records.csv"), &res.records)?;
 
     let fresh = FRESH_QUERIES_PER_SCENE * ids.len() as u64;
-    let of = |rule: Rule| res.records.iter().filter(move |r| r.rule == rule);
     let mut md = format!(
         "E11: scenes {scenes}; anchors 16 x 32 traced at t = 0 and frozen; fine grid 32 x 64 at t = {TIMES:?}; 3 readouts per field. Fresh shared visibility would trace {fresh} terms.\n\n| rule | init queries | residual queries | total | savings incl. init | savings after init | transferred terms | false accepts (quadratic / engine) | max abs output diff |\n|---|---|---|---|---|---|---|---|---|\n"
     );
     let mut rows = serde_json::Map::new();
-    for rule in RULES {
-        let init: u64 = of(rule).map(|r| r.init_queries).sum();
-        let residual: u64 = of(rule).map(|r| r.residual_queries).sum();
-        let transferred: u64 = of(rule).map(|r| r.transferred_terms).sum();
-        let fa: u64 = of(rule).map(|r| r.false_accepts).sum();
-        let fe: u64 = of(rule).map(|r| r.false_accepts_engine).sum();
-        let diff = of(rule).map(|r| r.max_abs_diff).fold(0.0f64, f64::max);
-        let total = init + residual;
-        let incl = 1.0 - total as f64 / fresh as f64;
-        let after = 1.0 - residual as f64 / fresh as f64;
+    for rule in Rule::ALL {
+        let s = RuleSummary::of(&res.records, rule, ids.len());
         md += &format!(
-            "| {} | {init} | {residual} | {total} | {:.2}% | {:.2}% | {transferred} | {fa} / {fe} | {diff:e} |\n",
-            rule_name(rule),
-            100.0 * incl,
-            100.0 * after
+            "| {} | {} | {} | {} | {:.2}% | {:.2}% | {} | {} / {} | {:e} |\n",
+            rule.name(),
+            s.init_queries,
+            s.residual_queries,
+            s.total_queries,
+            100.0 * s.savings_including_init,
+            100.0 * s.savings_after_init,
+            s.transferred_terms,
+            s.false_accepts,
+            s.false_accepts_engine,
+            s.max_abs_output_diff
         );
-        rows.insert(
-            rule_name(rule).into(),
-            serde_json::json!({"init_queries": init, "residual_queries": residual, "total_queries": total,
-                "savings_including_init": incl, "savings_after_init": after, "transferred_terms": transferred,
-                "false_accepts": fa, "false_accepts_engine": fe, "max_abs_output_diff": diff}),
-        );
+        // A JSON object, keys sorted as serde_json's map sorts them (the shipped bytes).
+        rows.insert(rule.name().into(), serde_json::to_value(&s)?);
     }
     md += "\nResidual queries per time (all scenes):\n\n| rule |";
     for t in TIMES {
@@ -99,10 +82,10 @@ pub fn run(a: E11Args) -> Result<()> {
     md += "\n|---|";
     md += &"---|".repeat(TIMES.len());
     md += "\n";
-    for rule in RULES {
-        md += &format!("| {} |", rule_name(rule));
+    for rule in Rule::ALL {
+        md += &format!("| {} |", rule.name());
         for t in TIMES {
-            md += &format!(" {} |", of(rule).filter(|r| r.time == t).map(|r| r.residual_queries).sum::<u64>());
+            md += &format!(" {} |", RuleSummary::residual_at(&res.records, rule, t));
         }
         md += "\n";
     }
@@ -126,14 +109,12 @@ pub fn run(a: E11Args) -> Result<()> {
 fn figures_for(out: &Path, records: &[TransferRecord], scenes: u64) -> Result<()> {
     let colours = [figures::BLUE, figures::ORANGE, figures::GREEN];
     let per_time = FRESH_QUERIES_PER_SCENE / TIMES.len() as u64 * scenes;
-    let residual = |rule: Rule, t: f64| -> f64 {
-        records.iter().filter(|r| r.rule == rule && r.time == t).map(|r| r.residual_queries).sum::<u64>() as f64
-    };
-    let mut series: Vec<Series> = RULES
+    let residual = |rule: Rule, t: f64| RuleSummary::residual_at(records, rule, t) as f64;
+    let mut series: Vec<Series> = Rule::ALL
         .iter()
         .zip(colours)
         .map(|(&rule, color)| Series {
-            name: rule_name(rule),
+            name: rule.name(),
             points: TIMES.iter().map(|&t| (t, residual(rule, t))).collect(),
             color,
         })
@@ -152,15 +133,14 @@ fn figures_for(out: &Path, records: &[TransferRecord], scenes: u64) -> Result<()
         None,
         true,
     )?;
-    let init =
-        |rule: Rule| -> f64 { records.iter().filter(|r| r.rule == rule).map(|r| r.init_queries).sum::<u64>() as f64 };
-    let mut series: Vec<Series> = RULES
+    let init = |rule: Rule| RuleSummary::of(records, rule, scenes as usize).init_queries as f64;
+    let mut series: Vec<Series> = Rule::ALL
         .iter()
         .zip(colours)
         .map(|(&rule, color)| {
             let mut acc = init(rule);
             Series {
-                name: rule_name(rule),
+                name: rule.name(),
                 points: TIMES
                     .iter()
                     .map(|&t| {

@@ -31,6 +31,22 @@ fn write(out: &Path, file: &str, bytes: &[u8]) -> Result<()> {
     Ok(datagen::tensorfile::write_atomic(&out.join(file), bytes, true)?)
 }
 
+/// The paper's printed number for `key` (`report::paper`, the one place they are typed in).
+fn paper(key: &str) -> &'static str {
+    crate::report::paper::lookup(key).map_or("(missing)", |p| p.point)
+}
+
+/// The paper's printed number and interval for `key`, as `point [lo, hi]`.
+fn paper_ci(key: &str) -> String {
+    match crate::report::paper::lookup(key) {
+        Some(p) => match p.ci {
+            Some((lo, hi)) => format!("{} [{lo}, {hi}]", p.point),
+            None => p.point.to_string(),
+        },
+        None => "(missing)".into(),
+    }
+}
+
 /// A witness figure: a line chart in `out`, no marker, replacing an earlier one.
 fn chart(out: &Path, file: &str, title: &str, x: &str, y: &str, series: &[Series]) -> Result<()> {
     figures::line_chart(&out.join(file), title, x, y, series, None, true)
@@ -61,18 +77,23 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
         .collect();
     super::write_csv(&out.join("curves.csv"), &rows)?;
     let md = format!(
-        "E3 (P5), 36 equal-cost scalar queries.\n\n| policy | allocation | expected loss | paper |\n|---|---|---|---|\n| uniform | {:?} | {:.6} | 3.415583 |\n| uncertainty only | {:?} | {:.6} | 3.415583 (\"both allocate three per coordinate\") |\n| future-loss greedy | {:?} | {:.6} | 1.584705 |\n\nReduction vs uniform: {:.2}% (paper 53.60%). Monte Carlo ({} draws) of the greedy policy: mean {:.6}, 95% CI [{:.6}, {:.6}] (paper 1.560422 [1.516022, 1.604822] with its own draws).\n",
+        "E3 (P5), 36 equal-cost scalar queries.\n\n| policy | allocation | expected loss | paper |\n|---|---|---|---|\n| uniform | {:?} | {:.6} | {} |\n| uncertainty only | {:?} | {:.6} | {} (\"both allocate three per coordinate\") |\n| future-loss greedy | {:?} | {:.6} | {} |\n\nReduction vs uniform: {:.2}% (paper {}%). Monte Carlo ({} draws) of the greedy policy: mean {:.6}, 95% CI [{:.6}, {:.6}] (paper {} with its own draws).\n",
         r.uniform_allocation,
         r.uniform_loss,
+        paper("e3.uniform_loss"),
         r.uncertainty_allocation,
         r.uncertainty_loss,
+        paper("e3.uncertainty_only_loss"),
         r.future_loss_allocation,
         r.future_loss_loss,
+        paper("e3.future_loss_greedy_loss"),
         100.0 * r.reduction,
+        paper("e3.reduction_vs_uniform"),
         r.monte_carlo_draws,
         r.monte_carlo.0,
         r.monte_carlo.1,
-        r.monte_carlo.2
+        r.monte_carlo.2,
+        paper_ci("e3.monte_carlo_greedy_loss")
     );
     write(&out, "table.md", md.as_bytes())?;
     let pts = |c: &[f64]| c.iter().enumerate().map(|(k, &v)| (k as f64, v.log10())).collect();
@@ -100,15 +121,22 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
     let r = belief::witness::e5();
     write(&out, "e5.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
     let md = format!(
-        "E5, exact.\n\n| quantity | ours | paper |\n|---|---|---|\n| task variance, nuisance retained (known) | {:.5} | 0.09091 |\n| task variance, nuisance deleted | {:.5} | 0.52381 |\n| one ray counted twenty times | {:.6} | 0.004975 |\n| value of h2 alone | {:.5} | 0 |\n| value of h2 after h1 | {:.5} | 0.36350 |\n| value of h1 alone | {:.5} | |\n| future bit: teacher MSE / best causal MSE | {} / {} | 0 / 1 |\n",
+        "E5, exact.\n\n| quantity | ours | paper |\n|---|---|---|\n| task variance, nuisance retained (known) | {:.5} | {} |\n| task variance, nuisance deleted | {:.5} | {} |\n| one ray counted twenty times | {:.6} | {} |\n| value of h2 alone | {:.5} | {} |\n| value of h2 after h1 | {:.5} | {} |\n| value of h1 alone | {:.5} | |\n| future bit: teacher MSE / best causal MSE | {} / {} | {} / {} |\n",
         r.task_variance_nuisance_known,
+        paper("e5.task_variance_nuisance_known"),
         r.task_variance_nuisance_deleted,
+        paper("e5.task_variance_nuisance_deleted"),
         r.variance_counted_twenty_times,
+        paper("e5.one_ray_counted_twenty_times"),
         r.second_query_alone,
+        paper("e5.value_of_h2_alone"),
         r.second_query_after_first,
+        paper("e5.value_of_h2_after_h1"),
         r.first_query_value,
         r.teacher_mse,
-        r.causal_mse
+        r.causal_mse,
+        paper("e5.future_bit_teacher_mse"),
+        paper("e5.future_bit_causal_mse")
     );
     write(&out, "table.md", md.as_bytes())?;
     #[derive(serde::Serialize)]
@@ -273,19 +301,19 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
     write(&out, "summary.json", serde_json::to_string_pretty(&summary)?.as_bytes())?;
     let ci = |e: (f64, f64, f64)| format!("{:.6} [{:.6}, {:.6}]", e.0, e.1, e.2);
     let s = |m: Method| &summaries[idx(m)];
-    let paper: [(&str, &str); 4] = if changed {
+    let printed: [String; 4] = if changed {
         [
-            ("frame", ""),
-            ("screen", "(restarted)"),
-            ("world", "0.066758 [0.066314, 0.067201] (stale)"),
-            ("versioned", "0.017248 [0.017181, 0.017314]"),
+            String::new(),
+            "(restarted)".into(),
+            format!("{} (stale)", paper_ci("e2.world.first_return_mse")),
+            paper_ci("e2.versioned.first_return_mse"),
         ]
     } else {
         [
-            ("frame", ""),
-            ("screen", "0.017245 [0.017178, 0.017311]; all 24: 0.011104"),
-            ("world", "0.012319 [0.012189, 0.012450]; all 24: 0.007532"),
-            ("versioned", "(= world)"),
+            String::new(),
+            format!("{}; all 24: {}", paper_ci("e1.screen.first_return_mse"), paper("e1.screen.all_return_mse")),
+            format!("{}; all 24: {}", paper_ci("e1.world.first_return_mse"), paper("e1.world.all_return_mse")),
+            "(= world)".into(),
         ]
     };
     let mut md = format!(
@@ -294,24 +322,27 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         atlas::SEEDS,
         if pan { " Visit camera: panning (--pan, the thin-evidence variant)." } else { "" }
     );
-    for (sm, (_, p)) in summaries.iter().zip(paper) {
+    for (sm, p) in summaries.iter().zip(printed) {
         md += &format!("| {} | {} | {} | {p} |\n", sm.method, ci(sm.first_return), ci(sm.all_return));
     }
     if changed {
         md += &format!(
-            "\nStale world / screen on the first return: {:.2}x (paper 3.87x). Versioned reset / screen: {:.4} (paper: matches screen).\n",
+            "\nStale world / screen on the first return: {:.2}x (paper {}x). Versioned reset / screen: {:.4} (paper: matches screen).\n",
             s(Method::World).first_return.0 / s(Method::Screen).first_return.0,
+            paper("e2.stale_world_over_screen.first_return"),
             s(Method::Versioned).first_return.0 / s(Method::Screen).first_return.0,
         );
     } else {
         md += &format!(
-            "\nWorld vs screen, first return: {:.2}% lower [{:.2}, {:.2}] (paper 28.56%); all 24 return frames: {:.2}% lower [{:.2}, {:.2}] (paper 32.16%).\n",
+            "\nWorld vs screen, first return: {:.2}% lower [{:.2}, {:.2}] (paper {}%); all 24 return frames: {:.2}% lower [{:.2}, {:.2}] (paper {}%).\n",
             100.0 * first_red.0,
             100.0 * first_red.1,
             100.0 * first_red.2,
+            paper("e1.world_vs_screen.first_return"),
             100.0 * all_red.0,
             100.0 * all_red.1,
-            100.0 * all_red.2
+            100.0 * all_red.2,
+            paper("e1.world_vs_screen.all_return")
         );
     }
     md += &format!(
@@ -379,11 +410,13 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
     write(&out, "e4.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
     super::write_csv(&out.join("by-rank.csv"), &r.by_rank)?;
     let md = format!(
-        "E4 (P9), rank {}, {} draws (our source: the paper does not print its Σ and W).\n\n| code | predicted weighted distortion | measured | paper |\n|---|---|---|---|\n| optimal (leading eigenvectors of K) | {:.6} | {:.6} | 1.243035 / 1.241154 (its own source) |\n| W-blind (leading eigenvectors of Σ) | {:.6} | {:.6} | |\n| {} random orthonormal transforms: min / mean / max | {:.6} / {:.6} / {:.6} | | |\n",
+        "E4 (P9), rank {}, {} draws (our source: the paper does not print its Σ and W).\n\n| code | predicted weighted distortion | measured | paper |\n|---|---|---|---|\n| optimal (leading eigenvectors of K) | {:.6} | {:.6} | {} / {} (its own source) |\n| W-blind (leading eigenvectors of Σ) | {:.6} | {:.6} | |\n| {} random orthonormal transforms: min / mean / max | {:.6} / {:.6} / {:.6} | | |\n",
         r.rank,
         r.draws,
         r.predicted,
         r.measured,
+        paper("e4.optimal_predicted_distortion"),
+        paper("e4.optimal_measured_distortion"),
         r.unweighted_predicted,
         r.unweighted_measured,
         r.random_transforms,
@@ -418,18 +451,23 @@ pub fn e6(a: WitnessArgs) -> Result<()> {
     let r = belief::witness::e6(150_000);
     write(&out, "e6.json", serde_json::to_string_pretty(&r)?.as_bytes())?;
     let md = format!(
-        "E6, {} draws (our model: x ~ N(0, 1), s_i = x + e_i, Var e_i = {}, correlation {}; the paper prints only its outcome).\n\n| update | predicted risk | measured | paper (its own model) |\n|---|---|---|---|\n| correct joint | {:.6} | {:.6} | 0.929067 / 0.934814 |\n| independence assumed | {:.6} | {:.6} (exact {:.6}) | 0.900000 / 1.001176 |\n| decorrelated sequential (§15) | {:.6} | {:.6} | |\n\nThe independence model understates its realised risk by {:.2}% (paper 11.24%).\n",
+        "E6, {} draws (our model: x ~ N(0, 1), s_i = x + e_i, Var e_i = {}, correlation {}; the paper prints only its outcome).\n\n| update | predicted risk | measured | paper (its own model) |\n|---|---|---|---|\n| correct joint | {:.6} | {:.6} | {} / {} |\n| independence assumed | {:.6} | {:.6} (exact {:.6}) | {} / {} |\n| decorrelated sequential (§15) | {:.6} | {:.6} | |\n\nThe independence model understates its realised risk by {:.2}% (paper {}%).\n",
         r.draws,
         belief::witness::E6_NOISE_VAR,
         belief::witness::E6_CORRELATION,
         r.correct_predicted,
         r.correct_measured,
+        paper("e6.correct_joint_predicted_risk"),
+        paper("e6.correct_joint_measured_risk"),
         r.independent_predicted,
         r.independent_measured,
         r.independent_exact,
+        paper("e6.independence_predicted_risk"),
+        paper("e6.independence_measured_risk"),
         r.decorrelated_predicted,
         r.decorrelated_measured,
-        100.0 * r.understatement
+        100.0 * r.understatement,
+        paper("e6.independence_understatement")
     );
     write(&out, "table.md", md.as_bytes())?;
     #[derive(serde::Serialize)]

@@ -1,6 +1,7 @@
 //! The paper's numbers (`../shared/seed/…`), as printed, keyed by the headline metric they
-//! compare with. This is the one place they are typed in; the report, `summary.json` and the
-//! generated blocks of docs/RESULTS.md read them from here, never from a study's output.
+//! compare with. This is the one place they are typed in; the report, `summary.json`, the
+//! generated blocks of docs/RESULTS.md and the witness studies' tables (`cmd/witness.rs`) read
+//! them from here, never from a study's output.
 
 /// One printed number: its text in display units (a percentage as printed, e.g. "59.36" for
 /// 59.36%), its printed 95% interval if any, and where the paper prints it.
@@ -37,6 +38,7 @@ pub const PAPER: &[PaperNumber] = &[
     n("e1.world_vs_screen.first_return", "28.56", "§29.2"),
     n("e1.world_vs_screen.all_return", "32.16", "§29.2"),
     n("e2.stale_world_over_screen.first_return", "3.87", "§29.2"),
+    ci("e2.versioned.first_return_mse", "0.017248", "0.017181", "0.017314", "§29.2"),
     // E3 (§29.2): closed forms, then the paper's own Monte Carlo draws.
     n("e3.uniform_loss", "3.415583", "§29.2"),
     n("e3.uncertainty_only_loss", "3.415583", "§29.2"),
@@ -45,7 +47,12 @@ pub const PAPER: &[PaperNumber] = &[
     ci("e3.monte_carlo_greedy_loss", "1.560422", "1.516022", "1.604822", "§29.2"),
     // E4/E6 print outcomes of models they do not print (RESULTS: "ours are declared").
     n("e4.optimal_predicted_distortion", "1.243035", "§29.2"),
+    n("e4.optimal_measured_distortion", "1.241154", "§29.2"),
     n("e6.independence_understatement", "11.24", "§29.2"),
+    n("e6.correct_joint_predicted_risk", "0.929067", "§29.2"),
+    n("e6.correct_joint_measured_risk", "0.934814", "§29.2"),
+    n("e6.independence_predicted_risk", "0.900000", "§29.2"),
+    n("e6.independence_measured_risk", "1.001176", "§29.2"),
     // E5 (§29.2): exact.
     n("e5.task_variance_nuisance_known", "0.09091", "§29.2"),
     n("e5.task_variance_nuisance_deleted", "0.52381", "§29.2"),
