@@ -1,4 +1,5 @@
-//! The training loop, checkpoint choice and exact resume.
+//! The prior's training run: the fit loop ([`crate::fit::fit`]) driven with exact resume state
+//! and the prior's checkpoint metadata.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
