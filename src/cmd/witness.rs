@@ -31,20 +31,23 @@ fn write(out: &Path, file: &str, bytes: &[u8]) -> Result<()> {
     Ok(datagen::tensorfile::write_atomic(&out.join(file), bytes, true)?)
 }
 
-/// The paper's printed number for `key` (`report::paper`, the one place they are typed in).
-fn paper(key: &str) -> &'static str {
-    crate::report::paper::lookup(key).map_or("(missing)", |p| p.point)
+/// The paper's printed number for `key` (`report::paper`, the one place they are typed in); a
+/// key it lacks is an error, never a blank cell.
+fn paper(key: &str) -> Result<&'static str> {
+    Ok(paper_number(key)?.point)
 }
 
 /// The paper's printed number and interval for `key`, as `point [lo, hi]`.
-fn paper_ci(key: &str) -> String {
-    match crate::report::paper::lookup(key) {
-        Some(p) => match p.ci {
-            Some((lo, hi)) => format!("{} [{lo}, {hi}]", p.point),
-            None => p.point.to_string(),
-        },
-        None => "(missing)".into(),
-    }
+fn paper_ci(key: &str) -> Result<String> {
+    let p = paper_number(key)?;
+    Ok(match p.ci {
+        Some((lo, hi)) => format!("{} [{lo}, {hi}]", p.point),
+        None => p.point.to_string(),
+    })
+}
+
+fn paper_number(key: &str) -> Result<&'static crate::report::paper::PaperNumber> {
+    crate::report::paper::lookup(key).with_context(|| format!("report::paper has no number '{key}'"))
 }
 
 /// A witness figure: a line chart in `out`, no marker, replacing an earlier one.
@@ -80,20 +83,20 @@ pub fn e3(a: WitnessArgs) -> Result<()> {
         "E3 (P5), 36 equal-cost scalar queries.\n\n| policy | allocation | expected loss | paper |\n|---|---|---|---|\n| uniform | {:?} | {:.6} | {} |\n| uncertainty only | {:?} | {:.6} | {} (\"both allocate three per coordinate\") |\n| future-loss greedy | {:?} | {:.6} | {} |\n\nReduction vs uniform: {:.2}% (paper {}%). Monte Carlo ({} draws) of the greedy policy: mean {:.6}, 95% CI [{:.6}, {:.6}] (paper {} with its own draws).\n",
         r.uniform_allocation,
         r.uniform_loss,
-        paper("e3.uniform_loss"),
+        paper("e3.uniform_loss")?,
         r.uncertainty_allocation,
         r.uncertainty_loss,
-        paper("e3.uncertainty_only_loss"),
+        paper("e3.uncertainty_only_loss")?,
         r.future_loss_allocation,
         r.future_loss_loss,
-        paper("e3.future_loss_greedy_loss"),
+        paper("e3.future_loss_greedy_loss")?,
         100.0 * r.reduction,
-        paper("e3.reduction_vs_uniform"),
+        paper("e3.reduction_vs_uniform")?,
         r.monte_carlo_draws,
         r.monte_carlo.0,
         r.monte_carlo.1,
         r.monte_carlo.2,
-        paper_ci("e3.monte_carlo_greedy_loss")
+        paper_ci("e3.monte_carlo_greedy_loss")?
     );
     write(&out, "table.md", md.as_bytes())?;
     let pts = |c: &[f64]| c.iter().enumerate().map(|(k, &v)| (k as f64, v.log10())).collect();
@@ -123,20 +126,20 @@ pub fn e5(a: WitnessArgs) -> Result<()> {
     let md = format!(
         "E5, exact.\n\n| quantity | ours | paper |\n|---|---|---|\n| task variance, nuisance retained (known) | {:.5} | {} |\n| task variance, nuisance deleted | {:.5} | {} |\n| one ray counted twenty times | {:.6} | {} |\n| value of h2 alone | {:.5} | {} |\n| value of h2 after h1 | {:.5} | {} |\n| value of h1 alone | {:.5} | |\n| future bit: teacher MSE / best causal MSE | {} / {} | {} / {} |\n",
         r.task_variance_nuisance_known,
-        paper("e5.task_variance_nuisance_known"),
+        paper("e5.task_variance_nuisance_known")?,
         r.task_variance_nuisance_deleted,
-        paper("e5.task_variance_nuisance_deleted"),
+        paper("e5.task_variance_nuisance_deleted")?,
         r.variance_counted_twenty_times,
-        paper("e5.one_ray_counted_twenty_times"),
+        paper("e5.one_ray_counted_twenty_times")?,
         r.second_query_alone,
-        paper("e5.value_of_h2_alone"),
+        paper("e5.value_of_h2_alone")?,
         r.second_query_after_first,
-        paper("e5.value_of_h2_after_h1"),
+        paper("e5.value_of_h2_after_h1")?,
         r.first_query_value,
         r.teacher_mse,
         r.causal_mse,
-        paper("e5.future_bit_teacher_mse"),
-        paper("e5.future_bit_causal_mse")
+        paper("e5.future_bit_teacher_mse")?,
+        paper("e5.future_bit_causal_mse")?
     );
     write(&out, "table.md", md.as_bytes())?;
     #[derive(serde::Serialize)]
@@ -305,14 +308,14 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         [
             String::new(),
             "(restarted)".into(),
-            format!("{} (stale)", paper_ci("e2.world.first_return_mse")),
-            paper_ci("e2.versioned.first_return_mse"),
+            format!("{} (stale)", paper_ci("e2.world.first_return_mse")?),
+            paper_ci("e2.versioned.first_return_mse")?,
         ]
     } else {
         [
             String::new(),
-            format!("{}; all 24: {}", paper_ci("e1.screen.first_return_mse"), paper("e1.screen.all_return_mse")),
-            format!("{}; all 24: {}", paper_ci("e1.world.first_return_mse"), paper("e1.world.all_return_mse")),
+            format!("{}; all 24: {}", paper_ci("e1.screen.first_return_mse")?, paper("e1.screen.all_return_mse")?),
+            format!("{}; all 24: {}", paper_ci("e1.world.first_return_mse")?, paper("e1.world.all_return_mse")?),
             "(= world)".into(),
         ]
     };
@@ -329,7 +332,7 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         md += &format!(
             "\nStale world / screen on the first return: {:.2}x (paper {}x). Versioned reset / screen: {:.4} (paper: matches screen).\n",
             s(Method::World).first_return.0 / s(Method::Screen).first_return.0,
-            paper("e2.stale_world_over_screen.first_return"),
+            paper("e2.stale_world_over_screen.first_return")?,
             s(Method::Versioned).first_return.0 / s(Method::Screen).first_return.0,
         );
     } else {
@@ -338,11 +341,11 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
             100.0 * first_red.0,
             100.0 * first_red.1,
             100.0 * first_red.2,
-            paper("e1.world_vs_screen.first_return"),
+            paper("e1.world_vs_screen.first_return")?,
             100.0 * all_red.0,
             100.0 * all_red.1,
             100.0 * all_red.2,
-            paper("e1.world_vs_screen.all_return")
+            paper("e1.world_vs_screen.all_return")?
         );
     }
     md += &format!(
@@ -415,8 +418,8 @@ pub fn e4(a: WitnessArgs) -> Result<()> {
         r.draws,
         r.predicted,
         r.measured,
-        paper("e4.optimal_predicted_distortion"),
-        paper("e4.optimal_measured_distortion"),
+        paper("e4.optimal_predicted_distortion")?,
+        paper("e4.optimal_measured_distortion")?,
         r.unweighted_predicted,
         r.unweighted_measured,
         r.random_transforms,
@@ -457,17 +460,17 @@ pub fn e6(a: WitnessArgs) -> Result<()> {
         belief::witness::E6_CORRELATION,
         r.correct_predicted,
         r.correct_measured,
-        paper("e6.correct_joint_predicted_risk"),
-        paper("e6.correct_joint_measured_risk"),
+        paper("e6.correct_joint_predicted_risk")?,
+        paper("e6.correct_joint_measured_risk")?,
         r.independent_predicted,
         r.independent_measured,
         r.independent_exact,
-        paper("e6.independence_predicted_risk"),
-        paper("e6.independence_measured_risk"),
+        paper("e6.independence_predicted_risk")?,
+        paper("e6.independence_measured_risk")?,
         r.decorrelated_predicted,
         r.decorrelated_measured,
         100.0 * r.understatement,
-        paper("e6.independence_understatement")
+        paper("e6.independence_understatement")?
     );
     write(&out, "table.md", md.as_bytes())?;
     #[derive(serde::Serialize)]
