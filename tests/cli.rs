@@ -231,6 +231,33 @@ fn slow_shipped_counterfactual_head_reproduces_byte_for_byte() {
     assert!(std::fs::read(dir.path().join(f)).unwrap() == shipped, "{f} is not reproduced");
 }
 
+/// `aureole study ft` and `aureole study cf` on the shipped heads write the shipped records
+/// and tables byte for byte (the figures are drawn from the same CSVs): the test-split scores,
+/// the controls prepared ahead and the budgeted E11, with their scene-bootstrap intervals.
+#[test]
+fn shipped_head_studies_reproduce_from_their_checkpoints() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (study, data) in
+        [("ft", &["table.csv", "ahead.csv", "table.md"][..]), ("cf", &["budgeted-e11.csv", "table.md"])]
+    {
+        let shipped = root.join("studies").join(study);
+        let dir = tempfile::tempdir().unwrap();
+        for e in std::fs::read_dir(&shipped).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_str().unwrap().to_string();
+            if name.ends_with(".safetensors") || name.ends_with(".curve.csv") {
+                std::fs::copy(&p, dir.path().join(&name)).unwrap();
+            }
+        }
+        let o = aureole(&["study", study, "--out", dir.path().to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        for f in data {
+            let made = std::fs::read(dir.path().join(f)).unwrap();
+            assert!(made == std::fs::read(shipped.join(f)).unwrap(), "study {study}: {f} is not reproduced");
+        }
+    }
+}
+
 /// The shipped witness studies are exactly what the commands write (same seed, same bytes),
 /// so every number in RESULTS.md's belief-layer section comes from a command in the repo.
 #[test]

@@ -133,7 +133,12 @@ pub fn causal_features(
     out[..PRIOR_FEATURES].copy_from_slice(&prior_features(receiver_position(receiver), emitter, &sorted));
     for (slot, &k) in order.iter().enumerate() {
         let d = now[k].center - before[k].center;
-        out[16 + 4 * slot..16 + 4 * slot + 4].copy_from_slice(&[d.x, d.y, d.z, now[k].radius - before[k].radius]);
+        out[PRIOR_FEATURES + 4 * slot..PRIOR_FEATURES + 4 * slot + 4].copy_from_slice(&[
+            d.x,
+            d.y,
+            d.z,
+            now[k].radius - before[k].radius,
+        ]);
     }
     out[CAUSAL_FEATURES - 1] = horizon as f64;
     CausalInput(out)

@@ -8,7 +8,7 @@
 //! Numerics: the closest point is computed directly (`p + u*(l-p)`, then a vector norm) rather
 //! than through `|w|² - (w·d)²/|d|²`, which cancels catastrophically for grazing segments far
 //! from the origin. The result is therefore accurate to a few ulps of the scene scale, which
-//! `tests/oracle.rs` checks against an independent quadratic formulation at scales 1e-6..1e6.
+//! `datagen/tests/oracle.rs` checks against an independent quadratic formulation at scales 1e-6..1e6.
 
 use glam::DVec3;
 

@@ -15,25 +15,53 @@ use crate::oracle::{self, Sphere};
 pub use crate::receivers::{Grid, MAX_RECEIVERS, Points, Receivers};
 use crate::rng::{SceneRng, Stream};
 
-/// Receiver grid: rows index x, columns index y (PROTOCOL §1).
-pub const ROWS: usize = 32;
-pub const COLS: usize = 64;
-pub const RECEIVERS: usize = ROWS * COLS;
+/// The shape of a family's scenes: the receiver grid, the emitters and the spheres, and what
+/// follows from them (receivers, terms, the prior's input width). floor36's is [`FLOOR36`];
+/// every floor36 size the crates read (the constants below) is derived from it, so the
+/// scene's shape is written once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SceneLayout {
+    /// Receiver grid rows (along x) and columns (along y), PROTOCOL §1.
+    pub rows: usize,
+    pub cols: usize,
+    pub emitters: usize,
+    pub spheres: usize,
+}
+
+impl SceneLayout {
+    pub const fn receivers(&self) -> usize {
+        self.rows * self.cols
+    }
+    /// Every (receiver, emitter) pair is one term of the direct-light sum.
+    pub const fn terms(&self) -> usize {
+        self.receivers() * self.emitters
+    }
+    /// The prior's input width for scenes of this layout: receiver x, y and emitter x, y, then
+    /// `cx, cy, cz, r` of each sphere in canonical order ([`FEATURE_NAMES`] for floor36).
+    pub const fn prior_features(&self) -> usize {
+        4 + 4 * self.spheres
+    }
+}
+
+/// floor36 (PROTOCOL §1): 32 x 64 receivers, 36 emitters, 3 spheres.
+pub const FLOOR36: SceneLayout = SceneLayout { rows: 32, cols: 64, emitters: 36, spheres: 3 };
+
+pub const ROWS: usize = FLOOR36.rows;
+pub const COLS: usize = FLOOR36.cols;
+pub const RECEIVERS: usize = FLOOR36.receivers();
 /// Emitters of a floor36 (and varied-family) scene. A scene loaded from a file has any count
 /// in `1..=`[`MAX_EMITTERS`]; code that serves every scene reads `scene.emitters.len()`.
-pub const EMITTERS: usize = 36;
+pub const EMITTERS: usize = FLOOR36.emitters;
 /// Most emitters one scene may hold (a render bounds receivers x emitters again:
 /// `renderer::render::MAX_RENDER_TERMS`).
 pub const MAX_EMITTERS: usize = 10_000;
 /// Spheres per floor36 scene, and the spheres the prior's features describe
 /// ([`prior_spheres`] refuses any other count).
-pub const SPHERES: usize = 3;
-/// The prior's input width, derived from the layout it reads: receiver x, y and emitter x, y,
-/// then `cx, cy, cz, r` of each of the [`SPHERES`] nearest spheres ([`FEATURE_NAMES`]).
-pub const PRIOR_FEATURES: usize = 4 + 4 * SPHERES;
-/// Every (receiver, emitter) pair is one term of the direct-light sum: a floor36 scene's count
-/// ([`Scene::terms`] for any scene).
-pub const TERMS: usize = RECEIVERS * EMITTERS;
+pub const SPHERES: usize = FLOOR36.spheres;
+/// The prior's input width ([`SceneLayout::prior_features`] of [`FLOOR36`]).
+pub const PRIOR_FEATURES: usize = FLOOR36.prior_features();
+/// A floor36 scene's term count ([`Scene::terms`] for any scene).
+pub const TERMS: usize = FLOOR36.terms();
 pub const FLOOR_X: (f64, f64) = (-2.0, 2.0);
 pub const FLOOR_Y: (f64, f64) = (-4.0, 4.0);
 pub const EMITTER_HEIGHT: f64 = 4.0;

@@ -51,7 +51,7 @@
 //! it records a fact that never certifies (NaN margins), and so does a NaN clearance; `eta`
 //! must be finite and `>= 0` or no fact is valid.
 //!
-//! `tests/certificates.rs` checks all of this against exact rational arithmetic on adversarial
+//! `renderer/tests/certificates.rs` checks all of this against exact rational arithmetic on adversarial
 //! geometry (sizes 1e-6..1e6, offsets up to 1e8 sizes, motion using up to 1 - 1e-12 of the
 //! margin): zero false accepts.
 

@@ -27,6 +27,28 @@ impl Interval {
     }
 }
 
+/// Per-scene means of the values `value` selects (None: record not selected), in `scenes`
+/// order: the unit the scene bootstrap resamples.
+pub fn scene_means<R>(
+    scenes: &[u32],
+    records: &[R],
+    scene: impl Fn(&R) -> u32,
+    value: impl Fn(&R) -> Option<f64>,
+) -> Vec<f64> {
+    scenes
+        .iter()
+        .map(|&s| {
+            let v: Vec<f64> = records.iter().filter(|r| scene(r) == s).filter_map(&value).collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        })
+        .collect()
+}
+
+/// The mean of per-scene means (a table's point value).
+pub fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
 /// Mean of per-scene values and its 95% percentile scene-bootstrap interval.
 pub fn mean_interval(a: &[f64], resamples: usize, seed: &str) -> (f64, f64, f64) {
     bootstrap(a, a, resamples, seed, |sa, _, n| sa / n as f64)

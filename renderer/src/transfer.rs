@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::certificate::{FLOOR36_GUARD, Fact, Ledger, Rule, displacement_bound};
 use crate::methods::{ControlSource, UnsupportedControl};
+use crate::stats::{Interval, mean, scene_means};
 
 /// The prescribed query times.
 pub use datagen::counterfactual::TIMES;
@@ -263,12 +264,13 @@ pub fn run(scenes: &[u32], rules: &[Rule], preview_times: &[f64], tick: impl Fn(
 pub const BUDGETED_TAKES: [ControlSource; 4] =
     [ControlSource::Zero, ControlSource::Constant, ControlSource::Prior(()), ControlSource::Counterfactual(())];
 
-/// One (scene, time, control, budget) record of the budgeted E11 (base readout).
+/// One (scene, time, control, budget) record of the budgeted E11 (base readout); `control`
+/// is the caller's key for the source ([`BudgetArm`] in the cf study).
 #[derive(Clone, Debug, serde::Serialize)]
-pub struct BudgetRecord {
+pub struct BudgetRecord<K> {
     pub scene: u32,
     pub time: f64,
-    pub control: String,
+    pub control: K,
     /// Residual queries allowed per receiver (C2 over the unresolved terms).
     pub budget: usize,
     /// Residual queries made (a receiver with at most `budget` unresolved terms traces them
@@ -284,12 +286,12 @@ pub struct BudgetRecord {
 /// traced in full. Unbiased for every control; the error depends on the control.
 /// `p_const` is the value of [`ControlSource::Constant`]; a source not in [`BUDGETED_TAKES`] is
 /// refused.
-pub fn budgeted(
+pub fn budgeted<K: Copy + Send + Sync>(
     scenes: &[u32],
-    sources: &[(&str, ControlSource<&infer::Checkpoint>)],
+    sources: &[(K, ControlSource<&infer::Checkpoint>)],
     p_const: f64,
     budgets: &[usize],
-) -> Result<Vec<BudgetRecord>, UnsupportedControl> {
+) -> Result<Vec<BudgetRecord<K>>, UnsupportedControl> {
     for (_, src) in sources {
         src.supported_by("the budgeted E11", &BUDGETED_TAKES)?;
     }
@@ -302,7 +304,7 @@ pub fn budgeted(
             self.0[j]
         }
     }
-    let parts: Vec<Vec<BudgetRecord>> = scenes
+    let parts: Vec<Vec<BudgetRecord<K>>> = scenes
         .par_iter()
         .map(|&id| {
             let scene = Scene::generate(id);
@@ -319,7 +321,7 @@ pub fn budgeted(
                 let g = geometry_at(&scene, &w, t);
                 ledger.advance(&g).expect("announced floor36 motion stays finite and small");
                 let motion = motion_since_snapshot(&w, t);
-                for (name, src) in sources {
+                for &(key, ref src) in sources {
                     // Control guesses for every term of the grid at this time.
                     let p: Vec<f32> = match src {
                         ControlSource::Zero => vec![0.0; RECEIVERS * EMITTERS],
@@ -381,7 +383,7 @@ pub fn budgeted(
                         out.push(BudgetRecord {
                             scene: id,
                             time: t,
-                            control: name.to_string(),
+                            control: key,
                             budget: n,
                             residual_queries: queries,
                             expected_mse: total / RECEIVERS as f64,
@@ -395,6 +397,109 @@ pub fn budgeted(
     Ok(parts.into_iter().flatten().collect())
 }
 
+/// The cf study's budgets: residual queries per receiver.
+pub const BUDGETS: [usize; 4] = [1, 2, 4, 8];
+
+/// The controls the cf study's budgeted E11 compares (`budgeted-e11.csv`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BudgetArm {
+    Constant,
+    PlainPrior,
+    CounterfactualHead,
+}
+
+impl serde::Serialize for BudgetArm {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.key())
+    }
+}
+
+impl BudgetArm {
+    /// Table order.
+    pub const ALL: [BudgetArm; 3] = [BudgetArm::Constant, BudgetArm::PlainPrior, BudgetArm::CounterfactualHead];
+    /// The arm the table's reductions are of, and the arms they are against.
+    pub const COMPARED: BudgetArm = BudgetArm::CounterfactualHead;
+    pub const BASELINES: [BudgetArm; 2] = [BudgetArm::PlainPrior, BudgetArm::Constant];
+
+    /// The arm's key, frozen: the `control` of its records and the key of its bootstrap
+    /// intervals (renaming a table's column must not move a published interval).
+    pub fn key(self) -> &'static str {
+        match self {
+            BudgetArm::Constant => "constant",
+            BudgetArm::PlainPrior => "plain prior",
+            BudgetArm::CounterfactualHead => "counterfactual head",
+        }
+    }
+
+    /// Its source, given the prior and the counterfactual head.
+    pub fn source<'a>(
+        self,
+        prior: &'a infer::Checkpoint,
+        counterfactual: &'a infer::Checkpoint,
+    ) -> ControlSource<&'a infer::Checkpoint> {
+        match self {
+            BudgetArm::Constant => ControlSource::Constant,
+            BudgetArm::PlainPrior => ControlSource::Prior(prior),
+            BudgetArm::CounterfactualHead => ControlSource::Counterfactual(counterfactual),
+        }
+    }
+}
+
+/// One arm at one budget.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetCell {
+    pub arm: BudgetArm,
+    /// Initialisation plus residual queries over the study's scenes.
+    pub total_queries: u64,
+    /// Expected MSE: the mean over scenes of per-scene means.
+    pub expected_mse: f64,
+}
+
+/// One budget of the cf study's budgeted-E11 table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BudgetRow {
+    pub budget: usize,
+    /// [`BudgetArm::ALL`] order.
+    pub cells: Vec<BudgetCell>,
+    /// The scene-bootstrap reduction of [`BudgetArm::COMPARED`] against each of
+    /// [`BudgetArm::BASELINES`], keyed `aureole/cf/budgeted/{n}/{key}`.
+    pub reductions: Vec<(BudgetArm, Interval)>,
+}
+
+/// The budgeted-E11 table from its records, one row per budget of `budgets`.
+pub fn summarise_budgeted(scenes: &[u32], budgets: &[usize], records: &[BudgetRecord<BudgetArm>]) -> Vec<BudgetRow> {
+    let per_scene = |arm: BudgetArm, n: usize| {
+        scene_means(scenes, records, |r| r.scene, |r| (r.control == arm && r.budget == n).then_some(r.expected_mse))
+    };
+    let init = INIT_QUERIES_PER_SCENE * scenes.len() as u64;
+    budgets
+        .iter()
+        .map(|&n| BudgetRow {
+            budget: n,
+            cells: BudgetArm::ALL
+                .iter()
+                .map(|&arm| BudgetCell {
+                    arm,
+                    total_queries: init
+                        + records
+                            .iter()
+                            .filter(|r| r.control == arm && r.budget == n)
+                            .map(|r| r.residual_queries)
+                            .sum::<u64>(),
+                    expected_mse: mean(&per_scene(arm, n)),
+                })
+                .collect(),
+            reductions: BudgetArm::BASELINES
+                .iter()
+                .map(|&b| {
+                    let seed = format!("aureole/cf/budgeted/{n}/{}", b.key());
+                    (b, Interval::reduction(&per_scene(BudgetArm::COMPARED, n), &per_scene(b, n), &seed))
+                })
+                .collect(),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -402,6 +507,35 @@ mod tests {
     #[test]
     fn the_initialisation_count_is_every_anchor_term() {
         assert_eq!(INIT_QUERIES_PER_SCENE, (anchors().len() * EMITTERS) as u64);
+    }
+
+    /// The budgeted table from hand-made records: totals add the initialisation, expected
+    /// MSEs average per-scene means, and the head is reduced against the baselines in order.
+    #[test]
+    fn budgeted_summaries_total_queries_and_reduce_the_head() {
+        let rec = |scene, control, budget, residual_queries, expected_mse| BudgetRecord {
+            scene,
+            time: 0.0,
+            control,
+            budget,
+            residual_queries,
+            expected_mse,
+        };
+        let mut recs = Vec::new();
+        for arm in BudgetArm::ALL {
+            let base = if arm == BudgetArm::COMPARED { 1.0 } else { 2.0 };
+            recs.extend([rec(600, arm, 2, 10, base), rec(600, arm, 2, 5, 3.0 * base), rec(601, arm, 2, 1, 4.0 * base)]);
+            recs.push(rec(600, arm, 4, 1000, 0.0));
+        }
+        let rows = summarise_budgeted(&[600, 601], &[2, 4], &recs);
+        assert_eq!(rows.iter().map(|r| r.budget).collect::<Vec<_>>(), vec![2, 4]);
+        let cell = |a: BudgetArm| *rows[0].cells.iter().find(|c| c.arm == a).unwrap();
+        assert_eq!(cell(BudgetArm::PlainPrior).total_queries, 2 * INIT_QUERIES_PER_SCENE + 16);
+        assert_eq!(cell(BudgetArm::COMPARED).expected_mse, 3.0, "((1 + 3) / 2 + 4) / 2");
+        assert_eq!(cell(BudgetArm::Constant).expected_mse, 6.0);
+        assert_eq!(rows[0].reductions.iter().map(|r| r.0).collect::<Vec<_>>(), BudgetArm::BASELINES.to_vec());
+        assert!(rows[0].reductions.iter().all(|(_, i)| (i.point - 0.5).abs() < 1e-15));
+        assert!(rows[1].cells.iter().all(|c| c.total_queries == 2 * INIT_QUERIES_PER_SCENE + 1000));
     }
 
     /// A rule's totals from hand-made records: sums, the savings against fresh visibility, the

@@ -8,9 +8,10 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, PRIVILEGED_FEATURES};
-use datagen::scene::PRIOR_FEATURES;
+use datagen::motion::{CAUSAL_FEATURES, HeadRows, PRIVILEGED_FEATURES};
 use infer::Checkpoint;
+use renderer::ahead::{AheadArm, AheadNetworks, FRAMES_T};
+use train::head_scores::{FutureNetworks, FuturePredictor, score_counterfactual_predictors, score_future_predictors};
 use train::heads::{COUNTERFACTUAL_FILE, FutureHead, TEST, TRAIN, VAL};
 
 use crate::figures::{self, Series};
@@ -80,63 +81,27 @@ pub fn train_future(out: &Path, retrain: bool, quiet: bool) -> Result<[(Checkpoi
 }
 
 /// Renderer use: controls for frame t + tau prepared at t, corrected by 2 fresh rays per
-/// receiver at t + tau (R1, q ∝ lum(b), equal queries for every control); exact expected MSE
-/// per test scene, and scene-bootstrap reductions of the distilled student's control.
-fn ahead_ablation(
-    out: &Path,
-    prior: &Checkpoint,
-    hard: &Checkpoint,
-    distilled: &Checkpoint,
-    teacher: &Checkpoint,
-    p_const: f64,
-) -> Result<String> {
-    use renderer::ahead::{FRAMES_T, run};
-    use renderer::methods::ControlSource;
-    let sources = [
-        ("constant", ControlSource::Constant),
-        ("stale prior", ControlSource::Prior(prior)),
-        ("hard student", ControlSource::Student(hard)),
-        ("distilled student", ControlSource::Student(distilled)),
-        ("teacher (privileged reference)", ControlSource::Teacher(teacher)),
-    ];
+/// receiver at t + tau (`renderer::ahead`); the table of its summary.
+fn ahead_ablation(out: &Path, nets: &AheadNetworks<'_>, p_const: f64) -> Result<String> {
     let scenes: Vec<u32> = TEST.ids().collect();
-    let recs = run(&scenes, &sources, p_const, 2)?;
+    let sources = AheadArm::ALL.map(|a| (a, a.source(nets)));
+    let recs = renderer::ahead::run(&scenes, &sources, p_const, renderer::ahead::DRAWS)?;
     super::write_csv(&out.join("ahead.csv"), &recs)?;
-    let per_scene = |control: &str, tau: usize| -> Vec<f64> {
-        super::scene_means(
-            &scenes,
-            &recs,
-            |r| r.scene,
-            |r| (r.horizon == tau && r.control == control).then_some(r.expected_mse),
-        )
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let mut md = format!(
-        "\n### Renderer use: controls prepared at t for frame t + tau, corrected by 2 fresh rays per receiver at t + tau\n\nExact expected MSE of R1 (q ∝ lum(b), equal queries), 320 receivers, t in {FRAMES_T:?}, test scenes {TEST}; `ahead.csv`. Reductions are 95% scene-bootstrap intervals (10,000 resamples).\n\n| horizon | constant | stale prior | hard student | distilled student | teacher (reference) | distilled vs stale prior | distilled vs constant | distilled vs hard |\n|---|---|---|---|---|---|---|---|---|\n"
+        "\n### Renderer use: controls prepared at t for frame t + tau, corrected by {} fresh rays per receiver at t + tau\n\nExact expected MSE of R1 (q ∝ lum(b), equal queries), {} receivers, t in {FRAMES_T:?}, test scenes {TEST}; `ahead.csv`. Reductions are 95% scene-bootstrap intervals ({} resamples).\n\n| horizon | constant | stale prior | hard student | distilled student | teacher (reference) | distilled vs stale prior | distilled vs constant | distilled vs hard |\n|---|---|---|---|---|---|---|---|---|\n",
+        renderer::ahead::DRAWS,
+        renderer::studies::VIEWPORT_RECEIVERS,
+        crate::report::thousands(renderer::stats::RESAMPLES as i64),
     );
-    for tau in HORIZONS {
-        md += &format!("| {tau} |");
-        for (name, _) in &sources {
-            md += &format!(" {:.6} |", mean(&per_scene(name, tau)));
+    for row in renderer::ahead::summarise(&scenes, &recs) {
+        md += &format!("| {} |", row.horizon);
+        for (_, m) in &row.mean {
+            md += &format!(" {m:.6} |");
         }
-        md += &reduction_cells(
-            &|c| per_scene(c, tau),
-            "distilled student",
-            &["stale prior", "constant", "hard student"],
-            &format!("aureole/ft/ahead/{tau}"),
-        );
+        md += &reduction_cells(&row.reductions);
         md += "\n";
     }
     Ok(md)
-}
-
-#[derive(serde::Serialize)]
-struct Row {
-    horizon: usize,
-    predictor: &'static str,
-    rows: usize,
-    brier: f64,
-    bce: f64,
 }
 
 /// `aureole study ft`: train (or reuse) the heads in --out, then score every predictor per
@@ -147,18 +112,9 @@ pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Resu
     }
     let [(teacher, te, ts), (distilled, de, ds), (hard, he, hs)] = train_future(out, retrain, false)?;
     let test = HeadRows::generate(TEST);
-    let train_rows = HeadRows::generate(TRAIN);
-    let p_const = train::heads::future_mean_visibility(&train_rows);
-    let y: Vec<u8> = test.privileged.iter().map(|p| p.label as u8).collect();
-    let stale: Vec<f64> = test.stale_prior_features.iter().flat_map(|f| *f).collect();
-    let preds: Vec<(&'static str, Vec<f32>)> = vec![
-        ("constant", vec![p_const as f32; test.rows()]),
-        ("prior at stale geometry t", prior.predict(&stale)),
-        ("student, hard future labels", hard.predict(&FutureHead::HardStudent.rows(&test))),
-        ("student, distilled from the teacher", distilled.predict(&FutureHead::DistilledStudent.rows(&test))),
-        ("teacher (privileged future state)", teacher.predict(&FutureHead::Teacher.rows(&test))),
-    ];
-    let mut rows = Vec::new();
+    let p_const = train::heads::future_mean_visibility(&HeadRows::generate(TRAIN));
+    let nets = FutureNetworks { prior, teacher: &teacher, distilled_student: &distilled, hard_student: &hard };
+    let rows = score_future_predictors(&test, p_const, &nets);
     let mut md = format!(
         "Future-teacher head (PROTOCOL §5.1): test scenes {TEST}, {} rows ({} causal features, {} privileged). Selected epochs: teacher {te}, distilled {de}, hard {he} (of 40; training {:.1} s, {:.1} s, {:.1} s). Constant = training mean future visibility {p_const:.4}.\n\n| horizon | predictor | rows | Brier | BCE |\n|---|---|---|---|---|\n",
         test.rows(),
@@ -168,31 +124,26 @@ pub fn study(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Resu
         ds,
         hs
     );
-    for &tau in HORIZONS.iter() {
-        let idx: Vec<usize> = (0..test.rows()).filter(|&k| test.horizon(k) == tau).collect();
-        for (name, p) in &preds {
-            let pk: Vec<f32> = idx.iter().map(|&k| p[k]).collect();
-            let yk: Vec<u8> = idx.iter().map(|&k| y[k]).collect();
-            let s = infer::metrics::score(&pk, &yk);
-            md += &format!("| {tau} | {name} | {} | {:.5} | {:.5} |\n", s.rows, s.brier, s.bce);
-            rows.push(Row { horizon: tau, predictor: name, rows: s.rows, brier: s.brier, bce: s.bce });
-        }
+    for r in &rows {
+        md += &format!("| {} | {} | {} | {:.5} | {:.5} |\n", r.horizon, r.predictor.key(), r.rows, r.brier, r.bce);
     }
     super::write_csv(&out.join("table.csv"), &rows)?;
-    md += &ahead_ablation(out, prior, &hard, &distilled, &teacher, p_const)?;
+    let ahead = AheadNetworks { prior, hard_student: &hard, distilled_student: &distilled, teacher: &teacher };
+    md += &ahead_ablation(out, &ahead, p_const)?;
     datagen::tensorfile::write_atomic(&out.join("table.md"), md.as_bytes(), true)?;
-    let colours = [figures::GREY, figures::PURPLE, figures::ORANGE, figures::BLUE, figures::GREEN];
-    let series: Vec<Series> = preds
+    let colour = |p: FuturePredictor| match p {
+        FuturePredictor::Constant => figures::GREY,
+        FuturePredictor::StalePrior => figures::PURPLE,
+        FuturePredictor::HardStudent => figures::ORANGE,
+        FuturePredictor::DistilledStudent => figures::BLUE,
+        FuturePredictor::Teacher => figures::GREEN,
+    };
+    let series: Vec<Series> = FuturePredictor::ALL
         .iter()
-        .zip(colours)
-        .map(|((name, _), color)| Series {
-            name,
-            points: rows
-                .iter()
-                .filter(|r| r.predictor == *name)
-                .map(|r| ((r.horizon as f64).log2(), r.brier))
-                .collect(),
-            color,
+        .map(|&p| Series {
+            name: p.key(),
+            points: rows.iter().filter(|r| r.predictor == p).map(|r| ((r.horizon as f64).log2(), r.brier)).collect(),
+            color: colour(p),
         })
         .collect();
     figures::line_chart(
@@ -226,85 +177,56 @@ pub fn train_counterfactual(out: &Path, retrain: bool, quiet: bool) -> Result<(C
 }
 
 /// `aureole study cf`: the counterfactual head against the plain prior, the nearest anchor's
-/// stored bit and the constant on test snapshots, then the budgeted E11 (scenes 600-607).
+/// stored bit and the constant on test snapshots, then the budgeted E11 (E11's scenes).
 pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> Result<()> {
-    use datagen::counterfactual::CfRows;
-    use renderer::methods::ControlSource;
-    use renderer::transfer::budgeted;
+    use datagen::counterfactual::{BRANCHES, CfRows};
+    use renderer::transfer::{BUDGETS, BudgetArm, STUDY_SCENES, budgeted, summarise_budgeted};
     if out.join("table.md").exists() && !force {
         bail!("{} already holds cf results (pass --force to replace them)", out.display());
     }
     let (cf, epoch) = train_counterfactual(out, retrain, false)?;
     let test = CfRows::generate(TEST);
-    let train_rows = CfRows::generate(TRAIN);
-    let p_const = train::heads::counterfactual_mean_visibility(&train_rows);
-    let y: Vec<u8> = test.label.iter().map(|&l| l as u8).collect();
-    let x = train::heads::counterfactual_rows(&test);
-    let plain: Vec<f64> = test.x.iter().flat_map(|x| x[..PRIOR_FEATURES].to_vec()).collect();
-    let preds: Vec<(&str, Vec<f32>)> = vec![
-        ("constant", vec![p_const as f32; y.len()]),
-        ("nearest anchor's stored visibility", test.x.iter().map(|x| x[PRIOR_FEATURES] as f32).collect()),
-        ("plain prior at the query geometry", prior.predict(&plain)),
-        ("counterfactual head", cf.predict(&x)),
-    ];
+    let p_const = train::heads::counterfactual_mean_visibility(&CfRows::generate(TRAIN));
     let mut md = format!(
-        "Counterfactual head (PROTOCOL §5.1, eq. 13): test snapshots {TEST}, {} queries over 4 branches each, selected epoch {epoch} of 40.\n\n| predictor | Brier | BCE | accuracy |\n|---|---|---|---|\n",
-        y.len()
+        "Counterfactual head (PROTOCOL §5.1, eq. 13): test snapshots {TEST}, {} queries over {BRANCHES} branches each, selected epoch {epoch} of 40.\n\n| predictor | Brier | BCE | accuracy |\n|---|---|---|---|\n",
+        test.label.len()
     );
-    for (name, p) in &preds {
-        let s = infer::metrics::score(p, &y);
-        md += &format!("| {name} | {:.5} | {:.5} | {:.4} |\n", s.brier, s.bce, s.accuracy);
+    for (p, s) in score_counterfactual_predictors(&test, p_const, prior, &cf) {
+        md += &format!("| {} | {:.5} | {:.5} | {:.4} |\n", p.key(), s.brier, s.bce, s.accuracy);
     }
-    let scenes: Vec<u32> = (600..=607).collect();
-    let budgets = [1, 2, 4, 8];
-    let sources = [
-        ("constant", ControlSource::Constant),
-        ("plain prior", ControlSource::Prior(prior)),
-        ("counterfactual head", ControlSource::Counterfactual(&cf)),
-    ];
-    let recs = budgeted(&scenes, &sources, p_const, &budgets)?;
+    let scenes: Vec<u32> = STUDY_SCENES.ids().collect();
+    let sources = BudgetArm::ALL.map(|a| (a, a.source(prior, &cf)));
+    let recs = budgeted(&scenes, &sources, p_const, &BUDGETS)?;
     super::write_csv(&out.join("budgeted-e11.csv"), &recs)?;
-    let per_scene = |c: &str, n: usize| -> Vec<f64> {
-        super::scene_means(&scenes, &recs, |r| r.scene, |r| (r.control == c && r.budget == n).then_some(r.expected_mse))
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let init = renderer::transfer::INIT_QUERIES_PER_SCENE * scenes.len() as u64;
     md += &format!(
-        "\n### Budgeted E11 (scenes 600-607, global ledger): n residual queries per receiver over the unresolved terms (C2) instead of tracing them all\n\nExpected linear-RGB MSE of the base readout, mean over receivers, times and scenes (`budgeted-e11.csv`); total queries include the {init} initialisation queries. Tracing every unresolved term (E11) is exact. Reductions: 95% scene-bootstrap intervals.\n\n| n | total queries | constant | plain prior | counterfactual head | head vs plain prior | head vs constant |\n|---|---|---|---|---|---|---|\n"
+        "\n### Budgeted E11 (scenes {STUDY_SCENES}, global ledger): n residual queries per receiver over the unresolved terms (C2) instead of tracing them all\n\nExpected linear-RGB MSE of the base readout, mean over receivers, times and scenes (`budgeted-e11.csv`); total queries include the {init} initialisation queries. Tracing every unresolved term (E11) is exact. Reductions: 95% scene-bootstrap intervals.\n\n| n | total queries | constant | plain prior | counterfactual head | head vs plain prior | head vs constant |\n|---|---|---|---|---|---|---|\n"
     );
-    for n in budgets {
-        let q: u64 = recs
-            .iter()
-            .filter(|r| r.control == "counterfactual head" && r.budget == n)
-            .map(|r| r.residual_queries)
-            .sum();
-        md += &format!("| {n} | {} |", init + q);
-        for (c, _) in &sources {
-            md += &format!(" {:.3e} |", mean(&per_scene(c, n)));
+    let table = summarise_budgeted(&scenes, &BUDGETS, &recs);
+    for row in &table {
+        let head = row.cells.iter().find(|c| c.arm == BudgetArm::COMPARED).expect("every arm has a cell");
+        md += &format!("| {} | {} |", row.budget, head.total_queries);
+        for c in &row.cells {
+            md += &format!(" {:.3e} |", c.expected_mse);
         }
-        md += &reduction_cells(
-            &|c| per_scene(c, n),
-            "counterfactual head",
-            &["plain prior", "constant"],
-            &format!("aureole/cf/budgeted/{n}"),
-        );
+        md += &reduction_cells(&row.reductions);
         md += "\n";
     }
-    let colours = [figures::GREY, figures::PURPLE, figures::BLUE];
-    let series: Vec<Series> = sources
+    let colour = |a: BudgetArm| match a {
+        BudgetArm::Constant => figures::GREY,
+        BudgetArm::PlainPrior => figures::PURPLE,
+        BudgetArm::CounterfactualHead => figures::BLUE,
+    };
+    let series: Vec<Series> = BudgetArm::ALL
         .iter()
-        .zip(colours)
-        .map(|((c, _), color)| Series {
-            name: c,
-            points: budgets
+        .map(|&a| Series {
+            name: a.key(),
+            points: table
                 .iter()
-                .map(|&n| {
-                    let q: u64 =
-                        recs.iter().filter(|r| r.control == *c && r.budget == n).map(|r| r.residual_queries).sum();
-                    ((init + q) as f64, mean(&per_scene(c, n)).log10())
-                })
+                .flat_map(|row| row.cells.iter().filter(|c| c.arm == a))
+                .map(|c| (c.total_queries as f64, c.expected_mse.log10()))
                 .collect(),
-            color,
+            color: colour(a),
         })
         .collect();
     figures::line_chart(
@@ -325,19 +247,10 @@ pub fn study_cf(out: &Path, force: bool, retrain: bool, prior: &Checkpoint) -> R
     Ok(())
 }
 
-/// Table cells `| x% [lo, hi] |`: the scene-bootstrap reduction of `of` against each of
-/// `others` (per-scene values from `per_scene`), the bootstrap seeded by `tag/other`.
-fn reduction_cells(per_scene: &dyn Fn(&str) -> Vec<f64>, of: &str, others: &[&str], tag: &str) -> String {
-    others
+/// Table cells `| x% [lo, hi] |` of reduction intervals.
+fn reduction_cells<A>(reductions: &[(A, renderer::stats::Interval)]) -> String {
+    reductions
         .iter()
-        .map(|other| {
-            let (p, lo, hi) = renderer::stats::reduction_interval(
-                &per_scene(of),
-                &per_scene(other),
-                renderer::stats::RESAMPLES,
-                &format!("{tag}/{other}"),
-            );
-            format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * p, 100.0 * lo, 100.0 * hi)
-        })
+        .map(|(_, i)| format!(" {:.1}% [{:.1}, {:.1}] |", 100.0 * i.point, 100.0 * i.lo, 100.0 * i.hi))
         .collect()
 }

@@ -83,20 +83,3 @@ pub fn write_csv<T: serde::Serialize>(path: &std::path::Path, rows: &[T]) -> any
     ::datagen::tensorfile::write_atomic(path, &csv.into_inner()?, true)?;
     Ok(())
 }
-
-/// Per-scene means of the values `value` selects (None: record not selected), in `scenes`
-/// order: the unit the scene bootstrap resamples.
-pub fn scene_means<R>(
-    scenes: &[u32],
-    records: &[R],
-    scene: impl Fn(&R) -> u32,
-    value: impl Fn(&R) -> Option<f64>,
-) -> Vec<f64> {
-    scenes
-        .iter()
-        .map(|&s| {
-            let v: Vec<f64> = records.iter().filter(|r| scene(r) == s).filter_map(&value).collect();
-            v.iter().sum::<f64>() / v.len() as f64
-        })
-        .collect()
-}

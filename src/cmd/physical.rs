@@ -8,7 +8,9 @@ use anyhow::{Context, Result, bail};
 use datagen::SceneRange;
 use renderer::methods::Method;
 use renderer::schedule::Phase;
-use renderer::studies::{KnownMotion, MAIN_BUDGET, PhysicalStudy, SceneMeans, StudyPlan, batch_median};
+use renderer::studies::{
+    KnownMotion, MAIN_BUDGET, PhysicalStudy, SceneMeans, StudyPlan, VIEWPORT_RECEIVERS, batch_median,
+};
 use renderer::study::{FrameRecord, Schedule, StudyConfig, Timing};
 
 use super::write_csv;
@@ -396,10 +398,11 @@ fn aggregate(out: &Path, plan: &StudyPlan, w: PhysicalStudy, meta: &RunMeta, sim
         .map(|&m| serde_json::json!({"method": m.name(), "median_batch_us": batch_median(m, None, MAIN_BUDGET)}))
         .collect();
     md += &format!(
-        "\nPrior evaluation: {:.1} ms in all ({} scene-replicates x {} budgets). Median online batch (320 receivers: freeze, draw, correct, commit; audit excluded) per method: {}. Wall time {wall:.1} s on {} threads.\n",
+        "\nPrior evaluation: {:.1} ms in all ({} scene-replicates x {} budgets). Median online batch ({} receivers: freeze, draw, correct, commit; audit excluded) per method: {}. Wall time {wall:.1} s on {} threads.\n",
         prior_seconds * 1e3,
         scenes.len() as u32 * meta.replicates,
         budgets.len(),
+        VIEWPORT_RECEIVERS,
         plan.methods
             .iter()
             .map(|&m| format!("{} {:.0} us", m.name(), batch_median(m, None, MAIN_BUDGET)))
@@ -520,8 +523,9 @@ fn known_motion_tables(
     use renderer::studies::ParetoRow;
     let log_time = |r: &ParetoRow| r.smooth_median_batch_us.log10();
     let queries = |r: &ParetoRow| r.smooth_queries_per_receiver;
+    let time_label = format!("median smooth batch (us, {VIEWPORT_RECEIVERS} receivers)");
     let axes: [(&str, &str, &dyn Fn(&ParetoRow) -> f64); 2] = [
-        ("pareto-time.png", "median smooth batch (us, 320 receivers)", &log_time),
+        ("pareto-time.png", &time_label, &log_time),
         ("pareto-queries.png", "queries per receiver (smooth)", &queries),
     ];
     for (file, x_label, x) in axes {
@@ -657,7 +661,7 @@ fn figures_for(
     // E10, Figure 11: per-frame error and queries from the relight phase on.
     let first = records.iter().filter(|r| r.phase == Phase::Relight).map(|r| r.frame).min().unwrap_or(0) as f64;
     let mse = |r: &FrameRecord| r.expected_mse;
-    let queries = |r: &FrameRecord| r.queries as f64 / 320.0;
+    let queries = |r: &FrameRecord| r.queries as f64 / VIEWPORT_RECEIVERS as f64;
     let panels: [(&str, &str, &str, bool, &dyn Fn(&FrameRecord) -> f64); 2] = [
         (
             "known-motion.png",
@@ -687,7 +691,8 @@ fn figures_for(
 /// sRGB curve; every metric is computed on the unclipped linear values.
 fn previews(out: &Path, previews: &[renderer::study::Preview], plan: &StudyPlan) -> Result<()> {
     use datagen::image::from_grid;
-    let (rows, cols) = (16, 20);
+    use renderer::schedule::{VIEW_COLS, VIEW_ROWS};
+    let (rows, cols) = (VIEW_ROWS.len(), VIEW_COLS);
     let mut tiles = Vec::new();
     let frames = &plan.preview_frames;
     let find = |m: Method, f: usize| previews.iter().find(|p| p.method == m && p.frame == f);

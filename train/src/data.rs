@@ -105,7 +105,7 @@ pub fn prepare(d: &RayDataset, augment: Augment, mean: &[f32], std: &[f32], sha:
     for &(sx, sy, order) in &variants {
         for (row, &label) in d.features.chunks_exact(FEATURES).zip(&d.label) {
             let r = if (sx, sy, order) == (1.0, 1.0, None) {
-                row.try_into().expect("16")
+                row.try_into().expect("chunks of FEATURES")
             } else {
                 transform(row, sx, sy, order)
             };

@@ -13,7 +13,7 @@
 
 use datagen::SceneRange;
 use datagen::counterfactual::{BRANCHES, CF_FEATURES, CfRows, cf_names};
-use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, PRIVILEGED_FEATURES, causal_names, teacher_names};
+use datagen::motion::{CAUSAL_FEATURES, HORIZONS, HeadRows, causal_names, teacher_names};
 use datagen::scene::PRIOR_FEATURES;
 use infer::Head;
 
@@ -84,13 +84,6 @@ impl FutureHead {
         }
     }
 
-    fn width(self) -> usize {
-        match self {
-            FutureHead::Teacher => CAUSAL_FEATURES + PRIVILEGED_FEATURES,
-            FutureHead::DistilledStudent | FutureHead::HardStudent => CAUSAL_FEATURES,
-        }
-    }
-
     fn seed(self) -> u64 {
         match self {
             FutureHead::Teacher => 11,
@@ -142,7 +135,7 @@ pub fn train_future_heads(mut on_fit: impl FnMut(FutureHead)) -> Result<[RunOutc
     let (tr, va) = (HeadRows::generate(TRAIN), HeadRows::generate(VAL));
     let (yt, yv) = (future_labels(&tr), future_labels(&va));
     let yt_augmented: Vec<f32> = (0..VARIANTS).flat_map(|_| yt.iter().copied()).collect();
-    let augmented = |h: FutureHead| augment_rows(&h.rows(&tr), h.width(), h.blocks());
+    let augmented = |h: FutureHead| augment_rows(&h.rows(&tr), h.feature_names().len(), h.blocks());
     let fit = |h: FutureHead, x: &[f64], y: &[f32]| {
         let spec = spec(h.head(), h.feature_names(), h.seed(), h.targets());
         fit_head(&spec, &HeadData { x_train: x, y_train: y, x_val: &h.rows(&va), y_val: &yv })

@@ -16,6 +16,7 @@ pub mod config;
 pub mod data;
 mod fit;
 pub mod head;
+pub mod head_scores;
 pub mod heads;
 pub mod run;
 

@@ -1,10 +1,9 @@
 //! Certificates and estimators over certified support (§19.9 C1-C3, C5), against an
 //! independent intersection oracle and by exhaustive enumeration.
 
-mod common;
-
-use common::blocked_by_quadratic;
 use datagen::oracle::{Sphere, clearance};
+/// Independent: does the trimmed segment meet the closed ball? (The audit oracle.)
+use datagen::quadratic::blocked_by as blocked_by_quadratic;
 use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 use renderer::Rgb;

@@ -8,10 +8,9 @@
 //! everywhere outside a band `|d| <= BAND · scale` around tangency, `scale` being the largest
 //! coordinate magnitude of the configuration.
 
-mod common;
-
-use common::blocked_by_quadratic;
 use datagen::oracle::{SEGMENT_TRIM, Sphere, clearance, segment_distance, visible, visible_from_clearance};
+/// Independent: does the trimmed segment meet the closed ball? (The audit oracle.)
+use datagen::quadratic::blocked_by as blocked_by_quadratic;
 use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 
