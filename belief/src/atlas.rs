@@ -68,8 +68,9 @@ pub fn camera(frame: usize, pan: bool) -> (usize, f64) {
     }
 }
 
-/// What a method retains between frames.
+/// What a method retains between frames (serde: its [`Method::name`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Method {
     Frame,
     Screen,
@@ -189,4 +190,103 @@ pub fn simulate(seed: usize, changed: bool, pan: bool) -> (Run, Revisit) {
         prev_first = Some(first);
     }
     (Run { return_mse, never_observed }, revisit.expect("return frames exist"))
+}
+
+/// One (seed, method, return frame) record of E1/E2 (`records.csv`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct AtlasRecord {
+    pub seed: usize,
+    pub method: Method,
+    pub return_frame: usize,
+    pub mse: f64,
+}
+
+/// One method's summary over seeds: mean and 95% seed-bootstrap interval, as
+/// `(point, lo, hi)` (the published `summary.json`'s shape).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MethodSummary {
+    pub method: Method,
+    pub first_return: (f64, f64, f64),
+    pub all_return: (f64, f64, f64),
+}
+
+/// E1's or E2's records and aggregates, from the runs of seeds `0..runs.len()`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AtlasSummary {
+    pub records: Vec<AtlasRecord>,
+    /// [`METHODS`] order.
+    pub methods: Vec<MethodSummary>,
+    /// World vs screen: `1 - mean(world) / mean(screen)` with its interval, on the first
+    /// return frame and over all return frames.
+    pub world_vs_screen_first_return: (f64, f64, f64),
+    pub world_vs_screen_all_return: (f64, f64, f64),
+    /// Mean over seeds of [`Run::never_observed`].
+    pub never_observed: f64,
+    /// `mean_return_mse[method][k]`: the mean over seeds of each method's MSE on return frame `k`.
+    pub mean_return_mse: Vec<Vec<f64>>,
+}
+
+impl AtlasSummary {
+    /// Aggregate `runs` (seed `s` at index `s`). Every interval resamples seeds
+    /// ([`datagen::stats::RESAMPLES`]) keyed `aureole/{study}/bootstrap`.
+    pub fn of(study: &str, runs: &[Run]) -> Self {
+        use datagen::stats::{RESAMPLES, mean_interval, reduction_interval};
+        let records = runs
+            .iter()
+            .enumerate()
+            .flat_map(|(seed, run)| {
+                METHODS.iter().enumerate().flat_map(move |(m, &method)| {
+                    run.return_mse[m].iter().enumerate().map(move |(k, &mse)| AtlasRecord {
+                        seed,
+                        method,
+                        return_frame: k,
+                        mse,
+                    })
+                })
+            })
+            .collect();
+        let per_seed = |m: usize, all: bool| -> Vec<f64> {
+            runs.iter()
+                .map(|r| {
+                    if all {
+                        r.return_mse[m].iter().sum::<f64>() / r.return_mse[m].len() as f64
+                    } else {
+                        r.return_mse[m][0]
+                    }
+                })
+                .collect()
+        };
+        let tag = format!("aureole/{study}/bootstrap");
+        let methods = METHODS
+            .iter()
+            .enumerate()
+            .map(|(m, &method)| MethodSummary {
+                method,
+                first_return: mean_interval(&per_seed(m, false), RESAMPLES, &tag),
+                all_return: mean_interval(&per_seed(m, true), RESAMPLES, &tag),
+            })
+            .collect();
+        let at = |m: Method| METHODS.iter().position(|&x| x == m).expect("every method is listed");
+        let (screen, world) = (at(Method::Screen), at(Method::World));
+        let reduction = |all: bool| reduction_interval(&per_seed(world, all), &per_seed(screen, all), RESAMPLES, &tag);
+        AtlasSummary {
+            records,
+            methods,
+            world_vs_screen_first_return: reduction(false),
+            world_vs_screen_all_return: reduction(true),
+            never_observed: runs.iter().map(|r| r.never_observed).sum::<f64>() / runs.len() as f64,
+            mean_return_mse: (0..METHODS.len())
+                .map(|m| {
+                    (0..RETURN)
+                        .map(|k| runs.iter().map(|r| r.return_mse[m][k]).sum::<f64>() / runs.len() as f64)
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+
+    /// Method `m`'s summary.
+    pub fn method(&self, m: Method) -> &MethodSummary {
+        self.methods.iter().find(|s| s.method == m).expect("every method is summarised")
+    }
 }

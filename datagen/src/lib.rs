@@ -43,6 +43,7 @@ pub mod scenedir;
 pub mod scenefile;
 pub mod simd;
 pub mod splits;
+pub mod stats;
 pub mod symmetry;
 pub mod tensorfile;
 

@@ -31,7 +31,8 @@ pub mod methods;
 pub mod render;
 pub mod schedule;
 pub mod sphere_counts;
-pub mod stats;
+/// The scene bootstrap lives in `datagen::stats` (the belief layer's studies use it too).
+pub use datagen::stats;
 pub mod studies;
 pub mod study;
 pub mod transfer;

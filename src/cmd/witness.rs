@@ -202,22 +202,6 @@ pub struct AtlasArgs {
     pan: bool,
 }
 
-/// One method's per-seed summary in E1/E2: mean and 95% seed-bootstrap interval.
-#[derive(serde::Serialize)]
-struct MethodSummary {
-    method: &'static str,
-    first_return: (f64, f64, f64),
-    all_return: (f64, f64, f64),
-}
-
-#[derive(serde::Serialize)]
-struct AtlasRecord {
-    seed: usize,
-    method: &'static str,
-    return_frame: usize,
-    mse: f64,
-}
-
 /// E1 (static material) and E2 (hidden material change): the atlas witness over 24 noise
 /// seeds. Writes summary.json, records.csv (seed x method x return frame), table.md,
 /// return-mse.png and revisit.png (the first return frame of seed 0: truth, then each method).
@@ -242,68 +226,22 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         })
         .collect();
     pb.finish_and_clear();
-    let records: Vec<AtlasRecord> = runs
-        .iter()
-        .enumerate()
-        .flat_map(|(seed, (run, _))| {
-            METHODS.iter().enumerate().flat_map(move |(m, method)| {
-                run.return_mse[m].iter().enumerate().map(move |(k, &mse)| AtlasRecord {
-                    seed,
-                    method: method.name(),
-                    return_frame: k,
-                    mse,
-                })
-            })
-        })
-        .collect();
-    super::write_csv(&out.join("records.csv"), &records)?;
-    let per_seed = |m: usize, all: bool| -> Vec<f64> {
-        runs.iter()
-            .map(|(r, _)| {
-                if all {
-                    r.return_mse[m].iter().sum::<f64>() / r.return_mse[m].len() as f64
-                } else {
-                    r.return_mse[m][0]
-                }
-            })
-            .collect()
-    };
-    let idx = |m: Method| METHODS.iter().position(|&x| x == m).expect("listed");
-    let tag = format!("aureole/{name}/bootstrap");
-    let summaries: Vec<MethodSummary> = METHODS
-        .iter()
-        .enumerate()
-        .map(|(m, method)| MethodSummary {
-            method: method.name(),
-            first_return: renderer::stats::mean_interval(&per_seed(m, false), renderer::stats::RESAMPLES, &tag),
-            all_return: renderer::stats::mean_interval(&per_seed(m, true), renderer::stats::RESAMPLES, &tag),
-        })
-        .collect();
-    let (screen, world) = (idx(Method::Screen), idx(Method::World));
-    let first_red = renderer::stats::reduction_interval(
-        &per_seed(world, false),
-        &per_seed(screen, false),
-        renderer::stats::RESAMPLES,
-        &tag,
-    );
-    let all_red = renderer::stats::reduction_interval(
-        &per_seed(world, true),
-        &per_seed(screen, true),
-        renderer::stats::RESAMPLES,
-        &tag,
-    );
-    let never = runs.iter().map(|(r, _)| r.never_observed).sum::<f64>() / runs.len() as f64;
+    let (runs, revisits): (Vec<atlas::Run>, Vec<atlas::Revisit>) = runs.into_iter().unzip();
+    let sum = atlas::AtlasSummary::of(name, &runs);
+    super::write_csv(&out.join("records.csv"), &sum.records)?;
+    let (first_red, all_red, never) =
+        (sum.world_vs_screen_first_return, sum.world_vs_screen_all_return, sum.never_observed);
     let summary = serde_json::json!({
         "study": name,
         "seeds": atlas::SEEDS,
-        "methods": summaries,
+        "methods": sum.methods,
         "world_vs_screen_first_return_reduction": first_red,
         "world_vs_screen_all_return_reduction": all_red,
         "first_return_cells_never_observed": never,
     });
     write(&out, "summary.json", serde_json::to_string_pretty(&summary)?.as_bytes())?;
     let ci = |e: (f64, f64, f64)| format!("{:.6} [{:.6}, {:.6}]", e.0, e.1, e.2);
-    let s = |m: Method| &summaries[idx(m)];
+    let s = |m: Method| sum.method(m);
     let printed: [String; 4] = if changed {
         [
             String::new(),
@@ -325,8 +263,8 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         atlas::SEEDS,
         if pan { " Visit camera: panning (--pan, the thin-evidence variant)." } else { "" }
     );
-    for (sm, p) in summaries.iter().zip(printed) {
-        md += &format!("| {} | {} | {} | {p} |\n", sm.method, ci(sm.first_return), ci(sm.all_return));
+    for (sm, p) in sum.methods.iter().zip(printed) {
+        md += &format!("| {} | {} | {} | {p} |\n", sm.method.name(), ci(sm.first_return), ci(sm.all_return));
     }
     if changed {
         md += &format!(
@@ -357,21 +295,20 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         METHODS.map(|m| m.name()).join(", ")
     );
     write(&out, "table.md", md.as_bytes())?;
-    let colors = [figures::GREY, figures::ORANGE, figures::BLUE, figures::GREEN];
-    let curves: Vec<Vec<(f64, f64)>> = (0..METHODS.len())
-        .map(|m| {
-            (0..atlas::RETURN)
-                .map(|k| {
-                    (k as f64, (runs.iter().map(|(r, _)| r.return_mse[m][k]).sum::<f64>() / runs.len() as f64).log10())
-                })
-                .collect()
-        })
-        .collect();
+    let colour = |m: Method| match m {
+        Method::Frame => figures::GREY,
+        Method::Screen => figures::ORANGE,
+        Method::World => figures::BLUE,
+        Method::Versioned => figures::GREEN,
+    };
     let series: Vec<Series> = METHODS
         .iter()
-        .zip(curves)
-        .zip(colors)
-        .map(|((m, points), color)| Series { name: m.name(), points, color })
+        .zip(&sum.mean_return_mse)
+        .map(|(&m, mse)| Series {
+            name: m.name(),
+            points: mse.iter().enumerate().map(|(k, &v)| (k as f64, v.log10())).collect(),
+            color: colour(m),
+        })
         .collect();
     chart(
         &out,
@@ -381,7 +318,7 @@ pub fn atlas(args: AtlasArgs, changed: bool) -> Result<()> {
         "log10 output MSE (mean over seeds)",
         &series,
     )?;
-    let revisit = &runs[0].1;
+    let revisit = &revisits[0];
     let tile = |v: &[f64]| {
         let rgb: Vec<[f64; 3]> = v.iter().map(|&x| [x; 3]).collect();
         datagen::image::from_grid(&rgb, atlas::ROWS, atlas::VIEW_COLS, 4)

@@ -1,7 +1,7 @@
 //! Scene-bootstrap intervals (PROTOCOL §6): resample whole scenes (with their replicates),
 //! 10,000 resamples, fixed seed; a reduction of A vs B is `1 - mean(A) / mean(B)`.
 
-use datagen::rng::{SceneRng, Stream};
+use crate::rng::{SceneRng, Stream};
 
 /// PROTOCOL §6's resample count: every study interval uses it (one place to read it from).
 pub const RESAMPLES: usize = 10_000;
