@@ -54,6 +54,18 @@ fn split(k: TermKey) -> (u32, usize) {
     (k.receiver, k.emitter as usize)
 }
 
+/// Heap bytes of a hash table with `capacity` entries of `(K, V)`: hashbrown keeps one control
+/// byte per bucket and at least 8 buckets per 7 entries (its load factor), so this is a lower
+/// bound of what the allocator holds, within a factor 8/7 of the buckets.
+fn hash_table_bytes<K, V>(capacity: usize) -> usize {
+    if capacity == 0 { 0 } else { capacity.div_ceil(7) * 8 * (std::mem::size_of::<(K, V)>() + 1) }
+}
+
+/// Heap bytes of a vector's allocation.
+fn vec_bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}
+
 impl<B> Receivers<B> {
     fn receiver(&self, receiver: usize) -> Option<&B> {
         self.blocks.get(&(receiver as u32)).map(|b| &**b)
@@ -61,6 +73,12 @@ impl<B> Receivers<B> {
     /// The block of receiver `r`, made by `empty` on first use.
     fn block_mut(&mut self, r: u32, empty: impl FnOnce() -> B) -> &mut B {
         self.blocks.entry(r).or_insert_with(|| Box::new(empty()))
+    }
+    /// Heap bytes: the receiver table (hashbrown: a key, a box pointer and a control byte per
+    /// bucket) plus each boxed block and what `block_heap` says it owns.
+    fn heap_bytes(&self, block_heap: impl Fn(&B) -> usize) -> usize {
+        hash_table_bytes::<u32, Box<B>>(self.blocks.capacity())
+            + self.blocks.values().map(|b| std::mem::size_of::<B>() + block_heap(b)).sum::<usize>()
     }
     fn clear(&mut self) {
         self.blocks.clear();
@@ -149,6 +167,10 @@ impl<T: Copy> Blocks<T> {
     pub fn len(&self) -> usize {
         self.0.len
     }
+    /// Heap bytes held (receiver table, blocks, slots).
+    pub fn heap_bytes(&self) -> usize {
+        self.0.heap_bytes(vec_bytes)
+    }
     pub fn is_empty(&self) -> bool {
         self.0.len == 0
     }
@@ -184,17 +206,27 @@ pub struct WorldMemory {
 /// One receiver's facts, laid out by field and indexed by emitter: a check under the global
 /// ledger reads 13 bytes per term (flags, expiry, geometry), so a receiver's batch touches a
 /// few cache lines. What only the per-sphere or snapshot rule reads is kept only for them.
-/// Every field has the same length, grown to the highest emitter stored; a slot past the end
-/// holds no fact.
+/// Every field has the same length: the store's emitter count when it knows it
+/// ([`FactStore::sized_for`]), else grown to the highest emitter stored; a slot past the end,
+/// or one without the present bit, holds no fact.
 #[derive(Clone, Debug)]
 pub struct FactBlock {
     /// [`PRESENT`], [`VISIBLE`] and [`HAS_PREVIOUS`] bits per term.
-    flags: Vec<u8>,
-    geometry: Vec<u32>,
-    expiry: Vec<f64>,
+    flags: Box<[u8]>,
+    geometry: Box<[u32]>,
+    expiry: Box<[f64]>,
+    /// What only the per-sphere and snapshot rules (and the counterfactual control) read, boxed
+    /// so a global-ledger block stays three arrays (memory per stored fact, issue 15).
+    cold: Option<Box<ColdFields>>,
+}
+
+/// A [`FactBlock`]'s fields for the rules other than the global ledger.
+#[derive(Clone, Debug, Default)]
+struct ColdFields {
     /// Per-sphere rule only.
     sphere_expiry: Option<Vec<SphereExpiries>>,
-    /// Snapshot rule only: the overall clearance and the tracked spheres' certified margins.
+    /// Snapshot rule (and stores with margins): the overall clearance and the tracked
+    /// spheres' certified margins.
     margins: Option<Vec<(f64, SphereMargins)>>,
     /// Snapshot rule only: the fact before the newest, made at another geometry.
     previous: Option<Vec<Option<Fact>>>,
@@ -215,32 +247,68 @@ const UNKNOWN_MARGINS: SphereMargins =
 
 impl FactBlock {
     fn empty(rule: Option<Rule>, margins: bool) -> Self {
-        FactBlock {
-            flags: Vec::new(),
-            geometry: Vec::new(),
-            expiry: Vec::new(),
+        let cold = ColdFields {
             sphere_expiry: (rule == Some(Rule::PerSphere)).then(Vec::new),
             margins: (margins || rule == Some(Rule::Snapshot)).then(Vec::new),
             previous: (rule == Some(Rule::Snapshot)).then(Vec::new),
+        };
+        let any = cold.sphere_expiry.is_some() || cold.margins.is_some() || cold.previous.is_some();
+        FactBlock {
+            flags: Box::default(),
+            geometry: Box::default(),
+            expiry: Box::default(),
+            cold: any.then(|| Box::new(cold)),
         }
     }
-    /// Make room for emitter `j` (new slots hold no fact).
-    fn grow(&mut self, j: usize) {
-        if j < self.flags.len() {
+    fn sphere_expiry(&self) -> Option<&Vec<SphereExpiries>> {
+        self.cold.as_ref()?.sphere_expiry.as_ref()
+    }
+    fn margins(&self) -> Option<&Vec<(f64, SphereMargins)>> {
+        self.cold.as_ref()?.margins.as_ref()
+    }
+    fn previous(&self) -> Option<&Vec<Option<Fact>>> {
+        self.cold.as_ref()?.previous.as_ref()
+    }
+    /// Heap bytes of its fields' allocations.
+    fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.flags)
+            + std::mem::size_of_val(&*self.geometry)
+            + std::mem::size_of_val(&*self.expiry)
+            + self.cold.as_ref().map_or(0, |c| {
+                std::mem::size_of::<ColdFields>()
+                    + c.sphere_expiry.as_ref().map_or(0, vec_bytes)
+                    + c.margins.as_ref().map_or(0, vec_bytes)
+                    + c.previous.as_ref().map_or(0, vec_bytes)
+            })
+    }
+    /// Make room for emitter `j` (new slots hold no fact). A block's first growth makes room
+    /// for `hint` emitters at once (the scene's count: exact arrays, no slack); later growth
+    /// at least doubles, so growing emitter by emitter stays linear. The hot arrays are boxed
+    /// slices (16 bytes each in the block, not a vector's 24).
+    fn grow(&mut self, j: usize, hint: usize) {
+        fn resized<T: Clone>(b: &mut Box<[T]>, n: usize, fill: T) {
+            let mut v = std::mem::take(b).into_vec();
+            v.resize(n, fill);
+            *b = v.into_boxed_slice();
+        }
+        let len = self.flags.len();
+        if j < len {
             return;
         }
-        let n = j + 1;
-        self.flags.resize(n, 0);
-        self.geometry.resize(n, 0);
-        self.expiry.resize(n, f64::NAN);
-        if let Some(e) = &mut self.sphere_expiry {
-            e.resize(n, UNKNOWN_EXPIRIES);
-        }
-        if let Some(m) = &mut self.margins {
-            m.resize(n, (f64::NAN, UNKNOWN_MARGINS));
-        }
-        if let Some(p) = &mut self.previous {
-            p.resize(n, None);
+        let n = if len == 0 { (j + 1).max(hint) } else { (j + 1).max(2 * len) };
+        resized(&mut self.flags, n, 0);
+        resized(&mut self.geometry, n, 0);
+        resized(&mut self.expiry, n, f64::NAN);
+        if let Some(c) = &mut self.cold {
+            if let Some(e) = &mut c.sphere_expiry {
+                e.resize(n, UNKNOWN_EXPIRIES);
+            }
+            if let Some(m) = &mut c.margins {
+                m.resize(n, (f64::NAN, UNKNOWN_MARGINS));
+            }
+            if let Some(p) = &mut c.previous {
+                p.resize(n, None);
+            }
         }
     }
     #[inline]
@@ -258,7 +326,7 @@ impl FactBlock {
         if !self.has(j) {
             return None;
         }
-        let (clearance, margins) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
+        let (clearance, margins) = self.margins().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
         Some(FactSlot {
             newest: Fact {
                 visible: self.bit(j),
@@ -266,15 +334,15 @@ impl FactBlock {
                 margins,
                 geometry: self.geometry[j],
                 expiry: self.expiry[j],
-                sphere_expiry: self.sphere_expiry.as_ref().map_or(UNKNOWN_EXPIRIES, |e| e[j]),
+                sphere_expiry: self.sphere_expiry().map_or(UNKNOWN_EXPIRIES, |e| e[j]),
             },
-            previous: self.previous.as_ref().and_then(|p| p[j]),
+            previous: self.previous().and_then(|p| p[j]),
         })
     }
     /// The newest fact's clearance and ledger entry, where the store keeps margins (evidence for
     /// the counterfactual control).
     pub fn newest_evidence(&self, j: usize) -> Option<(bool, f64, u32)> {
-        let m = self.margins.as_ref()?;
+        let m = self.margins()?;
         self.has(j).then(|| (self.bit(j), m[j].0, self.geometry[j]))
     }
     /// The newest stored visibility, valid or not (global reset, the unsafe control).
@@ -291,10 +359,10 @@ impl FactBlock {
         let ok = match rule {
             Rule::GlobalLedger => ledger.global_valid(self.expiry[j], g, 0.0),
             Rule::PerSphere => {
-                ledger.per_sphere_valid(v, self.sphere_expiry.as_ref().map_or(&UNKNOWN_EXPIRIES, |e| &e[j]), g, 0.0)
+                ledger.per_sphere_valid(v, self.sphere_expiry().map_or(&UNKNOWN_EXPIRIES, |e| &e[j]), g, 0.0)
             }
             Rule::Snapshot => {
-                let (c, m) = self.margins.as_ref().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
+                let (c, m) = self.margins().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
                 ledger.snapshot_valid(v, c, &m, g, 0.0)
             }
         };
@@ -304,7 +372,7 @@ impl FactBlock {
         if !self.flag(j, HAS_PREVIOUS) {
             return None;
         }
-        self.previous.as_ref()?[j].filter(|f| ledger.valid(f, 0.0, rule)).map(|f| f.visible)
+        self.previous()?[j].filter(|f| ledger.valid(f, 0.0, rule)).map(|f| f.visible)
     }
     /// [`FactBlock::certified`] for emitters `0..emitters` at once (one pass over the block).
     pub fn certify_all(&self, ledger: &Ledger, rule: Rule, emitters: usize) -> Vec<Option<bool>> {
@@ -331,8 +399,8 @@ impl FactBlock {
         out.resize(emitters, None);
         out
     }
-    /// Record a new fact for emitter `j`; true if the term had none.
-    fn commit(&mut self, j: usize, f: Fact) -> bool {
+    /// Record a new fact for emitter `j` (`hint`: [`FactBlock::grow`]); true if the term had none.
+    fn commit(&mut self, j: usize, f: Fact, hint: usize) -> bool {
         let (slot, fresh) = match self.slot(j) {
             Some(mut s) => {
                 s.push(f);
@@ -340,28 +408,28 @@ impl FactBlock {
             }
             None => (FactSlot::new(f), true),
         };
-        self.set(j, slot);
+        self.set(j, slot, hint);
         fresh
     }
 
-    fn set(&mut self, j: usize, slot: FactSlot) {
-        self.grow(j);
+    fn set(&mut self, j: usize, slot: FactSlot, hint: usize) {
+        self.grow(j, hint);
         let f = slot.newest;
         self.geometry[j] = f.geometry;
         self.expiry[j] = f.expiry;
-        if let Some(e) = &mut self.sphere_expiry {
-            e[j] = f.sphere_expiry;
-        }
-        if let Some(m) = &mut self.margins {
-            m[j] = (f.clearance, f.margins);
-        }
-        let keep = match &mut self.previous {
-            Some(p) => {
-                p[j] = slot.previous;
-                slot.previous.is_some()
+        let mut keep = false;
+        if let Some(c) = &mut self.cold {
+            if let Some(e) = &mut c.sphere_expiry {
+                e[j] = f.sphere_expiry;
             }
-            None => false,
-        };
+            if let Some(m) = &mut c.margins {
+                m[j] = (f.clearance, f.margins);
+            }
+            if let Some(p) = &mut c.previous {
+                p[j] = slot.previous;
+                keep = slot.previous.is_some();
+            }
+        }
         self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
     }
 }
@@ -379,12 +447,19 @@ pub struct FactStore {
     terms: Receivers<FactBlock>,
     rule: Option<Rule>,
     margins: bool,
+    /// Emitters a receiver's block makes room for at once ([`FactStore::sized_for`]).
+    emitters: usize,
 }
 
 impl FactStore {
     /// A store for facts checked under `rule` (None: stored values are used without a rule).
     pub fn new(rule: Option<Rule>) -> Self {
         FactStore { rule, ..FactStore::default() }
+    }
+    /// Blocks sized for `emitters` terms when first touched (the scene's emitter count), so
+    /// a full block holds no growth slack; without it blocks grow as facts arrive.
+    pub fn sized_for(self, emitters: usize) -> Self {
+        FactStore { emitters, ..self }
     }
     /// As [`FactStore::new`], also keeping every fact's clearance.
     pub fn with_margins(rule: Option<Rule>) -> Self {
@@ -396,20 +471,24 @@ impl FactStore {
     /// Record a new fact for term `k` (superseding as [`FactSlot::push`] does).
     pub fn commit(&mut self, k: TermKey, f: Fact) {
         let (r, j) = split(k);
-        let (rule, margins) = (self.rule, self.margins);
-        let fresh = self.terms.block_mut(r, || FactBlock::empty(rule, margins)).commit(j, f);
+        let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
+        let fresh = self.terms.block_mut(r, || FactBlock::empty(rule, margins)).commit(j, f, hint);
         self.terms.len += fresh as usize;
     }
 
     /// Record a frame's new facts: the same store as [`FactStore::commit`] of each in order
     /// (receivers' blocks in parallel for a large frame).
     pub fn commit_all(&mut self, facts: Vec<(TermKey, Fact)>) {
-        let (rule, margins) = (self.rule, self.margins);
-        self.terms.apply_frame(&facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f));
+        let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
+        self.terms.apply_frame(&facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
         self.terms.len
+    }
+    /// Heap bytes held (receiver table, blocks, per-field arrays).
+    pub fn heap_bytes(&self) -> usize {
+        self.terms.heap_bytes(FactBlock::heap_bytes)
     }
     pub fn is_empty(&self) -> bool {
         self.terms.len == 0
@@ -467,9 +546,9 @@ impl WorldMemory {
     pub fn is_empty(&self) -> bool {
         self.records.is_empty()
     }
-    /// Payload bytes: key + value + epoch per record (block and hash-table overhead excluded).
-    pub fn payload_bytes(&self) -> usize {
-        self.records.len() * (std::mem::size_of::<TermKey>() + 1 + std::mem::size_of::<u32>())
+    /// Heap bytes held (receiver table, blocks, records).
+    pub fn heap_bytes(&self) -> usize {
+        self.records.heap_bytes()
     }
 }
 
@@ -481,6 +560,18 @@ pub struct ScreenHistory {
 }
 
 impl ScreenHistory {
+    /// Heap bytes of both frames' tables.
+    pub fn heap_bytes(&self) -> usize {
+        hash_table_bytes::<TermKey, bool>(self.previous.capacity())
+            + hash_table_bytes::<TermKey, bool>(self.current.capacity())
+    }
+    /// Terms the next frame can read.
+    pub fn len(&self) -> usize {
+        self.previous.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.previous.is_empty()
+    }
     pub fn get(&self, k: TermKey) -> Option<bool> {
         self.previous.get(&k).copied()
     }
@@ -527,6 +618,37 @@ mod tests {
             assert_eq!(serial.len(), parallel.len());
             for i in 0..5_000 {
                 assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
+            }
+        }
+    }
+
+    /// Memory per stored fact (issue 15): a full global-ledger store of a floor36 grid, sized
+    /// for its 36 emitters, holds at most 16 heap bytes a fact (13 of them the fact's flags,
+    /// entry and expiry), and the same store grown fact by fact without the size still stays
+    /// under twice that; every fact is kept either way.
+    #[test]
+    fn a_full_global_ledger_store_holds_at_most_16_bytes_a_fact() {
+        let scene = datagen::Scene::generate(100);
+        let ledger = Ledger::new(&scene.spheres).unwrap();
+        let fact = ledger.record(scene.receiver(0), scene.emitters[0].position);
+        let fill = |mut store: FactStore| {
+            for j in 0..36 {
+                store.commit_all((0..2048).map(|i| (key(i, j), fact)).collect());
+            }
+            store
+        };
+        let sized = fill(FactStore::new(Some(Rule::GlobalLedger)).sized_for(36));
+        let grown = fill(FactStore::new(Some(Rule::GlobalLedger)));
+        assert_eq!((sized.len(), grown.len()), (2048 * 36, 2048 * 36));
+        let per_fact = |s: &FactStore| s.heap_bytes() as f64 / s.len() as f64;
+        assert!((13.0..=16.0).contains(&per_fact(&sized)), "{} B a fact", per_fact(&sized));
+        assert!(per_fact(&grown) < 32.0, "{} B a fact", per_fact(&grown));
+        for i in [0, 1000, 2047] {
+            for j in [0, 17, 35] {
+                let (a, b) = (sized.receiver(i).unwrap(), grown.receiver(i).unwrap());
+                assert_eq!(a.newest_visible(j), Some(fact.visible));
+                assert_eq!(a.certified(j, &ledger, Rule::GlobalLedger), b.certified(j, &ledger, Rule::GlobalLedger));
+                assert!(a.certified(j, &ledger, Rule::GlobalLedger).is_some(), "a fresh fact is certified");
             }
         }
     }

@@ -123,6 +123,13 @@ pub struct FrameSummary {
     pub max_abs_error: f64,
     /// Served-exact terms the independent quadratic oracle disagrees with.
     pub false_accepts: u64,
+    /// The method's memories after the frame's commit.
+    pub stored_facts: u64,
+    pub fact_bytes: u64,
+    pub world_records: u64,
+    pub world_bytes: u64,
+    pub screen_terms: u64,
+    pub screen_bytes: u64,
 }
 
 /// Online time of one method's frame: the batch (freeze, draw, correct, commit), in
@@ -302,6 +309,7 @@ pub fn render(
                 .flat_map(|(y, r)| (0..3).map(move |c| (y[c] - r[c]).abs()))
                 .fold(0.0, |a, d| if d > a || d.is_nan() { d } else { a });
             let r = &out.record;
+            let mem = state.memory_use();
             summaries.push(FrameSummary {
                 method: m,
                 budget: cfg.budget,
@@ -316,6 +324,12 @@ pub fn render(
                 observed_se: r.observed_se,
                 max_abs_error,
                 false_accepts: r.false_accepts,
+                stored_facts: mem.stored_facts,
+                fact_bytes: mem.fact_bytes,
+                world_records: mem.world_records,
+                world_bytes: mem.world_bytes,
+                screen_terms: mem.screen_terms,
+                screen_bytes: mem.screen_bytes,
             });
             timings.push(Timing { method: m, budget: cfg.budget, frame: f.index, batch_us: out.online_seconds * 1e6 });
             debug_assert_eq!(out.shown.len(), shown.ids.len());
