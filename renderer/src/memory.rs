@@ -281,13 +281,16 @@ impl FactBlock {
                     + c.previous.as_ref().map_or(0, vec_bytes)
             })
     }
-    /// Make room for emitter `j` (new slots hold no fact). A block's first growth makes room
-    /// for `hint` emitters at once (the scene's count: exact arrays, no slack); later growth
-    /// at least doubles, so growing emitter by emitter stays linear. The hot arrays are boxed
-    /// slices (16 bytes each in the block, not a vector's 24).
+    /// Make room for emitter `j` (new slots hold no fact). Growth at least doubles, so growing
+    /// emitter by emitter stays linear, but never past `hint` (the scene's emitter count, 0 if
+    /// unknown), so a full block holds no slack; the first growth is exactly `j + 1`, so a cold
+    /// frame's two facts a receiver do not allocate every emitter's slot (measured: at a million
+    /// receivers, sizing blocks for all 36 emitters at once doubled the cold frame's batch).
+    /// The hot arrays are boxed slices (16 bytes each in the block, not a vector's 24).
     fn grow(&mut self, j: usize, hint: usize) {
         fn resized<T: Clone>(b: &mut Box<[T]>, n: usize, fill: T) {
             let mut v = std::mem::take(b).into_vec();
+            v.reserve_exact(n - v.len());
             v.resize(n, fill);
             *b = v.into_boxed_slice();
         }
@@ -295,19 +298,24 @@ impl FactBlock {
         if j < len {
             return;
         }
-        let n = if len == 0 { (j + 1).max(hint) } else { (j + 1).max(2 * len) };
+        let doubled = if hint > j { (2 * len).min(hint) } else { 2 * len };
+        let n = (j + 1).max(doubled);
         resized(&mut self.flags, n, 0);
         resized(&mut self.geometry, n, 0);
         resized(&mut self.expiry, n, f64::NAN);
         if let Some(c) = &mut self.cold {
+            fn exact<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
+                v.reserve_exact(n - v.len());
+                v.resize(n, fill);
+            }
             if let Some(e) = &mut c.sphere_expiry {
-                e.resize(n, UNKNOWN_EXPIRIES);
+                exact(e, n, UNKNOWN_EXPIRIES);
             }
             if let Some(m) = &mut c.margins {
-                m.resize(n, (f64::NAN, UNKNOWN_MARGINS));
+                exact(m, n, (f64::NAN, UNKNOWN_MARGINS));
             }
             if let Some(p) = &mut c.previous {
-                p.resize(n, None);
+                exact(p, n, None);
             }
         }
     }
@@ -456,8 +464,8 @@ impl FactStore {
     pub fn new(rule: Option<Rule>) -> Self {
         FactStore { rule, ..FactStore::default() }
     }
-    /// Blocks sized for `emitters` terms when first touched (the scene's emitter count), so
-    /// a full block holds no growth slack; without it blocks grow as facts arrive.
+    /// Blocks never grow past `emitters` terms (the scene's emitter count), so a full block
+    /// holds no growth slack; without it blocks double as facts arrive.
     pub fn sized_for(self, emitters: usize) -> Self {
         FactStore { emitters, ..self }
     }
