@@ -7,15 +7,18 @@
 //! budget, every one is traced and the output is the exact sum. That branch is decided by the
 //! support size, never by observed values.
 
+use std::borrow::Cow;
+
 use crate::Rgb;
 use crate::estimator::PhysicalQueries;
 
 /// A receiver's terms split into exact (certified) ones and the unresolved rest, with the
 /// frozen control and base proposal weights of the unresolved ones.
 #[derive(Clone, Debug)]
-pub struct Certified {
-    /// Unoccluded contributions of all terms.
-    pub b: Vec<Rgb>,
+pub struct Certified<'a> {
+    /// Unoccluded contributions of all terms (borrowed from a frame's table where one exists:
+    /// a large frame keeps every receiver's problem until its audit, and `b` is most of it).
+    pub b: Cow<'a, [Rgb]>,
     /// `Some(v)` for certified terms.
     pub known: Vec<Option<bool>>,
     /// Control guesses `vhat` for unresolved terms (ignored for certified ones).
@@ -38,7 +41,7 @@ fn add(a: &mut Rgb, b: Rgb, w: f64) {
     (0..3).for_each(|c| a[c] += w * b[c]);
 }
 
-impl Certified {
+impl Certified<'_> {
     /// Unresolved terms that can contribute: the support of every draw.
     pub fn unresolved(&self) -> Vec<usize> {
         (0..self.b.len()).filter(|&j| self.known[j].is_none() && self.b[j].iter().any(|&x| x != 0.0)).collect()
@@ -169,7 +172,7 @@ impl Certified {
     }
 }
 
-impl Certified {
+impl Certified<'_> {
     /// `E V2`: the one-draw variance of the second C2 draw, averaged over the first draw's term
     /// `j ~ q` (`Σ_j q_j V(open minus j)`). Up to [`ENUMERATED_SECOND_DRAW`] open terms it is
     /// enumerated in centred form (every floor36 record is computed so: at most 36 terms), above
@@ -220,7 +223,7 @@ pub const ENUMERATED_SECOND_DRAW: usize = 64;
 
 /// Both forms of the second-draw risk of `c`'s unresolved terms, (enumerated, linear): the
 /// test that they agree is what licenses the linear form above [`ENUMERATED_SECOND_DRAW`].
-pub fn second_draw_forms(c: &Certified, truth: &[bool], ch: usize) -> (f64, f64) {
+pub fn second_draw_forms(c: &Certified<'_>, truth: &[bool], ch: usize) -> (f64, f64) {
     let open = c.unresolved();
     (c.second_draw_enumerated(truth, &open, ch), c.second_draw_linear(truth, &open, ch))
 }
@@ -241,7 +244,13 @@ pub enum RiskKind {
 /// visibilities `truth` (offline). Wrong certificates (the unsafe control) add their squared
 /// bias: the sampled part is unbiased for the unresolved sum, so MSE = bias² + variance.
 /// `traced` is the realised elimination order (used only for [`RiskKind::Path`]).
-pub fn risk(c: &Certified, truth: &[bool], n: usize, sequential: bool, traced: &[(usize, bool)]) -> (f64, RiskKind) {
+pub fn risk(
+    c: &Certified<'_>,
+    truth: &[bool],
+    n: usize,
+    sequential: bool,
+    traced: &[(usize, bool)],
+) -> (f64, RiskKind) {
     let open = c.unresolved();
     let mut kind = RiskKind::Exact;
     let mut out = 0.0;
@@ -275,7 +284,7 @@ pub fn risk(c: &Certified, truth: &[bool], n: usize, sequential: bool, traced: &
 /// unresolved terms and `E V2` the expected risk of the second draw after the first term became
 /// exact, both in centred form (the C2 two-sample audit, enumerated over the first draw).
 /// Certificates are taken as correct (no bias term).
-pub fn two_draw_risk(c: &Certified, truth: &[bool]) -> f64 {
+pub fn two_draw_risk(c: &Certified<'_>, truth: &[bool]) -> f64 {
     let fixed =
         Certified { known: c.known.iter().enumerate().map(|(j, k)| k.map(|_| truth[j])).collect(), ..c.clone() };
     risk(&fixed, truth, 2, true, &[]).0

@@ -546,17 +546,20 @@ const BATCH_TILE: usize = 4096;
 
 /// A frame's online pass over receiver slots `0..slots`: `tile` fills its two outputs for a
 /// range of slots, reading only state frozen for the frame. Tiles run in parallel (when there
-/// is more than one) and their outputs are joined in slot order, so the frame's estimates and
-/// the facts or observations it commits are the same, in the same order, for any thread count.
+/// is more than one); the first outputs are joined in slot order, the second are returned as
+/// the tiles made them, in slot order (a large cold frame's facts are hundreds of megabytes:
+/// copying them into one vector cost a second at a million receivers), so the frame's
+/// estimates and the facts or observations it commits are the same, in the same order, for any
+/// thread count.
 fn over_tiles<A: Send, B: Send>(
     slots: usize,
     rays: usize,
     tile: impl Fn(Range<usize>, &mut Vec<A>, &mut Vec<B>) + Sync,
-) -> (Vec<A>, Vec<B>) {
-    let (mut a, mut b) = (Vec::with_capacity(slots), Vec::with_capacity(slots * rays));
+) -> (Vec<A>, Vec<Vec<B>>) {
     if slots <= BATCH_TILE {
+        let (mut a, mut b) = (Vec::with_capacity(slots), Vec::with_capacity(slots * rays));
         tile(0..slots, &mut a, &mut b);
-        return (a, b);
+        return (a, vec![b]);
     }
     let parts: Vec<(Vec<A>, Vec<B>)> = (0..slots.div_ceil(BATCH_TILE))
         .into_par_iter()
@@ -567,11 +570,13 @@ fn over_tiles<A: Send, B: Send>(
             (a, b)
         })
         .collect();
+    let mut a = Vec::with_capacity(slots);
+    let mut bs = Vec::with_capacity(parts.len());
     for (pa, pb) in parts {
         a.extend(pa);
-        b.extend(pb);
+        bs.push(pb);
     }
-    (a, b)
+    (a, bs)
 }
 
 /// Common random numbers: the same uniforms for every method, per receiver slot and draw.
@@ -668,6 +673,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         }
     };
     let (online, observations) = over_tiles(receivers.len(), n, tile);
+    let observations = observations.concat();
     let queries = online.iter().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // (A large frame's check and world-memory commit run over receivers in parallel: the same
@@ -725,8 +731,8 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
 
 /// E10's certified methods: facts valid under the method's support rule are exact and leave
 /// the sampling problem; the rest is sampled (C1 iid or C2 sequential) with the prior control.
-fn certified_frame(
-    input: &FrameInput<'_>,
+fn certified_frame<'a>(
+    input: &FrameInput<'a>,
     m: Method,
     support: Support,
     state: &mut MethodState,
@@ -746,39 +752,45 @@ fn certified_frame(
     let state_now: &MethodState = state;
     // The counterfactual head's features see the nearest spheres: one view per frame.
     let cf_view = (spec.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
-    let tile = |slots: Range<usize>, online: &mut Vec<(Certified, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
-        let state = state_now;
-        for slot in slots {
-            let i = receivers[slot];
-            let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
-            let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
-                (None, _) => vec![None; emitters],
-                (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
-                (Some(block), Support::Reset | Support::Unsafe) => {
-                    (0..emitters).map(|j| block.newest_visible(j)).collect()
+    // The problems borrow `b` from the frame's table (they live until the audit).
+    let unoccluded: &'a Unoccluded = input.unoccluded;
+    let tile =
+        |slots: Range<usize>, online: &mut Vec<(Certified<'a>, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
+            let state = state_now;
+            for slot in slots {
+                let i = receivers[slot];
+                let b: &[Rgb] = unoccluded.row(i);
+                let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
+                    (None, _) => vec![None; emitters],
+                    (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
+                    (Some(block), Support::Reset | Support::Unsafe) => {
+                        (0..emitters).map(|j| block.newest_visible(j)).collect()
+                    }
+                };
+                let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.control == ControlSource::Constant {
+                    (vec![input.p_const; emitters], &const_shape)
+                } else {
+                    (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
+                };
+                // Certified terms leave the sampling problem: their weight is never read.
+                let mut weights: Vec<f64> =
+                    (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
+                if let Some(view) = &cf_view {
+                    counterfactual_controls(input, state, view, i, &known, &b, &mut vhat, &mut weights);
                 }
-            };
-            let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.control == ControlSource::Constant {
-                (vec![input.p_const; emitters], &const_shape)
-            } else {
-                (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
-            };
-            // Certified terms leave the sampling problem: their weight is never read.
-            let mut weights: Vec<f64> =
-                (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
-            if let Some(view) = &cf_view {
-                counterfactual_controls(input, state, view, i, &known, &b, &mut vhat, &mut weights);
+                let c = Certified { b: std::borrow::Cow::Borrowed(b), known, vhat, weights };
+                let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
+                let us = &us_all[slot * n..(slot + 1) * n];
+                let out = if spec.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
+                online.push((c, out));
             }
-            let c = Certified { b, known, vhat, weights };
-            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
-            let us = &us_all[slot * n..(slot + 1) * n];
-            let out = if spec.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
-            online.push((c, out));
-        }
-    };
+        };
     let (online, pending) = over_tiles(receivers.len(), n, tile);
-    let queries = pending.len() as u64;
-    state.facts.commit_all(pending);
+    let queries = pending.iter().map(Vec::len).sum::<usize>() as u64;
+    // Tiles in slot order: the same store as one commit of every fact in order.
+    for facts in pending {
+        state.facts.commit_all(facts);
+    }
     let online_seconds = t0.elapsed().as_secs_f64();
 
     let mut t = Tally { queries, ..Tally::default() };

@@ -201,7 +201,7 @@ impl PhysicalQueries for Truth<'_> {
     }
 }
 
-fn random_certified(rng: &mut SceneRng, k: usize, certified: usize) -> (Certified, Vec<bool>) {
+fn random_certified(rng: &mut SceneRng, k: usize, certified: usize) -> (Certified<'static>, Vec<bool>) {
     let truth: Vec<bool> = (0..k).map(|_| rng.uniform() < 0.6).collect();
     let c = Certified {
         b: (0..k).map(|_| [rng.range(0.01, 1.0), rng.range(0.01, 1.0), rng.range(0.01, 1.0)]).collect(),
