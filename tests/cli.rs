@@ -231,6 +231,29 @@ fn slow_shipped_counterfactual_head_reproduces_byte_for_byte() {
     assert!(std::fs::read(dir.path().join(f)).unwrap() == shipped, "{f} is not reproduced");
 }
 
+/// The physical studies' records for one scene each, rerun, are the shipped ones byte for
+/// byte (every method, budget and frame of E10's scene 400 and E8's scene 100): the renderer's
+/// frame code, memories and certificates change no shipped number without this failing.
+#[test]
+fn physical_studies_reproduce_their_shipped_records_on_one_scene() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (study, scene) in [("e10", 400), ("e8", 100)] {
+        let dir = tempfile::tempdir().unwrap();
+        let range = format!("{scene}-{scene}");
+        let o = aureole(&["study", study, "--scenes", &range, "--out", dir.path().to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows = |path: &std::path::Path| -> Vec<String> {
+            let text = std::fs::read_to_string(path).unwrap();
+            let prefix = format!("{scene},");
+            text.lines().filter(|l| l.starts_with(&prefix)).map(str::to_string).collect()
+        };
+        let (made, shipped) =
+            (rows(&dir.path().join("records.csv")), rows(&root.join("studies").join(study).join("records.csv")));
+        assert!(shipped.len() > 500, "{study}: the shipped records hold scene {scene}");
+        assert!(made == shipped, "{study}: scene {scene}'s records differ from the shipped ones");
+    }
+}
+
 /// `aureole study ft` and `aureole study cf` on the shipped heads write the shipped records
 /// and tables byte for byte (the figures are drawn from the same CSVs): the test-split scores,
 /// the controls prepared ahead and the budgeted E11, with their scene-bootstrap intervals.
