@@ -776,7 +776,7 @@ fn certified_frame<'a>(
                 let mut weights: Vec<f64> =
                     (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
                 if let Some(view) = &cf_view {
-                    counterfactual_controls(input, state, view, i, &known, &b, &mut vhat, &mut weights);
+                    counterfactual_controls(input, state, view, i, &known, b, &mut vhat, &mut weights);
                 }
                 let c = Certified { b: std::borrow::Cow::Borrowed(b), known, vhat, weights };
                 let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
