@@ -123,7 +123,9 @@ pub struct FrameSummary {
     pub max_abs_error: f64,
     /// Served-exact terms the independent quadratic oracle disagrees with.
     pub false_accepts: u64,
-    /// The method's memories after the frame's commit.
+    /// The method's memories after the frame's commit (every method keeps all three; its spec
+    /// names the one it reads): terms with a stored fact and the fact store's heap bytes, the
+    /// world memory's records and bytes, the screen history's terms and bytes.
     pub stored_facts: u64,
     pub fact_bytes: u64,
     pub world_records: u64,
@@ -309,7 +311,6 @@ pub fn render(
                 .flat_map(|(y, r)| (0..3).map(move |c| (y[c] - r[c]).abs()))
                 .fold(0.0, |a, d| if d > a || d.is_nan() { d } else { a });
             let r = &out.record;
-            let mem = state.memory_use();
             summaries.push(FrameSummary {
                 method: m,
                 budget: cfg.budget,
@@ -324,12 +325,12 @@ pub fn render(
                 observed_se: r.observed_se,
                 max_abs_error,
                 false_accepts: r.false_accepts,
-                stored_facts: mem.stored_facts,
-                fact_bytes: mem.fact_bytes,
-                world_records: mem.world_records,
-                world_bytes: mem.world_bytes,
-                screen_terms: mem.screen_terms,
-                screen_bytes: mem.screen_bytes,
+                stored_facts: state.facts.len() as u64,
+                fact_bytes: state.facts.heap_bytes() as u64,
+                world_records: state.memory.len() as u64,
+                world_bytes: state.memory.heap_bytes() as u64,
+                screen_terms: state.screen.len() as u64,
+                screen_bytes: state.screen.heap_bytes() as u64,
             });
             timings.push(Timing { method: m, budget: cfg.budget, frame: f.index, batch_us: out.online_seconds * 1e6 });
             debug_assert_eq!(out.shown.len(), shown.ids.len());

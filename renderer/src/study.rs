@@ -354,40 +354,14 @@ fn frame_priors(prior: &infer::Checkpoint, world: &World, schedule: &[Frame]) ->
 /// Everything one method carries from frame to frame.
 #[derive(Clone)]
 pub(crate) struct MethodState {
-    memory: WorldMemory,
-    screen: ScreenHistory,
+    pub(crate) memory: WorldMemory,
+    pub(crate) screen: ScreenHistory,
     /// Certified methods: the facts of each (receiver, emitter) term ever traced.
-    facts: FactStore,
+    pub(crate) facts: FactStore,
     ledger: Ledger,
 }
 
-/// What a method's memories hold after a frame's commit: terms and heap bytes of each store
-/// (every method keeps all three; its spec names the one it reads).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub struct MemoryUse {
-    /// Terms with a stored fact (certified methods).
-    pub stored_facts: u64,
-    pub fact_bytes: u64,
-    /// Terms with a world-memory record.
-    pub world_records: u64,
-    pub world_bytes: u64,
-    /// Terms in the screen history the next frame reads.
-    pub screen_terms: u64,
-    pub screen_bytes: u64,
-}
-
 impl MethodState {
-    /// Terms and heap bytes of each store.
-    pub(crate) fn memory_use(&self) -> MemoryUse {
-        MemoryUse {
-            stored_facts: self.facts.len() as u64,
-            fact_bytes: self.facts.heap_bytes() as u64,
-            world_records: self.memory.len() as u64,
-            world_bytes: self.memory.heap_bytes() as u64,
-            screen_terms: self.screen.len() as u64,
-            screen_bytes: self.screen.heap_bytes() as u64,
-        }
-    }
     fn new(scene: &Scene, m: Method) -> Self {
         Self::for_scene(scene, m).expect("floor36 geometry is finite and small")
     }
