@@ -206,9 +206,9 @@ pub struct WorldMemory {
 /// One receiver's facts, laid out by field and indexed by emitter: a check under the global
 /// ledger reads 13 bytes per term (flags, expiry, geometry), so a receiver's batch touches a
 /// few cache lines. What only the per-sphere or snapshot rule reads is kept only for them.
-/// Every field has the same length: the store's emitter count when it knows it
-/// ([`FactStore::sized_for`]), else grown to the highest emitter stored; a slot past the end,
-/// or one without the present bit, holds no fact.
+/// Every field has the same length, at least the highest emitter stored plus one and at most
+/// the store's emitter count where it knows it ([`FactStore::sized_for`]); a slot past the
+/// end, or one without the present bit, holds no fact.
 #[derive(Clone, Debug)]
 pub struct FactBlock {
     /// [`PRESENT`], [`VISIBLE`] and [`HAS_PREVIOUS`] bits per term.
@@ -288,10 +288,14 @@ impl FactBlock {
     /// receivers, sizing blocks for all 36 emitters at once doubled the cold frame's batch).
     /// The hot arrays are boxed slices (16 bytes each in the block, not a vector's 24).
     fn grow(&mut self, j: usize, hint: usize) {
-        fn resized<T: Clone>(b: &mut Box<[T]>, n: usize, fill: T) {
-            let mut v = std::mem::take(b).into_vec();
+        /// Grown to exactly `n` (no capacity slack).
+        fn exact<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
             v.reserve_exact(n - v.len());
             v.resize(n, fill);
+        }
+        fn resized<T: Clone>(b: &mut Box<[T]>, n: usize, fill: T) {
+            let mut v = std::mem::take(b).into_vec();
+            exact(&mut v, n, fill);
             *b = v.into_boxed_slice();
         }
         let len = self.flags.len();
@@ -304,10 +308,6 @@ impl FactBlock {
         resized(&mut self.geometry, n, 0);
         resized(&mut self.expiry, n, f64::NAN);
         if let Some(c) = &mut self.cold {
-            fn exact<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
-                v.reserve_exact(n - v.len());
-                v.resize(n, fill);
-            }
             if let Some(e) = &mut c.sphere_expiry {
                 exact(e, n, UNKNOWN_EXPIRIES);
             }
@@ -455,7 +455,7 @@ pub struct FactStore {
     terms: Receivers<FactBlock>,
     rule: Option<Rule>,
     margins: bool,
-    /// Emitters a receiver's block makes room for at once ([`FactStore::sized_for`]).
+    /// The most emitters a receiver's block grows to (0: unknown; [`FactStore::sized_for`]).
     emitters: usize,
 }
 
