@@ -20,11 +20,11 @@ pub struct Certified<'a> {
     /// a large frame keeps every receiver's problem until its audit, and `b` is most of it).
     pub b: Cow<'a, [Rgb]>,
     /// `Some(v)` for certified terms.
-    pub known: Vec<Option<bool>>,
+    pub known: Cow<'a, [Option<bool>]>,
     /// Control guesses `vhat` for unresolved terms (ignored for certified ones).
-    pub vhat: Vec<f64>,
+    pub vhat: Cow<'a, [f64]>,
     /// Proposal weights (positive on every unresolved, contributing term).
-    pub weights: Vec<f64>,
+    pub weights: Cow<'a, [f64]>,
 }
 
 /// The outcome of one receiver's sequential batch.
@@ -44,7 +44,15 @@ fn add(a: &mut Rgb, b: Rgb, w: f64) {
 impl Certified<'_> {
     /// Unresolved terms that can contribute: the support of every draw.
     pub fn unresolved(&self) -> Vec<usize> {
-        (0..self.b.len()).filter(|&j| self.known[j].is_none() && self.b[j].iter().any(|&x| x != 0.0)).collect()
+        let mut open = Vec::new();
+        self.unresolved_into(&mut open);
+        open
+    }
+
+    /// [`Certified::unresolved`] into a reused buffer (cleared first).
+    fn unresolved_into(&self, open: &mut Vec<usize>) {
+        open.clear();
+        open.extend((0..self.b.len()).filter(|&j| self.known[j].is_none() && self.b[j].iter().any(|&x| x != 0.0)));
     }
 
     /// C5: deterministic enclosure of the true radiance from the certified facts alone.
@@ -65,7 +73,7 @@ impl Certified<'_> {
     /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
     fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
         let mut y = [0.0; 3];
-        for ((b, k), vhat) in self.b.iter().zip(known).zip(&self.vhat) {
+        for ((b, k), vhat) in self.b.iter().zip(known).zip(self.vhat.iter()) {
             add(&mut y, *b, k.map_or(*vhat, |v| v as u8 as f64));
         }
         y
@@ -92,16 +100,31 @@ impl Certified<'_> {
     /// renormalised. A term drawn twice is queried once (C4: duplicate queries are excluded;
     /// the second draw reuses the exact answer, which does not change the estimator).
     pub fn iid(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
-        let open = self.unresolved();
+        let mut traced = Vec::new();
+        let (estimate, exact) = self.iid_into(us, oracle, &mut Vec::new(), &mut traced);
+        Eliminated { estimate, traced, exact }
+    }
+
+    /// [`Certified::iid`] with the caller's buffers (a frame's batch reuses them for every
+    /// receiver instead of allocating per receiver): `open` is scratch, the traced terms are
+    /// appended to `traced`. Returns the estimate and whether it is exact.
+    pub fn iid_into(
+        &self,
+        us: &[f64],
+        oracle: &mut impl PhysicalQueries,
+        open: &mut Vec<usize>,
+        traced: &mut Vec<(usize, bool)>,
+    ) -> (Rgb, bool) {
+        self.unresolved_into(open);
         let mut estimate = self.control_sum(&self.known);
-        let mut traced: Vec<(usize, bool)> = Vec::new();
         if open.is_empty() {
-            return Eliminated { estimate, traced, exact: true };
+            return (estimate, true);
         }
+        let start = traced.len();
         let n = us.len() as f64;
         for &u in us {
-            let (j, q) = self.pick(&open, u);
-            let v = match traced.iter().find(|t| t.0 == j) {
+            let (j, q) = self.pick(open, u);
+            let v = match traced[start..].iter().find(|t| t.0 == j) {
                 Some(&(_, v)) => v,
                 None => {
                     let v = oracle.query(j);
@@ -111,14 +134,26 @@ impl Certified<'_> {
             };
             add(&mut estimate, self.b[j], (v as u8 as f64 - self.vhat[j]) / (q * n));
         }
-        Eliminated { estimate, traced, exact: false }
+        (estimate, false)
     }
 
     /// C2 with `n` draws from uniforms `us` (one per draw, common random numbers).
     pub fn sequential(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
+        let mut traced = Vec::with_capacity(us.len());
+        let (estimate, exact) = self.sequential_into(us, oracle, &mut Vec::new(), &mut traced);
+        Eliminated { estimate, traced, exact }
+    }
+
+    /// [`Certified::sequential`] with the caller's buffers, as [`Certified::iid_into`].
+    pub fn sequential_into(
+        &self,
+        us: &[f64],
+        oracle: &mut impl PhysicalQueries,
+        open: &mut Vec<usize>,
+        traced: &mut Vec<(usize, bool)>,
+    ) -> (Rgb, bool) {
         let n = us.len();
-        let mut open = self.unresolved();
-        let mut traced = Vec::with_capacity(n.min(open.len()));
+        self.unresolved_into(open);
         if open.len() <= n {
             // Support size alone decides: trace everything left, output the exact sum.
             let mut estimate = [0.0; 3];
@@ -134,14 +169,14 @@ impl Certified<'_> {
                 };
                 add(&mut estimate, self.b[j], v as u8 as f64);
             }
-            return Eliminated { estimate, traced, exact: true };
+            return (estimate, true);
         }
         // Control sum: exact where known, b * vhat elsewhere; each traced term then swaps its
         // vhat for its exact value (the same sum as recomputing it, in O(1)).
         let mut control = self.control_sum(&self.known);
         let mut estimate = [0.0; 3];
         for &u in us {
-            let (pick, q) = self.pick(&open, u);
+            let (pick, q) = self.pick(open, u);
             let v = oracle.query(pick);
             let mut y = control;
             add(&mut y, self.b[pick], (v as u8 as f64 - self.vhat[pick]) / q);
@@ -150,7 +185,7 @@ impl Certified<'_> {
             traced.push((pick, v));
             open.retain(|&j| j != pick);
         }
-        Eliminated { estimate, traced, exact: false }
+        (estimate, false)
     }
 
     /// Residual `r_j = b_j (v_j - vhat_j)` of one channel under the true visibility.

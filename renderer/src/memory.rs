@@ -319,6 +319,29 @@ impl FactBlock {
             }
         }
     }
+    /// Ask the CPU to start loading the arrays a global-ledger check reads (flags, geometry,
+    /// expiry: 13 bytes a term), so a batch that calls this a few receivers ahead finds them
+    /// in cache. A receiver's block is a few hundred bytes at an address the hash table chose;
+    /// measured on the E10 bench, the first touch of each array was a cache miss that cost a
+    /// third of the certified batch. A hint only: nothing is read, so it cannot change an answer.
+    #[inline]
+    pub fn prefetch(&self) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            fn lines<T>(a: &[T]) {
+                let (start, bytes) = (a.as_ptr() as *const i8, std::mem::size_of_val(a));
+                for off in (0..bytes).step_by(64) {
+                    // SAFETY: a prefetch is a hint that never faults and reads nothing into the
+                    // program's state; the address is inside a live allocation anyway.
+                    unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_add(off)) };
+                }
+            }
+            lines(&self.flags);
+            lines(&self.geometry);
+            lines(&self.expiry);
+        }
+    }
     #[inline]
     fn flag(&self, j: usize, bit: u8) -> bool {
         self.flags.get(j).is_some_and(|f| f & bit != 0)
@@ -384,15 +407,23 @@ impl FactBlock {
     }
     /// [`FactBlock::certified`] for emitters `0..emitters` at once (one pass over the block).
     pub fn certify_all(&self, ledger: &Ledger, rule: Rule, emitters: usize) -> Vec<Option<bool>> {
+        let mut out = Vec::with_capacity(emitters);
+        self.certify_into(ledger, rule, emitters, &mut out);
+        out
+    }
+    /// [`FactBlock::certify_all`] appended to `out` (a frame's batch keeps every receiver's
+    /// answers in one buffer per tile instead of a vector per receiver).
+    pub fn certify_into(&self, ledger: &Ledger, rule: Rule, emitters: usize, out: &mut Vec<Option<bool>>) {
         if rule != Rule::GlobalLedger {
-            return (0..emitters).map(|j| self.certified(j, ledger, rule)).collect();
+            out.extend((0..emitters).map(|j| self.certified(j, ledger, rule)));
+            return;
         }
         // The global ledger's check (`Ledger::global_valid` at eta = 0), branch-free per term:
         // the ledger side is the same for every term, so it is computed once. Terms that fail
         // and have an older fact take the general path.
         let (bound, now) = (ledger.global().next_up(), ledger.geometry());
         let stored = self.flags.len().min(emitters);
-        let mut out = Vec::with_capacity(emitters);
+        out.reserve(emitters);
         for j in 0..stored {
             let (f, e, g) = (self.flags[j], self.expiry[j], self.geometry[j]);
             let ok = (f & PRESENT != 0) & ((bound < e) | ((g == now) & !e.is_nan()));
@@ -404,8 +435,7 @@ impl FactBlock {
                 None
             });
         }
-        out.resize(emitters, None);
-        out
+        out.resize(out.len() + emitters - stored, None);
     }
     /// Record a new fact for emitter `j` (`hint`: [`FactBlock::grow`]); true if the term had none.
     fn commit(&mut self, j: usize, f: Fact, hint: usize) -> bool {

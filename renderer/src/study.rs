@@ -6,6 +6,7 @@
 //! draw, correct, commit) runs for all its receivers and is timed; only then does the audit
 //! read the exact reference and the independent quadratic oracle.
 
+use std::borrow::Cow;
 use std::ops::Range;
 use std::time::Instant;
 
@@ -18,9 +19,9 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::audit;
 use crate::certificate::{Fact, Ledger};
-use crate::elimination::{Certified, Eliminated, RiskKind, risk};
+use crate::elimination::{Certified, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
-use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
+use crate::memory::{FactBlock, FactStore, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{ControlSource, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
@@ -517,40 +518,24 @@ fn run_one(
 /// in parallel; a study's 320-receiver viewport is one tile, run inline on the caller's thread
 /// (the studies are parallel over scenes already).
 const BATCH_TILE: usize = 4096;
+/// How many receivers ahead of its check a certified batch prefetches a receiver's fact block
+/// (a receiver's batch is about a microsecond, a cache miss a tenth of one).
+const PREFETCH_RECEIVERS: usize = 2;
 
-/// A frame's online pass over receiver slots `0..slots`: `tile` fills its two outputs for a
-/// range of slots, reading only state frozen for the frame. Tiles run in parallel (when there
-/// is more than one); the first outputs are joined in slot order, the second are returned as
-/// the tiles made them, in slot order (a large cold frame's facts are hundreds of megabytes:
-/// copying them into one vector cost a second at a million receivers), so the frame's
-/// estimates and the facts or observations it commits are the same, in the same order, for any
-/// thread count.
-fn over_tiles<A: Send, B: Send>(
-    slots: usize,
-    rays: usize,
-    tile: impl Fn(Range<usize>, &mut Vec<A>, &mut Vec<B>) + Sync,
-) -> (Vec<A>, Vec<Vec<B>>) {
+/// A frame's online pass over receiver slots `0..slots`: `tile` renders a range of slots,
+/// reading only state frozen for the frame, and returns what it made. Tiles run in parallel
+/// (when there is more than one) and come back in slot order, so the frame's estimates and the
+/// facts or observations it commits are the same, in the same order, for any thread count.
+/// (A large cold frame's facts are hundreds of megabytes: they stay in their tiles rather than
+/// being copied into one vector, which cost a second at a million receivers.)
+fn over_tiles<T: Send>(slots: usize, tile: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
     if slots <= BATCH_TILE {
-        let (mut a, mut b) = (Vec::with_capacity(slots), Vec::with_capacity(slots * rays));
-        tile(0..slots, &mut a, &mut b);
-        return (a, vec![b]);
+        return vec![tile(0..slots)];
     }
-    let parts: Vec<(Vec<A>, Vec<B>)> = (0..slots.div_ceil(BATCH_TILE))
+    (0..slots.div_ceil(BATCH_TILE))
         .into_par_iter()
-        .map(|t| {
-            let range = t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots);
-            let (mut a, mut b) = (Vec::with_capacity(range.len()), Vec::with_capacity(range.len() * rays));
-            tile(range, &mut a, &mut b);
-            (a, b)
-        })
-        .collect();
-    let mut a = Vec::with_capacity(slots);
-    let mut bs = Vec::with_capacity(parts.len());
-    for (pa, pb) in parts {
-        a.extend(pa);
-        bs.push(pb);
-    }
-    (a, bs)
+        .map(|t| tile(t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots)))
+        .collect()
 }
 
 /// Common random numbers: the same uniforms for every method, per receiver slot and draw.
@@ -624,8 +609,10 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let engine = Visibility::of(scene);
     let us_all = uniforms(input, receivers.len());
     let state_now: &MethodState = state;
-    let tile = |slots: Range<usize>, online: &mut Vec<(Frozen, Rgb, u64)>, observations: &mut Vec<(TermKey, bool)>| {
+    let tile = |slots: Range<usize>| {
         let state = state_now;
+        let mut online: Vec<(Frozen, Rgb, u64)> = Vec::with_capacity(slots.len());
+        let mut observations: Vec<(TermKey, bool)> = Vec::with_capacity(slots.len() * n);
         for slot in slots {
             let i = receivers[slot];
             let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
@@ -645,9 +632,10 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
             observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
             online.push((frozen, y, oracle.queries));
         }
+        (online, observations)
     };
-    let (online, observations) = over_tiles(receivers.len(), n, tile);
-    let observations = observations.concat();
+    let (online, observations): (Vec<_>, Vec<_>) = over_tiles(receivers.len(), tile).into_iter().unzip();
+    let (online, observations) = (online.concat(), observations.concat());
     let queries = online.iter().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // (A large frame's check and world-memory commit run over receivers in parallel: the same
@@ -703,6 +691,63 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     Rendered { record, online_seconds, shown }
 }
 
+/// Every receiver slot's sampling problem of one tile of a certified frame (certified terms,
+/// control, proposal weights), in flat buffers of `emitters` entries a slot, so the batch
+/// allocates per tile, not per receiver; the audit reads a slot's problem back as a
+/// [`Certified`] view.
+struct Problems {
+    emitters: usize,
+    known: Vec<Option<bool>>,
+    vhat: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl Problems {
+    /// Slot `k`'s problem, over the receiver's unoccluded contributions `b`.
+    fn problem<'t>(&'t self, k: usize, b: &'t [Rgb]) -> Certified<'t> {
+        let r = k * self.emitters..(k + 1) * self.emitters;
+        Certified {
+            b: Cow::Borrowed(b),
+            known: Cow::Borrowed(&self.known[r.clone()]),
+            vhat: Cow::Borrowed(&self.vhat[r.clone()]),
+            weights: Cow::Borrowed(&self.weights[r]),
+        }
+    }
+}
+
+/// One tile of a certified frame: its problems and outcomes, and its new facts until the commit.
+struct CertifiedTile {
+    problems: Problems,
+    estimates: Vec<Rgb>,
+    /// Terms traced, every slot's in order; slot `k`'s end at `traced_end[k]`.
+    traced: Vec<(usize, bool)>,
+    traced_end: Vec<usize>,
+    pending: Vec<(TermKey, Fact)>,
+}
+
+impl CertifiedTile {
+    fn with_capacity(slots: usize, emitters: usize, budget: usize) -> Self {
+        let terms = slots * emitters;
+        CertifiedTile {
+            problems: Problems {
+                emitters,
+                known: Vec::with_capacity(terms),
+                vhat: Vec::with_capacity(terms),
+                weights: Vec::with_capacity(terms),
+            },
+            estimates: Vec::with_capacity(slots),
+            traced: Vec::with_capacity(slots * budget),
+            traced_end: Vec::with_capacity(slots),
+            pending: Vec::with_capacity(slots * budget),
+        }
+    }
+    /// The terms slot `k` traced, in order.
+    fn traced(&self, k: usize) -> &[(usize, bool)] {
+        let start = if k == 0 { 0 } else { self.traced_end[k - 1] };
+        &self.traced[start..self.traced_end[k]]
+    }
+}
+
 /// E10's certified methods: facts valid under the method's support rule are exact and leave
 /// the sampling problem; the rest is sampled (C1 iid or C2 sequential) with the prior control.
 fn certified_frame<'a>(
@@ -728,42 +773,64 @@ fn certified_frame<'a>(
     let cf_view = (spec.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
     // The problems borrow `b` from the frame's table (they live until the audit).
     let unoccluded: &'a Unoccluded = input.unoccluded;
-    let tile =
-        |slots: Range<usize>, online: &mut Vec<(Certified<'a>, Eliminated)>, pending: &mut Vec<(TermKey, Fact)>| {
-            let state = state_now;
-            for slot in slots {
-                let i = receivers[slot];
-                let b: &[Rgb] = unoccluded.row(i);
-                let known: Vec<Option<bool>> = match (state.facts.receiver(i), support) {
-                    (None, _) => vec![None; emitters],
-                    (Some(block), Support::Certificates(rule)) => block.certify_all(&state.ledger, rule, emitters),
-                    (Some(block), Support::Reset | Support::Unsafe) => {
-                        (0..emitters).map(|j| block.newest_visible(j)).collect()
-                    }
-                };
-                let (mut vhat, shape): (Vec<f64>, &[f64]) = if spec.control == ControlSource::Constant {
-                    (vec![input.p_const; emitters], &const_shape)
-                } else {
-                    (input.prior[slot].iter().map(|&p| p as f64).collect(), input.prior.shape(slot))
-                };
-                // Certified terms leave the sampling problem: their weight is never read.
-                let mut weights: Vec<f64> =
-                    (0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }).collect();
-                if let Some(view) = &cf_view {
-                    counterfactual_controls(input, state, view, i, &known, b, &mut vhat, &mut weights);
-                }
-                let c = Certified { b: std::borrow::Cow::Borrowed(b), known, vhat, weights };
-                let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending };
-                let us = &us_all[slot * n..(slot + 1) * n];
-                let out = if spec.sequential() { c.sequential(us, &mut oracle) } else { c.iid(us, &mut oracle) };
-                online.push((c, out));
+    let constant = spec.control == ControlSource::Constant;
+    let tile = |slots: Range<usize>| {
+        let state = state_now;
+        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n);
+        let mut open = Vec::with_capacity(emitters);
+        // The tile's blocks looked up first (independent lookups overlap their cache
+        // misses), each prefetched a few receivers before its check reads it.
+        let blocks: Vec<Option<&FactBlock>> = slots.clone().map(|s| state.facts.receiver(receivers[s])).collect();
+        for (at, slot) in slots.enumerate() {
+            if let Some(Some(ahead)) = blocks.get(at + PREFETCH_RECEIVERS) {
+                ahead.prefetch();
             }
-        };
-    let (online, pending) = over_tiles(receivers.len(), n, tile);
-    let queries = pending.iter().map(Vec::len).sum::<usize>() as u64;
+            let i = receivers[slot];
+            let b: &'a [Rgb] = unoccluded.row(i);
+            let base = t.problems.known.len();
+            match (blocks[at], support) {
+                (None, _) => t.problems.known.resize(base + emitters, None),
+                (Some(block), Support::Certificates(rule)) => {
+                    block.certify_into(&state.ledger, rule, emitters, &mut t.problems.known)
+                }
+                (Some(block), Support::Reset | Support::Unsafe) => {
+                    t.problems.known.extend((0..emitters).map(|j| block.newest_visible(j)))
+                }
+            }
+            let shape: &[f64] = if constant {
+                t.problems.vhat.resize(base + emitters, input.p_const);
+                &const_shape
+            } else {
+                t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
+                input.prior.shape(slot)
+            };
+            // Certified terms leave the sampling problem: their weight is never read.
+            let known = &t.problems.known[base..];
+            t.problems
+                .weights
+                .extend((0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }));
+            if let Some(view) = &cf_view {
+                let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
+                counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
+            }
+            let c = t.problems.problem(t.estimates.len(), b);
+            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut t.pending };
+            let us = &us_all[slot * n..(slot + 1) * n];
+            let (estimate, _) = if spec.sequential() {
+                c.sequential_into(us, &mut oracle, &mut open, &mut t.traced)
+            } else {
+                c.iid_into(us, &mut oracle, &mut open, &mut t.traced)
+            };
+            t.estimates.push(estimate);
+            t.traced_end.push(t.traced.len());
+        }
+        t
+    };
+    let mut tiles = over_tiles(receivers.len(), tile);
+    let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
     // Tiles in slot order: the same store as one commit of every fact in order.
-    for facts in pending {
-        state.facts.commit_all(facts);
+    for t in &mut tiles {
+        state.facts.commit_all(std::mem::take(&mut t.pending));
     }
     let online_seconds = t0.elapsed().as_secs_f64();
 
@@ -771,14 +838,18 @@ fn certified_frame<'a>(
     if audit_on {
         let spheres = &scene.spheres;
         let engine = Visibility::through(scene, &state.ledger);
+        // Every slot's problem, as (tile, slot within it).
+        let slots: Vec<(&CertifiedTile, usize)> =
+            tiles.iter().flat_map(|t| (0..t.estimates.len()).map(move |k| (t, k))).collect();
         // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
-            .zip(&online)
-            .map(|(&i, (c, out))| {
+            .zip(&slots)
+            .map(|(&i, &(tile, k))| {
+                let c = tile.problems.problem(k, unoccluded.row(i));
                 let p = scene.receiver(i);
                 let truth: Vec<bool> = (0..emitters).map(|j| engine.visible(i, j)).collect();
-                let (r, kind) = risk(c, &truth, n, spec.sequential(), &out.traced);
+                let (r, kind) = risk(&c, &truth, n, spec.sequential(), tile.traced(k));
                 // (certified, false against the engine's oracle, false against the independent one)
                 let mut counts = [0u64; 3];
                 for (j, k) in c.known.iter().enumerate() {
@@ -792,17 +863,17 @@ fn certified_frame<'a>(
                 (r, kind, counts, audit::exact_sum(&exact))
             })
             .collect();
-        for ((r, kind, counts, reference), (_, out)) in audited.into_iter().zip(&online) {
+        for ((r, kind, counts, reference), &(tile, k)) in audited.into_iter().zip(&slots) {
             t.expected += r;
             t.path_risk |= kind == RiskKind::Path;
             t.certified += counts[0];
             t.false_engine += counts[1];
             t.false_accepts += counts[2];
-            t.observed += audit::squared_error(out.estimate, reference);
-            t.shown.push((out.estimate, reference));
+            t.observed += audit::squared_error(tile.estimates[k], reference);
+            t.shown.push((tile.estimates[k], reference));
         }
     } else {
-        std::hint::black_box(&online);
+        std::hint::black_box(&tiles);
     }
     let (record, shown) = t.record(input, m, state, receivers.len());
     Rendered { record, online_seconds, shown }

@@ -373,8 +373,14 @@ pub fn budgeted<K: Copy + Send + Sync>(
                                 .collect();
                             let vhat: Vec<f64> =
                                 p[i * EMITTERS..(i + 1) * EMITTERS].iter().map(|&x| x as f64).collect();
-                            let weights = (0..EMITTERS).map(|j| crate::methods::shaped_weight(b[j], vhat[j])).collect();
-                            let c = Certified { b: b.into(), known, vhat, weights };
+                            let weights: Vec<f64> =
+                                (0..EMITTERS).map(|j| crate::methods::shaped_weight(b[j], vhat[j])).collect();
+                            let c = Certified {
+                                b: b.into(),
+                                known: known.into(),
+                                vhat: vhat.into(),
+                                weights: weights.into(),
+                            };
                             let us: Vec<f64> = (0..n).map(|_| crn.uniform()).collect();
                             let o = c.sequential(&us, &mut Truth(&truth));
                             queries += o.traced.len() as u64;

@@ -289,7 +289,7 @@ fn c2_linear_time_second_draw_risk_equals_the_enumerated_one() {
         let (mut c, truth) = random_certified(&mut rng, k, trial % 3);
         if trial % 4 == 3 {
             // Nearly exact controls: residuals tiny against the contributions.
-            for (v, &t) in c.vhat.iter_mut().zip(&truth) {
+            for (v, &t) in c.vhat.to_mut().iter_mut().zip(&truth) {
                 *v = t as u8 as f64 + rng.range(-1e-3, 1e-3);
             }
         }
@@ -474,7 +474,7 @@ fn false_certificates_add_their_squared_bias_to_the_risk() {
     let mut rng = SceneRng::new("tests/certificates/bias", Stream::Labels);
     for trial in 0..40 {
         let (mut c, truth) = random_certified(&mut rng, 6, 2);
-        c.known[0] = Some(!truth[0]);
+        c.known.to_mut()[0] = Some(!truth[0]);
         let (mean, mse, _) = enumerate(&c, &truth, 2, true);
         let i = exact(&c, &truth);
         let bias: f64 = (0..3).map(|ch| (mean[ch] - i[ch]).powi(2)).sum::<f64>() / 3.0;
@@ -515,9 +515,9 @@ fn c4_queries_are_bounded_by_domain_plus_invalidations() {
             }
             let c = Certified {
                 b: (0..36).map(|_| [1.0, 1.0, 1.0]).collect(),
-                known: known.clone(),
-                vhat: vec![0.5; 36],
-                weights: vec![1.0; 36],
+                known: known.clone().into(),
+                vhat: vec![0.5; 36].into(),
+                weights: vec![1.0; 36].into(),
             };
             struct Trace<'a>(&'a Ledger, glam::DVec3, &'a Scene, Vec<(usize, renderer::certificate::Fact)>);
             impl PhysicalQueries for Trace<'_> {
