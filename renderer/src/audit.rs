@@ -9,7 +9,7 @@ use crate::estimator::Frozen;
 /// exact contributions `f_j = b_j v_j`. Uses the centred form `Σ_j q_j (g_j - R)^2 / n` with
 /// `g_j = r_j / q_j`, `R = Σ r_j`, which has no cancellation (`S - R²` can lose all digits
 /// when the control is nearly exact).
-pub fn iid_risk(frozen: &Frozen, f: &[Rgb], n: usize) -> f64 {
+pub fn iid_risk(frozen: &Frozen<'_>, f: &[Rgb], n: usize) -> f64 {
     let (h, q) = (frozen.control(), frozen.proposal());
     let mut total = 0.0;
     for c in 0..3 {
@@ -29,7 +29,7 @@ pub fn iid_risk(frozen: &Frozen, f: &[Rgb], n: usize) -> f64 {
 
 /// Squared bias (mean over channels) of the plug-in `H`: its exact MSE, since it is
 /// deterministic.
-pub fn plug_in_risk(frozen: &Frozen, f: &[Rgb]) -> f64 {
+pub fn plug_in_risk(frozen: &Frozen<'_>, f: &[Rgb]) -> f64 {
     let h = frozen.control_sum();
     let i = exact_sum(f);
     (0..3).map(|c| (h[c] - i[c]).powi(2)).sum::<f64>() / 3.0

@@ -16,6 +16,8 @@
 //!   terms can contribute (all `b` and `h` zero) is exact at `Y = 0` and draws nothing;
 //! - exact references never enter here: risk audits ([`crate::audit`]) take them separately.
 
+use std::borrow::Cow;
+
 use crate::Rgb;
 
 /// Why a frozen problem was refused.
@@ -38,10 +40,12 @@ pub trait PhysicalQueries {
     fn query(&mut self, j: usize) -> bool;
 }
 
-/// Control and proposal of one receiver, frozen before the draws they correct.
+/// Control and proposal of one receiver, frozen before the draws they correct. `b` is borrowed
+/// where the caller has a table of it (a frame's batch keeps every receiver's problem until
+/// its audit, and copying `b` per receiver was an allocation and 864 bytes each).
 #[derive(Clone, Debug)]
-pub struct Frozen {
-    b: Vec<Rgb>,
+pub struct Frozen<'a> {
+    b: Cow<'a, [Rgb]>,
     h: Vec<Rgb>,
     q: Vec<f64>,
     cdf: Vec<f64>,
@@ -68,17 +72,19 @@ impl Batch {
     }
 }
 
-impl Frozen {
+impl<'a> Frozen<'a> {
     /// Freeze the control `h_j = b_j * vhat_j` (`vhat` in [0, 1], a fallible guess of
     /// visibility) and the proposal `q ∝ weights` over the receiver's terms. `b` are the
     /// engine's current unoccluded contributions.
-    pub fn new(b: Vec<Rgb>, vhat: &[f64], weights: &[f64]) -> Result<Self, EstimatorError> {
+    pub fn new(b: impl Into<Cow<'a, [Rgb]>>, vhat: &[f64], weights: &[f64]) -> Result<Self, EstimatorError> {
+        let b = b.into();
         let h: Vec<Rgb> = b.iter().zip(vhat).map(|(b, &v)| b.map(|x| x * v)).collect();
         Self::with_control(b, h, weights)
     }
 
     /// As [`Frozen::new`] with an arbitrary RGB control (adversarial controls included).
-    pub fn with_control(b: Vec<Rgb>, h: Vec<Rgb>, weights: &[f64]) -> Result<Self, EstimatorError> {
+    pub fn with_control(b: impl Into<Cow<'a, [Rgb]>>, h: Vec<Rgb>, weights: &[f64]) -> Result<Self, EstimatorError> {
+        let b = b.into();
         assert_eq!(b.len(), h.len(), "one control per term");
         assert_eq!(b.len(), weights.len(), "one proposal weight per term");
         let total: f64 = weights.iter().sum();

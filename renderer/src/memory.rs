@@ -319,29 +319,6 @@ impl FactBlock {
             }
         }
     }
-    /// Ask the CPU to start loading the arrays a global-ledger check reads (flags, geometry,
-    /// expiry: 13 bytes a term), so a batch that calls this a few receivers ahead finds them
-    /// in cache. A receiver's block is a few hundred bytes at an address the hash table chose;
-    /// measured on the E10 bench, the first touch of each array was a cache miss that cost a
-    /// third of the certified batch. A hint only: nothing is read, so it cannot change an answer.
-    #[inline]
-    pub fn prefetch(&self) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            fn lines<T>(a: &[T]) {
-                let (start, bytes) = (a.as_ptr() as *const i8, std::mem::size_of_val(a));
-                for off in (0..bytes).step_by(64) {
-                    // SAFETY: a prefetch is a hint that never faults and reads nothing into the
-                    // program's state; the address is inside a live allocation anyway.
-                    unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_add(off)) };
-                }
-            }
-            lines(&self.flags);
-            lines(&self.geometry);
-            lines(&self.expiry);
-        }
-    }
     #[inline]
     fn flag(&self, j: usize, bit: u8) -> bool {
         self.flags.get(j).is_some_and(|f| f & bit != 0)

@@ -414,21 +414,26 @@ pub fn control(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>) -> Vec<f6
 /// keeps positive mass. (The shaped proposal depends on the certificates of the frame: the
 /// runner builds it with them, from [`shaped_weight`].)
 pub fn proposal(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> Vec<f64> {
-    let base: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
+    let mut base: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
     match spec.proposal {
         Proposal::Active => {
             let block = s.memory.receiver(receiver);
             let trusted =
                 |j: usize| block.and_then(|b| b.get(j).copied().flatten()).is_some_and(|r| s.memory.is_trusted(&r));
-            let open: Vec<f64> = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).collect();
-            let open_sum: f64 = open.iter().sum();
+            // The untrusted terms' weights, summed in term order (the same sum as of a vector
+            // with the trusted ones zeroed), then written over `base` in place.
+            let open_sum: f64 = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).sum();
             let base_sum: f64 = base.iter().sum();
             if base_sum == 0.0 {
                 return base; // a dark receiver: nothing to draw (the estimator draws nothing)
             }
-            let (value, vsum) = if open_sum > 0.0 { (&open, open_sum) } else { (&base, base_sum) };
             let terms = base.len() as f64;
-            value.iter().map(|&v| 0.9 * v / vsum + 0.1 / terms).collect()
+            let (open, vsum) = if open_sum > 0.0 { (true, open_sum) } else { (false, base_sum) };
+            for (j, w) in base.iter_mut().enumerate() {
+                let v = if open && trusted(j) { 0.0 } else { *w };
+                *w = 0.9 * v / vsum + 0.1 / terms;
+            }
+            base
         }
         Proposal::Luminance | Proposal::Shaped => base,
     }

@@ -21,7 +21,7 @@ use crate::audit;
 use crate::certificate::{Fact, Ledger};
 use crate::elimination::{Certified, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
-use crate::memory::{FactBlock, FactStore, ScreenHistory, TermKey, WorldMemory, key};
+use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{ControlSource, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
@@ -518,9 +518,6 @@ fn run_one(
 /// in parallel; a study's 320-receiver viewport is one tile, run inline on the caller's thread
 /// (the studies are parallel over scenes already).
 const BATCH_TILE: usize = 4096;
-/// How many receivers ahead of its check a certified batch prefetches a receiver's fact block
-/// (a receiver's batch is about a microsecond, a cache miss a tenth of one).
-const PREFETCH_RECEIVERS: usize = 2;
 
 /// A frame's online pass over receiver slots `0..slots`: `tile` renders a range of slots,
 /// reading only state frozen for the frame, and returns what it made. Tiles run in parallel
@@ -615,7 +612,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         let mut observations: Vec<(TermKey, bool)> = Vec::with_capacity(slots.len() * n);
         for slot in slots {
             let i = receivers[slot];
-            let b: Vec<Rgb> = input.unoccluded.row(i).to_vec();
+            let b: &[Rgb] = input.unoccluded.row(i);
             let s = OnlineState {
                 memory: &state.memory,
                 screen: &state.screen,
@@ -623,7 +620,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
                 p_const: input.p_const,
             };
             let vhat = control(spec, i, &s);
-            let w = proposal(spec, i, &b, &s);
+            let w = proposal(spec, i, b, &s);
             let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
             let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
             let mut oracle = Oracle { scene: &engine, receiver: i, queries: 0 };
@@ -778,17 +775,11 @@ fn certified_frame<'a>(
         let state = state_now;
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n);
         let mut open = Vec::with_capacity(emitters);
-        // The tile's blocks looked up first (independent lookups overlap their cache
-        // misses), each prefetched a few receivers before its check reads it.
-        let blocks: Vec<Option<&FactBlock>> = slots.clone().map(|s| state.facts.receiver(receivers[s])).collect();
-        for (at, slot) in slots.enumerate() {
-            if let Some(Some(ahead)) = blocks.get(at + PREFETCH_RECEIVERS) {
-                ahead.prefetch();
-            }
+        for slot in slots {
             let i = receivers[slot];
             let b: &'a [Rgb] = unoccluded.row(i);
             let base = t.problems.known.len();
-            match (blocks[at], support) {
+            match (state.facts.receiver(i), support) {
                 (None, _) => t.problems.known.resize(base + emitters, None),
                 (Some(block), Support::Certificates(rule)) => {
                     block.certify_into(&state.ledger, rule, emitters, &mut t.problems.known)

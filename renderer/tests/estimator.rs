@@ -28,7 +28,7 @@ fn tuples(q: &[f64], n: usize) -> Vec<(Vec<usize>, f64)> {
 
 /// R1 for a given draw tuple, through the public API: a uniform inside each drawn term's
 /// CDF interval selects it.
-fn estimate_for(frozen: &Frozen, vis: &[bool], draws: &[usize]) -> Rgb {
+fn estimate_for(frozen: &Frozen<'_>, vis: &[bool], draws: &[usize]) -> Rgb {
     let q = frozen.proposal();
     let us: Vec<f64> = draws.iter().map(|&j| q[..j].iter().sum::<f64>() + 0.5 * q[j]).collect();
     let batch = frozen.sample(&us, &mut Table(vis));
