@@ -632,7 +632,9 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         (online, observations)
     };
     let (online, observations): (Vec<_>, Vec<_>) = over_tiles(receivers.len(), tile).into_iter().unzip();
-    let (online, observations) = (online.concat(), observations.concat());
+    // Joined by moving each tile's problems (a `concat` would clone every one).
+    let online: Vec<(Frozen, Rgb, u64)> = online.into_iter().flatten().collect();
+    let observations = observations.concat();
     let queries = online.iter().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // (A large frame's check and world-memory commit run over receivers in parallel: the same
