@@ -672,3 +672,29 @@ fn block_certificate_checks_equal_the_per_term_checks() {
         assert!(certified > 1_000 && refused > 100, "{rule:?}: {certified} certified, {refused} stored but refused");
     }
 }
+
+/// The frame's batch runs every receiver through `sequential_into` / `iid_into` with buffers
+/// reused from the receiver before: a dirty open set and a traced list that already holds
+/// another receiver's terms must give exactly what the allocating forms give, appended.
+#[test]
+fn batch_forms_with_reused_buffers_equal_the_allocating_forms() {
+    let mut rng = SceneRng::new("tests/certificates/into", Stream::Labels);
+    let (mut open, mut traced) = (vec![7usize, 3, 99], vec![(5usize, true), (1, false)]);
+    for trial in 0..300 {
+        let k = 1 + trial % 12;
+        let (c, truth) = random_certified(&mut rng, k, trial % 4);
+        let us: Vec<f64> = (0..1 + trial % 5).map(|_| rng.uniform()).collect();
+        for sequential in [true, false] {
+            let fresh =
+                if sequential { c.sequential(&us, &mut Truth(&truth, 0)) } else { c.iid(&us, &mut Truth(&truth, 0)) };
+            let start = traced.len();
+            let (estimate, exact) = if sequential {
+                c.sequential_into(&us, &mut Truth(&truth, 0), &mut open, &mut traced)
+            } else {
+                c.iid_into(&us, &mut Truth(&truth, 0), &mut open, &mut traced)
+            };
+            assert_eq!((estimate, exact), (fresh.estimate, fresh.exact), "trial {trial}, sequential {sequential}");
+            assert_eq!(&traced[start..], &fresh.traced[..], "trial {trial}, sequential {sequential}");
+        }
+    }
+}
