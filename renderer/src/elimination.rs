@@ -27,7 +27,16 @@ pub struct Certified<'a> {
     pub weights: Cow<'a, [f64]>,
 }
 
-/// The outcome of one receiver's sequential batch.
+/// How a certified receiver spends its budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Draws {
+    /// C1: iid draws from the restricted, renormalised proposal.
+    Iid,
+    /// C2: sequential elimination (each traced term leaves the support before the next draw).
+    Sequential,
+}
+
+/// The outcome of one receiver's batch.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Eliminated {
     pub estimate: Rgb,
@@ -100,22 +109,47 @@ impl Certified<'_> {
     /// renormalised. A term drawn twice is queried once (C4: duplicate queries are excluded;
     /// the second draw reuses the exact answer, which does not change the estimator).
     pub fn iid(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
-        let mut traced = Vec::new();
-        let (estimate, exact) = self.iid_into(us, oracle, &mut Vec::new(), &mut traced);
+        self.draw(Draws::Iid, us, oracle)
+    }
+
+    /// C2 with `n` draws from uniforms `us` (one per draw, common random numbers).
+    pub fn sequential(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
+        self.draw(Draws::Sequential, us, oracle)
+    }
+
+    /// The receiver's batch, one uniform per draw.
+    pub fn draw(&self, draws: Draws, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
+        let mut traced = Vec::with_capacity(us.len());
+        let (estimate, exact) = self.draw_into(draws, us, oracle, &mut Vec::new(), &mut traced);
         Eliminated { estimate, traced, exact }
     }
 
-    /// [`Certified::iid`] with the caller's buffers (a frame's batch reuses them for every
+    /// [`Certified::draw`] with the caller's buffers (a frame's batch reuses them for every
     /// receiver instead of allocating per receiver): `open` is scratch, the traced terms are
     /// appended to `traced`. Returns the estimate and whether it is exact.
-    pub fn iid_into(
+    pub fn draw_into(
         &self,
+        draws: Draws,
         us: &[f64],
         oracle: &mut impl PhysicalQueries,
         open: &mut Vec<usize>,
         traced: &mut Vec<(usize, bool)>,
     ) -> (Rgb, bool) {
         self.unresolved_into(open);
+        match draws {
+            Draws::Iid => self.iid_over(open, us, oracle, traced),
+            Draws::Sequential => self.sequential_over(open, us, oracle, traced),
+        }
+    }
+
+    /// C1 over the unresolved terms `open`.
+    fn iid_over(
+        &self,
+        open: &[usize],
+        us: &[f64],
+        oracle: &mut impl PhysicalQueries,
+        traced: &mut Vec<(usize, bool)>,
+    ) -> (Rgb, bool) {
         let mut estimate = self.control_sum(&self.known);
         if open.is_empty() {
             return (estimate, true);
@@ -137,23 +171,15 @@ impl Certified<'_> {
         (estimate, false)
     }
 
-    /// C2 with `n` draws from uniforms `us` (one per draw, common random numbers).
-    pub fn sequential(&self, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
-        let mut traced = Vec::with_capacity(us.len());
-        let (estimate, exact) = self.sequential_into(us, oracle, &mut Vec::new(), &mut traced);
-        Eliminated { estimate, traced, exact }
-    }
-
-    /// [`Certified::sequential`] with the caller's buffers, as [`Certified::iid_into`].
-    pub fn sequential_into(
+    /// C2 over the unresolved terms `open` (each traced term leaves it).
+    fn sequential_over(
         &self,
+        open: &mut Vec<usize>,
         us: &[f64],
         oracle: &mut impl PhysicalQueries,
-        open: &mut Vec<usize>,
         traced: &mut Vec<(usize, bool)>,
     ) -> (Rgb, bool) {
         let n = us.len();
-        self.unresolved_into(open);
         if open.len() <= n {
             // Support size alone decides: trace everything left, output the exact sum.
             let mut estimate = [0.0; 3];

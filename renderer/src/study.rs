@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::audit;
 use crate::certificate::{Fact, Ledger};
-use crate::elimination::{Certified, RiskKind, risk};
+use crate::elimination::{Certified, Draws, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{ControlSource, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
@@ -773,6 +773,7 @@ fn certified_frame<'a>(
     // The problems borrow `b` from the frame's table (they live until the audit).
     let unoccluded: &'a Unoccluded = input.unoccluded;
     let constant = spec.control == ControlSource::Constant;
+    let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
     let tile = |slots: Range<usize>| {
         let state = state_now;
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n);
@@ -809,11 +810,7 @@ fn certified_frame<'a>(
             let c = t.problems.problem(t.estimates.len(), b);
             let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut t.pending };
             let us = &us_all[slot * n..(slot + 1) * n];
-            let (estimate, _) = if spec.sequential() {
-                c.sequential_into(us, &mut oracle, &mut open, &mut t.traced)
-            } else {
-                c.iid_into(us, &mut oracle, &mut open, &mut t.traced)
-            };
+            let (estimate, _) = c.draw_into(draws, us, &mut oracle, &mut open, &mut t.traced);
             t.estimates.push(estimate);
             t.traced_end.push(t.traced.len());
         }

@@ -8,7 +8,7 @@ use datagen::rng::{SceneRng, Stream};
 use glam::DVec3;
 use renderer::Rgb;
 use renderer::certificate::{Ledger, Rule, lifetime};
-use renderer::elimination::{Certified, risk, two_draw_risk};
+use renderer::elimination::{Certified, Draws, risk, two_draw_risk};
 use renderer::estimator::PhysicalQueries;
 
 const RULES: [Rule; 3] = [Rule::GlobalLedger, Rule::PerSphere, Rule::Snapshot];
@@ -673,7 +673,7 @@ fn block_certificate_checks_equal_the_per_term_checks() {
     }
 }
 
-/// The frame's batch runs every receiver through `sequential_into` / `iid_into` with buffers
+/// The frame's batch runs every receiver through `Certified::draw_into` with buffers
 /// reused from the receiver before: a dirty open set and a traced list that already holds
 /// another receiver's terms must give exactly what the allocating forms give, appended.
 #[test]
@@ -684,17 +684,16 @@ fn batch_forms_with_reused_buffers_equal_the_allocating_forms() {
         let k = 1 + trial % 12;
         let (c, truth) = random_certified(&mut rng, k, trial % 4);
         let us: Vec<f64> = (0..1 + trial % 5).map(|_| rng.uniform()).collect();
-        for sequential in [true, false] {
-            let fresh =
-                if sequential { c.sequential(&us, &mut Truth(&truth, 0)) } else { c.iid(&us, &mut Truth(&truth, 0)) };
-            let start = traced.len();
-            let (estimate, exact) = if sequential {
-                c.sequential_into(&us, &mut Truth(&truth, 0), &mut open, &mut traced)
+        for draws in [Draws::Sequential, Draws::Iid] {
+            let fresh = if draws == Draws::Sequential {
+                c.sequential(&us, &mut Truth(&truth, 0))
             } else {
-                c.iid_into(&us, &mut Truth(&truth, 0), &mut open, &mut traced)
+                c.iid(&us, &mut Truth(&truth, 0))
             };
-            assert_eq!((estimate, exact), (fresh.estimate, fresh.exact), "trial {trial}, sequential {sequential}");
-            assert_eq!(&traced[start..], &fresh.traced[..], "trial {trial}, sequential {sequential}");
+            let start = traced.len();
+            let (estimate, exact) = c.draw_into(draws, &us, &mut Truth(&truth, 0), &mut open, &mut traced);
+            assert_eq!((estimate, exact), (fresh.estimate, fresh.exact), "trial {trial}, {draws:?}");
+            assert_eq!(&traced[start..], &fresh.traced[..], "trial {trial}, {draws:?}");
         }
     }
 }
