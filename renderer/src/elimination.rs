@@ -13,7 +13,9 @@ use crate::Rgb;
 use crate::estimator::PhysicalQueries;
 
 /// A receiver's terms split into exact (certified) ones and the unresolved rest, with the
-/// frozen control and base proposal weights of the unresolved ones.
+/// frozen control and base proposal weights of the unresolved ones. Every field may borrow: a
+/// frame's batch keeps all its receivers' problems in per-tile buffers until the audit, and
+/// building four vectors per receiver was a fifth of the certified batch.
 #[derive(Clone, Debug)]
 pub struct Certified<'a> {
     /// Unoccluded contributions of all terms (borrowed from a frame's table where one exists:

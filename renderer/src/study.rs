@@ -798,6 +798,7 @@ fn certified_frame<'a>(
                 t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
                 input.prior.shape(slot)
             };
+            debug_assert_eq!(t.problems.vhat.len(), base + emitters, "one prior row entry per emitter");
             // Certified terms leave the sampling problem: their weight is never read.
             let known = &t.problems.known[base..];
             t.problems
