@@ -1,6 +1,7 @@
 //! Prior evaluation throughput on one core: every term of one floor36 scene (2,048 x 36 =
 //! 73,728 rows), through the burn-free `infer` kernel and through burn's own forward (flex and
 //! ndarray), from the same f64 features. Run with `taskset -c 1 cargo bench --bench prior`.
+//! Every `infer` row gives the same bits (the kernels compute one canonical sequence).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use datagen::Scene;
@@ -29,6 +30,12 @@ fn bench(c: &mut Criterion) {
             b.iter(|| ck.predict_with(black_box(&x), &mut out, k))
         });
     }
+    // The path of a CPU without FMA instructions (every fused step in software, `fma_soft`).
+    g.sample_size(10);
+    g.bench_function("infer_without_fma_instructions", |b| {
+        b.iter(|| ck.predict_without_fma_instructions(black_box(&x), &mut out))
+    });
+    g.sample_size(30);
     for (name, device) in
         [("burn_flex", burn::tensor::Device::flex()), ("burn_ndarray", burn::tensor::Device::ndarray())]
     {

@@ -1,16 +1,31 @@
 //! The forward kernel: standardise, then dense layers with ReLU, one logit, sigmoid.
 //!
+//! **The canonical computation** (every path below computes exactly this, bit for bit):
+//! - a hidden unit is `relu(fma(x[n-1], w[n-1], ... fma(x[1], w[1], fma(x[0], w[0], bias))))`:
+//!   the bias, then each input in order, every step one fused multiply-add (one rounding);
+//! - the output unit sums its inputs in [`LANES`] interleaved partial sums, lane `k` taking
+//!   inputs `k, k + 16, k + 32, ...` by fused multiply-add from zero (inputs padded with zeros to
+//!   a multiple of 16), then halves the lanes in a fixed tree (`k + 8`, `k + 4`, `k + 2`,
+//!   `k + 1`) and adds the bias last. One chain of 48 dependent adds per row was the kernel's
+//!   latency floor; sixteen short chains are not.
+//!
 //! A register-blocked micro-kernel computes [`ROWS`] rows x 16 outputs (AVX2) or x 48 outputs
-//! (AVX-512) at a time from the transposed weight `[in, out]`, so each weight vector loaded
-//! serves four rows and the accumulators stay in registers. Every output is summed in the same
-//! order (bias, then inputs 0, 1, 2, ...) whatever the blocking and whatever the instruction
-//! set, and no FMA is used: results are bit-identical on every x86-64 CPU, with AVX-512, AVX2
-//! or neither (detected at run time), so study records do not depend on the machine.
+//! (AVX-512) of a hidden layer at a time from the transposed weight `[in, out]`, so each weight
+//! vector loaded serves four rows and the accumulators stay in registers.
+//!
+//! Because every operation is a correctly rounded IEEE one in a fixed order, results are the
+//! same on every CPU: with AVX-512, AVX2 or neither (detected at run time), and on a CPU without
+//! FMA instructions, where [`fma_soft`] computes each fused step exactly in f64 arithmetic (the
+//! same bits, ~70x slower than the portable kernel with the instruction; tested here against
+//! it). Study records therefore do not depend on the machine.
 
 use crate::checkpoint::Checkpoint;
 
 /// Rows per micro-kernel call.
 const ROWS: usize = 4;
+/// Partial sums of the output unit (the canonical order above).
+const LANES: usize = 16;
+
 /// `z = (x - mean) / std` in f32: the exact standardisation training uses, so both see
 /// bit-identical inputs.
 #[inline]
@@ -25,10 +40,57 @@ fn sigmoid(z: f32) -> f32 {
     1.0 / (1.0 + (-z).exp())
 }
 
+/// `a * b + c` with one rounding, without an FMA instruction: the product of two f32 is exact
+/// in f64 (24 + 24 significant bits), the sum is rounded to odd in f64 (round to nearest, then,
+/// if inexact and the last bit is even, one step towards the exact value), and rounding that
+/// to f32 is then correct: 53 >= 24 + 2 bits, so no double rounding can occur.
+#[inline(always)]
+fn fma_soft(a: f32, b: f32, c: f32) -> f32 {
+    let (p, c) = (a as f64 * b as f64, c as f64);
+    let s = p + c;
+    if !s.is_finite() {
+        return s as f32;
+    }
+    // The sum's rounding error, exactly (Knuth's two-sum).
+    let v = s - p;
+    let e = (p - (s - v)) + (c - v);
+    let bits = s.to_bits();
+    let odd = if e != 0.0 && bits & 1 == 0 {
+        // Away from zero when the exact sum is further from zero than s, else towards it.
+        if (e > 0.0) == (s > 0.0) { f64::from_bits(bits + 1) } else { f64::from_bits(bits - 1) }
+    } else {
+        s
+    };
+    odd as f32
+}
+
+/// How the portable code performs one fused step.
+trait Fused {
+    fn fma(a: f32, b: f32, c: f32) -> f32;
+}
+
+/// The instruction (`f32::mul_add` where the target or the enclosing function has FMA).
+struct Instruction;
+impl Fused for Instruction {
+    #[inline(always)]
+    fn fma(a: f32, b: f32, c: f32) -> f32 {
+        a.mul_add(b, c)
+    }
+}
+
+/// [`fma_soft`], for CPUs without the instruction.
+struct Soft;
+impl Fused for Soft {
+    #[inline(always)]
+    fn fma(a: f32, b: f32, c: f32) -> f32 {
+        fma_soft(a, b, c)
+    }
+}
+
 /// Outputs `[from, from + L * k)` of one dense layer for `ROWS` rows, `L` outputs at a time;
 /// returns where it stopped. `srcs[r]` are the rows' inputs, `w` is `[in, out]`.
 #[inline(always)]
-fn dense_lanes<const L: usize>(
+fn dense_lanes<const L: usize, F: Fused>(
     srcs: [&[f32]; ROWS],
     dst: &mut [f32],
     width: usize,
@@ -36,7 +98,6 @@ fn dense_lanes<const L: usize>(
     bias: &[f32],
     no: usize,
     from: usize,
-    relu: bool,
 ) -> usize {
     let ni = srcs[0].len();
     let mut ob = from;
@@ -50,14 +111,14 @@ fn dense_lanes<const L: usize>(
             let xs = [srcs[0][i], srcs[1][i], srcs[2][i], srcs[3][i]];
             for (a, &x) in acc.iter_mut().zip(&xs) {
                 for k in 0..L {
-                    a[k] += x * wv[k];
+                    a[k] = F::fma(x, wv[k], a[k]);
                 }
             }
         }
         for (r, a) in acc.iter().enumerate() {
             let d = &mut dst[r * width + ob..r * width + ob + L];
             for k in 0..L {
-                d[k] = if relu { a[k].max(0.0) } else { a[k] };
+                d[k] = a[k].max(0.0);
             }
         }
         ob += L;
@@ -65,18 +126,18 @@ fn dense_lanes<const L: usize>(
     ob
 }
 
-/// One dense layer for `ROWS` rows: `dst[r] = relu?(bias + src[r] · W)`, rows `width` apart.
+/// One hidden layer for `ROWS` rows: `dst[r] = relu(bias + src[r] · W)`, rows `width` apart.
 /// Portable path: blocks of 8 outputs, then single outputs.
 #[inline(always)]
-fn dense_block(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize, relu: bool) {
+fn dense_block<F: Fused>(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
     let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
-    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, 0, relu);
-    dense_tail(srcs, dst, width, w, bias, no, o, relu);
+    let o = dense_lanes::<8, F>(srcs, dst, width, w, bias, no, 0);
+    dense_tail::<F>(srcs, dst, width, w, bias, no, o);
 }
 
-/// Outputs `from..no` one at a time (same summation order as the blocked paths).
+/// Outputs `from..no` one at a time (the same fused steps, in the same order, as the blocks).
 #[inline(always)]
-fn dense_tail(
+fn dense_tail<F: Fused>(
     srcs: [&[f32]; ROWS],
     dst: &mut [f32],
     width: usize,
@@ -84,41 +145,72 @@ fn dense_tail(
     bias: &[f32],
     no: usize,
     from: usize,
-    relu: bool,
 ) {
     let ni = srcs[0].len();
     for o in from..no {
-        // The rows' sums are independent chains, interleaved so they overlap in the pipeline
-        // (one row's chain of dependent adds is latency-bound); each is still bias first, then
-        // inputs in order.
+        // The rows' sums are independent chains, interleaved so they overlap in the pipeline.
         let mut s = [bias[o]; ROWS];
         for i in 0..ni {
             let wv = w[i * no + o];
             for r in 0..ROWS {
-                s[r] += srcs[r][i] * wv;
+                s[r] = F::fma(srcs[r][i], wv, s[r]);
             }
         }
         for r in 0..ROWS {
-            dst[r * width + o] = if relu { s[r].max(0.0) } else { s[r] };
+            dst[r * width + o] = s[r].max(0.0);
         }
     }
 }
 
-/// AVX2 path: 4 rows x 16 outputs in eight 256-bit accumulators, `acc = acc + x * w` as a
-/// separate multiply and add (never FMA), so every output is the same f32 computation, in the
-/// same order, as on the portable path.
+/// The output unit of `ROWS` rows (inputs `x[r * width..][..ni]`, weights `w[..ni]`) in the
+/// canonical lane order. Portable path.
+#[inline(always)]
+fn output_block<F: Fused>(x: &[f32], width: usize, w: &[f32], bias: f32, ni: usize, out: &mut [f32; ROWS]) {
+    for (r, o) in out.iter_mut().enumerate() {
+        let x = &x[r * width..r * width + ni];
+        let mut p = [0.0f32; LANES];
+        for (xc, wc) in x.chunks(LANES).zip(w[..ni].chunks(LANES)) {
+            // A short last chunk is padded with zero terms: fma(0, 0, p) = p + 0, as a masked
+            // vector load of zeros computes it.
+            for k in 0..LANES {
+                let (xv, wv) = if k < xc.len() { (xc[k], wc[k]) } else { (0.0, 0.0) };
+                p[k] = F::fma(xv, wv, p[k]);
+            }
+        }
+        *o = reduce_lanes(p) + bias;
+    }
+}
+
+/// The canonical tree over the output unit's partial sums: lanes `k + 8`, `k + 4`, `k + 2`,
+/// `k + 1`.
+#[inline(always)]
+fn reduce_lanes(mut p: [f32; LANES]) -> f32 {
+    for half in [8, 4, 2, 1] {
+        for k in 0..half {
+            p[k] += p[k + half];
+        }
+    }
+    p[0]
+}
+
+/// The portable layer and output bodies compiled with FMA instructions, for x86-64 CPUs that
+/// have them but not AVX2 (without the target feature `mul_add` would be a library call).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn dense_block_avx2(
-    src: &[f32],
-    dst: &mut [f32],
-    width: usize,
-    w: &[f32],
-    bias: &[f32],
-    ni: usize,
-    no: usize,
-    relu: bool,
-) {
+#[target_feature(enable = "fma")]
+unsafe fn dense_block_fma(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
+    dense_block::<Instruction>(src, dst, width, w, bias, ni, no)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn output_block_fma(x: &[f32], width: usize, w: &[f32], bias: f32, ni: usize, out: &mut [f32; ROWS]) {
+    output_block::<Instruction>(x, width, w, bias, ni, out)
+}
+
+/// AVX2 path: 4 rows x 16 outputs in eight 256-bit accumulators, `acc = fma(x, w, acc)`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dense_block_avx2(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
     use std::arch::x86_64::*;
     let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
     assert!(w.len() >= ni * no && bias.len() >= no && dst.len() >= (ROWS - 1) * width + no);
@@ -135,32 +227,76 @@ unsafe fn dense_block_avx2(
                 let (w0, w1) = (_mm256_loadu_ps(wp), _mm256_loadu_ps(wp.add(8)));
                 for r in 0..ROWS {
                     let x = _mm256_set1_ps(*srcs[r].get_unchecked(i));
-                    acc[r][0] = _mm256_add_ps(acc[r][0], _mm256_mul_ps(x, w0));
-                    acc[r][1] = _mm256_add_ps(acc[r][1], _mm256_mul_ps(x, w1));
+                    acc[r][0] = _mm256_fmadd_ps(x, w0, acc[r][0]);
+                    acc[r][1] = _mm256_fmadd_ps(x, w1, acc[r][1]);
                 }
             }
             for (r, a) in acc.iter().enumerate() {
-                let (mut a0, mut a1) = (a[0], a[1]);
-                if relu {
-                    // max(a, 0) with a non-NaN: the same value as f32::max(a, 0.0).
-                    a0 = _mm256_max_ps(a0, zero);
-                    a1 = _mm256_max_ps(a1, zero);
-                }
+                // max(a, 0) with a non-NaN: the same value as f32::max(a, 0.0).
                 let dp = dst.as_mut_ptr().add(r * width + ob);
-                _mm256_storeu_ps(dp, a0);
-                _mm256_storeu_ps(dp.add(8), a1);
+                _mm256_storeu_ps(dp, _mm256_max_ps(a[0], zero));
+                _mm256_storeu_ps(dp.add(8), _mm256_max_ps(a[1], zero));
             }
             ob += 16;
         }
     }
-    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, ob, relu);
-    dense_tail(srcs, dst, width, w, bias, no, o, relu);
+    let o = dense_lanes::<8, Instruction>(srcs, dst, width, w, bias, no, ob);
+    dense_tail::<Instruction>(srcs, dst, width, w, bias, no, o);
 }
 
-/// AVX-512 path: 4 rows x 48 outputs in twelve 512-bit accumulators, then 16 at a time; the
-/// same multiply-then-add (never FMA), in the same order, as the portable path.
+/// The output unit of `ROWS` rows with AVX2: lanes 0-7 and 8-15 of the canonical sum in two
+/// 256-bit accumulators a row.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn output_block_avx2(x: &[f32], width: usize, w: &[f32], bias: f32, ni: usize, out: &mut [f32; ROWS]) {
+    use std::arch::x86_64::*;
+    assert!(w.len() >= ni && x.len() >= (ROWS - 1) * width + ni);
+    // SAFETY: full chunks load `[j, j + 16)` with `j + 16 <= ni`; a short last chunk is copied
+    // into zero-padded stack buffers first.
+    unsafe {
+        let mut lo = [_mm256_setzero_ps(); ROWS];
+        let mut hi = [_mm256_setzero_ps(); ROWS];
+        let mut j = 0;
+        while j < ni {
+            let (mut wpad, mut xpad) = ([0.0f32; LANES], [[0.0f32; LANES]; ROWS]);
+            let (wp, xp): (*const f32, [*const f32; ROWS]) = if j + LANES <= ni {
+                (w.as_ptr().add(j), std::array::from_fn(|r| x.as_ptr().add(r * width + j)))
+            } else {
+                let n = ni - j;
+                wpad[..n].copy_from_slice(&w[j..ni]);
+                for r in 0..ROWS {
+                    xpad[r][..n].copy_from_slice(&x[r * width + j..r * width + ni]);
+                }
+                (wpad.as_ptr(), std::array::from_fn(|r| xpad[r].as_ptr()))
+            };
+            let (w0, w1) = (_mm256_loadu_ps(wp), _mm256_loadu_ps(wp.add(8)));
+            for r in 0..ROWS {
+                lo[r] = _mm256_fmadd_ps(_mm256_loadu_ps(xp[r]), w0, lo[r]);
+                hi[r] = _mm256_fmadd_ps(_mm256_loadu_ps(xp[r].add(8)), w1, hi[r]);
+            }
+            j += LANES;
+        }
+        for r in 0..ROWS {
+            out[r] = reduce8(_mm256_add_ps(lo[r], hi[r])) + bias;
+        }
+    }
+}
+
+/// Lanes `k + 4`, `k + 2`, `k + 1` of eight partial sums (the tail of [`reduce_lanes`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn reduce8(s8: std::arch::x86_64::__m256) -> f32 {
+    use std::arch::x86_64::*;
+    let s4 = _mm_add_ps(_mm256_castps256_ps128(s8), _mm256_extractf128_ps(s8, 1));
+    let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+    _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)))
+}
+
+/// AVX-512 path: 4 rows x 48 outputs in twelve 512-bit accumulators, then 16 at a time;
+/// `acc = fma(x, w, acc)`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
 unsafe fn dense_block_avx512(
     src: &[f32],
     dst: &mut [f32],
@@ -169,7 +305,6 @@ unsafe fn dense_block_avx512(
     bias: &[f32],
     ni: usize,
     no: usize,
-    relu: bool,
 ) {
     use std::arch::x86_64::*;
     let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
@@ -187,7 +322,6 @@ unsafe fn dense_block_avx512(
             bias: &[f32],
             no: usize,
             ob: usize,
-            relu: bool,
         ) {
             unsafe {
                 let zero = _mm512_setzero_ps();
@@ -199,34 +333,99 @@ unsafe fn dense_block_avx512(
                     for r in 0..ROWS {
                         let x = _mm512_set1_ps(*srcs[r].get_unchecked(i));
                         for k in 0..V {
-                            acc[r][k] = _mm512_add_ps(acc[r][k], _mm512_mul_ps(x, wv[k]));
+                            acc[r][k] = _mm512_fmadd_ps(x, wv[k], acc[r][k]);
                         }
                     }
                 }
                 for (r, a) in acc.iter().enumerate() {
                     for (k, &v) in a.iter().enumerate() {
                         // max(a, 0) with a non-NaN: the same value as f32::max(a, 0.0).
-                        let v = if relu { _mm512_max_ps(v, zero) } else { v };
-                        _mm512_storeu_ps(dst.as_mut_ptr().add(r * width + ob + 16 * k), v);
+                        _mm512_storeu_ps(dst.as_mut_ptr().add(r * width + ob + 16 * k), _mm512_max_ps(v, zero));
                     }
                 }
             }
         }
         while ob + 48 <= no {
-            block::<3>(&srcs, dst, width, w, bias, no, ob, relu);
+            block::<3>(&srcs, dst, width, w, bias, no, ob);
             ob += 48;
         }
         while ob + 16 <= no {
-            block::<1>(&srcs, dst, width, w, bias, no, ob, relu);
+            block::<1>(&srcs, dst, width, w, bias, no, ob);
             ob += 16;
         }
     }
-    let o = dense_lanes::<8>(srcs, dst, width, w, bias, no, ob, relu);
-    dense_tail(srcs, dst, width, w, bias, no, o, relu);
+    let o = dense_lanes::<8, Instruction>(srcs, dst, width, w, bias, no, ob);
+    dense_tail::<Instruction>(srcs, dst, width, w, bias, no, o);
+}
+
+/// The output unit of `ROWS` rows with AVX-512: the sixteen partial sums are one register a
+/// row; a short last chunk is a masked load, whose zeroed lanes are the canonical padding.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn output_block_avx512(x: &[f32], width: usize, w: &[f32], bias: f32, ni: usize, out: &mut [f32; ROWS]) {
+    use std::arch::x86_64::*;
+    assert!(w.len() >= ni && x.len() >= (ROWS - 1) * width + ni);
+    // SAFETY: each load covers `[j, j + 16)` of a row or of `w` with the lanes at or past `ni`
+    // masked off (masked-off lanes are not read).
+    unsafe {
+        let mut p = [_mm512_setzero_ps(); ROWS];
+        let mut j = 0;
+        while j < ni {
+            let m: __mmask16 = if ni - j >= LANES { 0xffff } else { ((1u32 << (ni - j)) - 1) as u16 };
+            let wv = _mm512_maskz_loadu_ps(m, w.as_ptr().add(j));
+            for r in 0..ROWS {
+                p[r] = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, x.as_ptr().add(r * width + j)), wv, p[r]);
+            }
+            j += LANES;
+        }
+        for r in 0..ROWS {
+            let v = p[r];
+            let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(v), 1));
+            out[r] = reduce8(_mm256_add_ps(_mm512_castps512_ps256(v), hi)) + bias;
+        }
+    }
 }
 
 /// The instruction set a forward pass uses (all give bit-identical results).
 pub use datagen::simd::Kernel;
+
+/// The code a forward pass runs: a [`Kernel`] resolved against this CPU's FMA support.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Path {
+    /// Portable code, every fused step [`fma_soft`] (a CPU without FMA instructions).
+    Soft,
+    /// Portable code with `f32::mul_add` (targets other than x86-64, which have the
+    /// instruction or a correctly rounded library call).
+    #[cfg(not(target_arch = "x86_64"))]
+    Instruction,
+    /// Portable code compiled with FMA instructions.
+    #[cfg(target_arch = "x86_64")]
+    Fma,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Path {
+    fn of(kernel: Kernel) -> Path {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("fma") {
+                return match kernel.or_portable() {
+                    Kernel::Avx512 => Path::Avx512,
+                    Kernel::Avx2 => Path::Avx2,
+                    Kernel::Portable => Path::Fma,
+                };
+            }
+        }
+        let _ = kernel;
+        #[cfg(target_arch = "x86_64")]
+        return Path::Soft;
+        #[cfg(not(target_arch = "x86_64"))]
+        return Path::Instruction;
+    }
+}
 
 impl Checkpoint {
     /// Visibility probabilities of row-major feature rows (`features.len()` a multiple of
@@ -256,7 +455,7 @@ impl Checkpoint {
             "features must hold {} values per output row",
             self.inputs()
         );
-        self.forward_with(features, out, probabilities, Kernel::detect())
+        self.forward_with(features, out, probabilities, Path::of(Kernel::detect()))
     }
 
     /// [`Checkpoint::predict_into`] with a chosen kernel; `kernel` must be one of
@@ -264,8 +463,15 @@ impl Checkpoint {
     /// kernel.
     pub fn predict_with(&self, features: &[f64], out: &mut [f32], kernel: Kernel) {
         assert_eq!(features.len(), out.len() * self.inputs(), "features must hold {} values per row", self.inputs());
-        let kernel = kernel.or_portable();
-        self.forward_with(features, out, true, kernel)
+        self.forward_with(features, out, true, Path::of(kernel))
+    }
+
+    /// [`Checkpoint::predict_into`] on the path a CPU without FMA instructions takes (portable
+    /// code, every fused multiply-add [`fma_soft`]): slower, and bit-identical to the others.
+    /// For checks of the determinism contract.
+    pub fn predict_without_fma_instructions(&self, features: &[f64], out: &mut [f32]) {
+        assert_eq!(features.len(), out.len() * self.inputs(), "features must hold {} values per row", self.inputs());
+        self.forward_with(features, out, true, Path::Soft)
     }
 
     /// Standardised inputs of one block of `ROWS` rows into `a` (rows `width` apart). A short
@@ -308,38 +514,55 @@ impl Checkpoint {
         }
     }
 
-    fn forward_with(&self, features: &[f64], out: &mut [f32], probabilities: bool, kernel: Kernel) {
+    fn forward_with(&self, features: &[f64], out: &mut [f32], probabilities: bool, path: Path) {
         let n_in = self.inputs();
         // Activations of one block of ROWS rows, `width` lanes each; allocated once per call.
         let width = self.layers.iter().map(|l| l.outputs.max(l.inputs)).max().unwrap_or(0);
         let mut a = vec![0.0f32; ROWS * width];
         let mut b = vec![0.0f32; ROWS * width];
-        let last = self.layers.len() - 1;
+        let (hidden, output) = self.layers.split_at(self.layers.len() - 1);
+        let output = &output[0];
         for (chunk, outs) in features.chunks(ROWS * n_in).zip(out.chunks_mut(ROWS)) {
             let rows = outs.len();
-            match kernel {
-                // SAFETY: as below, the kernel is one this CPU supports.
+            match path {
+                // SAFETY: as below, the path is one this CPU supports.
                 #[cfg(target_arch = "x86_64")]
-                Kernel::Avx512 => unsafe { self.standardize_block_avx512(chunk, rows, &mut a, width) },
+                Path::Avx512 => unsafe { self.standardize_block_avx512(chunk, rows, &mut a, width) },
                 _ => self.standardize_block(chunk, rows, &mut a, width),
             }
-            for (k, layer) in self.layers.iter().enumerate() {
-                let (w, bias, ni, no, relu) =
-                    (&self.transposed[k][..], &layer.bias[..], layer.inputs, layer.outputs, k < last);
-                match kernel {
-                    // SAFETY: `Kernel::Avx512` / `Avx2` are only chosen when the CPU supports
-                    // them (`detect`, `available`).
+            for (k, layer) in hidden.iter().enumerate() {
+                let (w, bias, ni, no) = (&self.transposed[k][..], &layer.bias[..], layer.inputs, layer.outputs);
+                match path {
+                    // SAFETY: `Path::Avx512` / `Avx2` / `Fma` are only chosen when the CPU
+                    // supports them (`Path::of`).
                     #[cfg(target_arch = "x86_64")]
-                    Kernel::Avx512 => unsafe { dense_block_avx512(&a, &mut b, width, w, bias, ni, no, relu) },
+                    Path::Avx512 => unsafe { dense_block_avx512(&a, &mut b, width, w, bias, ni, no) },
                     #[cfg(target_arch = "x86_64")]
-                    Kernel::Avx2 => unsafe { dense_block_avx2(&a, &mut b, width, w, bias, ni, no, relu) },
-                    _ => dense_block(&a, &mut b, width, w, bias, ni, no, relu),
+                    Path::Avx2 => unsafe { dense_block_avx2(&a, &mut b, width, w, bias, ni, no) },
+                    #[cfg(target_arch = "x86_64")]
+                    Path::Fma => unsafe { dense_block_fma(&a, &mut b, width, w, bias, ni, no) },
+                    Path::Soft => dense_block::<Soft>(&a, &mut b, width, w, bias, ni, no),
+                    #[cfg(not(target_arch = "x86_64"))]
+                    Path::Instruction => dense_block::<Instruction>(&a, &mut b, width, w, bias, ni, no),
                 }
                 std::mem::swap(&mut a, &mut b);
             }
-            for r in 0..rows {
-                let z = a[r * width];
-                outs[r] = if probabilities { sigmoid(z) } else { z };
+            let (w, bias, ni) = (&output.weight[..], output.bias[0], output.inputs);
+            let mut z = [0.0f32; ROWS];
+            match path {
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                Path::Avx512 => unsafe { output_block_avx512(&a, width, w, bias, ni, &mut z) },
+                #[cfg(target_arch = "x86_64")]
+                Path::Avx2 => unsafe { output_block_avx2(&a, width, w, bias, ni, &mut z) },
+                #[cfg(target_arch = "x86_64")]
+                Path::Fma => unsafe { output_block_fma(&a, width, w, bias, ni, &mut z) },
+                Path::Soft => output_block::<Soft>(&a, width, w, bias, ni, &mut z),
+                #[cfg(not(target_arch = "x86_64"))]
+                Path::Instruction => output_block::<Instruction>(&a, width, w, bias, ni, &mut z),
+            }
+            for (o, &z) in outs.iter_mut().zip(&z) {
+                *o = if probabilities { sigmoid(z) } else { z };
             }
         }
     }
@@ -372,22 +595,85 @@ mod tests {
         Checkpoint::new(layers, mean, std, m).unwrap()
     }
 
-    /// The plainest possible f32 forward: one row, outputs summed bias-first in input order.
+    /// The canonical computation written as plainly as possible: one row; each hidden unit
+    /// bias-first, inputs in order, one fused multiply-add a step; the output unit in sixteen
+    /// interleaved partial sums, halved in a tree, bias last.
     fn naive(ck: &Checkpoint, x: &[f64]) -> f32 {
         let mut a = vec![0.0f32; ck.inputs()];
         standardize_into(x, ck.input_mean(), ck.input_std(), &mut a);
-        for (k, l) in ck.layers().iter().enumerate() {
+        let (hidden, output) = ck.layers().split_at(ck.layers().len() - 1);
+        for l in hidden {
             a = (0..l.outputs)
                 .map(|o| {
                     let mut s = l.bias[o];
                     for i in 0..l.inputs {
-                        s += a[i] * l.weight[o * l.inputs + i];
+                        s = a[i].mul_add(l.weight[o * l.inputs + i], s);
                     }
-                    if k + 1 < ck.layers().len() { s.max(0.0) } else { s }
+                    s.max(0.0)
                 })
                 .collect();
         }
-        sigmoid(a[0])
+        let l = &output[0];
+        let mut p = [0.0f32; 16];
+        for j in 0..l.inputs.div_ceil(16) * 16 {
+            let (x, w) = if j < l.inputs { (a[j], l.weight[j]) } else { (0.0, 0.0) };
+            p[j % 16] = x.mul_add(w, p[j % 16]);
+        }
+        let mut n = 16;
+        while n > 1 {
+            n /= 2;
+            for k in 0..n {
+                p[k] = p[k] + p[k + n];
+            }
+        }
+        sigmoid(p[0] + l.bias[0])
+    }
+
+    /// `fma_soft` against `f32::mul_add` (the instruction on this CPU, or the library's correctly
+    /// rounded `fmaf`): cases where rounding the f64 sum to nearest and then to f32 would round
+    /// twice wrongly, signed zeros, subnormal results, overflow, and 2^21 random triples over
+    /// every exponent range the kernel sees and beyond.
+    #[test]
+    fn software_fma_is_the_correctly_rounded_fma() {
+        let e = |k: i32| 2f32.powi(k);
+        let mut cases = vec![
+            // Exact sum 1 + 2^-23 + 2^-24 - 2^-70: just below a tie, so 1 + 2^-23. Rounding the
+            // f64 sum to nearest first gives the tie, then even: 1 + 2^-22 (wrong).
+            (1.0 + e(-23), e(-24) * (1.0 - e(-23)), 1.0 + e(-23)),
+            (1.0 + e(-23), e(-24) * (1.0 - e(-23)), -(1.0 + e(-23))),
+            (-(1.0 + e(-23)), e(-24) * (1.0 - e(-23)), 1.0 + e(-23)),
+            (1.0 + e(-23), e(-24) * (1.0 + e(-23)), 1.0),
+            (1.0 + e(-23), 1.0 - e(-23), -1.0),
+            (0.0, 5.0, -0.0),
+            (-0.0, 5.0, -0.0),
+            (-0.0, 5.0, 0.0),
+            (1.0, -1.0, 1.0),
+            (e(-70), e(-70), 0.0),
+            (e(-70), e(-70), -e(-149)),
+            (e(-63), e(-63), e(-126)),
+            (f32::MAX, 2.0, -f32::MAX),
+            (f32::MAX, 1.5, 0.0),
+            (f32::MIN_POSITIVE, -0.5, e(-149)),
+        ];
+        let mut rng = datagen::rng::SceneRng::new("fma", datagen::rng::Stream::Labels);
+        let mut draw = |span: f64| {
+            let m = rng.range(-2.0, 2.0) as f32;
+            m * 2f32.powi(rng.range(-span, span) as i32)
+        };
+        for k in 0..1 << 21 {
+            let span = [4.0, 30.0, 126.0][k % 3];
+            let (a, b) = (draw(span), draw(span));
+            // c near -a * b half the time: cancellation, where the rounding error is largest.
+            let c = if k % 2 == 0 { draw(span) } else { -(a * b) * (1.0 + draw(2.0) * e(-20)) };
+            cases.push((a, b, c));
+        }
+        for (a, b, c) in cases {
+            let (got, want) = (fma_soft(a, b, c), a.mul_add(b, c));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "fma({a:e}, {b:e}, {c:e}): {got:e} vs {want:e}"
+            );
+        }
     }
 
     #[test]
@@ -398,6 +684,8 @@ mod tests {
             vec![16, 8, 8, 1],
             vec![16, 96, 96, 1],
             vec![16, 64, 20, 1],
+            vec![16, 48, 33, 1],
+            vec![16, 7, 1],
             vec![3, 1],
         ] {
             let ck = random_checkpoint(&widths, &format!("{widths:?}"));
@@ -414,9 +702,12 @@ mod tests {
                         o
                     })
                     .collect();
+                let mut soft = vec![0.0; rows];
+                ck.predict_without_fma_instructions(&x, &mut soft);
                 for r in 0..rows {
                     let want = naive(&ck, &x[r * ck.inputs()..(r + 1) * ck.inputs()]);
                     assert_eq!(fast[r].to_bits(), want.to_bits(), "{widths:?} row {r} of {rows}");
+                    assert_eq!(soft[r].to_bits(), want.to_bits(), "software fma path, {widths:?} row {r}");
                     for (k, o) in kernels.iter().zip(&by_kernel) {
                         assert_eq!(o[r].to_bits(), want.to_bits(), "{k:?} kernel, {widths:?} row {r}");
                     }

@@ -10,7 +10,11 @@
 //!   standardisation scales and required metadata were checked when it was built or loaded,
 //!   and a file whose content checksum does not match is refused.
 //! - The standardisation here ([`standardize_into`]) is the one training uses, so burn and
-//!   `infer` see bit-identical network inputs; they differ only in summation order.
+//!   `infer` see bit-identical network inputs; they differ in summation order and fusing, each
+//!   inside the rigorous f32 forward-error bound of the f64 reference (`tests/training.rs`).
+//! - Every kernel computes one canonical sequence of correctly rounded f32 operations (fused
+//!   multiply-adds in a fixed order, `forward.rs`), so a checkpoint's outputs are the same bits
+//!   on every CPU, with or without AVX2, AVX-512 or FMA instructions.
 //!
 //! ```no_run
 //! let ck = infer::Checkpoint::load(std::path::Path::new("checkpoints/prior.safetensors")).unwrap();

@@ -1,6 +1,9 @@
-//! The determinism contract of the forward pass: the same bits on every x86-64 CPU. Our
-//! kernels use no FMA and a fixed summation order (unit test `blocked_kernel_is_bit_identical_
-//! to_the_naive_forward`); the one library call is the sigmoid's `expf`, for which glibc picks
+//! The determinism contract of the forward pass: the same bits on every CPU. Our kernels compute
+//! one canonical sequence of correctly rounded operations (fused multiply-adds in a fixed order;
+//! unit test `blocked_kernel_is_bit_identical_to_the_naive_forward`), and a CPU without FMA
+//! instructions computes each fused step in software (`fma_soft`, checked against the
+//! instruction by unit test `software_fma_is_the_correctly_rounded_fma`; its whole forward pass
+//! is compared below). The one library call left is the sigmoid's `expf`, for which glibc picks
 //! an FMA or an SSE2 implementation at run time. This test runs the same evaluation in a child
 //! process with glibc's FMA, AVX2 and AVX-512 variants masked off (`GLIBC_TUNABLES`) and
 //! compares every output bit, so a CPU without FMA is simulated on this one.
@@ -43,6 +46,14 @@ fn outputs_digest() -> String {
         }
         digest += &format!("{k:?}={h:016x} ");
     }
+    // The no-FMA path (every fused step in software) on the first 8,192 scene rows and the
+    // extreme rows.
+    let few: Vec<f64> = x[..8192 * 16].iter().chain(&x[x.len() - 4096 * 16..]).copied().collect();
+    let (mut soft, mut fast) = (vec![0.0f32; few.len() / 16], vec![0.0f32; few.len() / 16]);
+    ck.predict_without_fma_instructions(&few, &mut soft);
+    ck.predict_into(&few, &mut fast);
+    let same = soft.iter().zip(&fast).all(|(a, b)| a.to_bits() == b.to_bits());
+    digest += &format!("software_fma_matches={same}");
     digest
 }
 
@@ -54,7 +65,12 @@ fn outputs_do_not_depend_on_the_cpus_fma_or_vector_units() {
     }
     let here = outputs_digest();
     // All kernels agree with each other.
-    let values: Vec<&str> = here.split_whitespace().map(|kv| kv.split_once('=').unwrap().1).collect();
+    assert!(here.ends_with("software_fma_matches=true"), "the no-FMA path differs: {here}");
+    let values: Vec<&str> = here
+        .split_whitespace()
+        .filter(|kv| !kv.starts_with("software"))
+        .map(|kv| kv.split_once('=').unwrap().1)
+        .collect();
     assert!(values.windows(2).all(|w| w[0] == w[1]), "kernels disagree: {here}");
     let exe = std::env::current_exe().unwrap();
     let child = Command::new(exe)
