@@ -3,7 +3,8 @@
 //! Both memories are sparse at receiver granularity: a receiver gets one contiguous block of
 //! term slots (one per emitter, grown to the highest emitter observed) the first time any of
 //! its terms is observed, so a receiver's batch reads one cache-resident block instead of a
-//! hash entry per emitter. Nothing here knows a scene's emitter count: a slot past the end of a
+//! hash entry per emitter; the receivers' blocks are found by receiver id in a dense table
+//! (hashed only past any scene's receiver count). Nothing here knows a scene's emitter count: a slot past the end of a
 //! block is simply unknown. World memory holds one record per
 //! (receiver, emitter) term ever observed, holding the
 //! exact visibility seen last and the trust epoch it was accepted in. Nothing else is stored:
@@ -36,16 +37,24 @@ pub struct Record {
 }
 
 /// One boxed block per receiver touched so far and the number of terms stored in them: the
-/// bookkeeping both memories share.
+/// bookkeeping both memories share. Receivers below [`DENSE_RECEIVERS`] (every receiver of any
+/// scene) are a table indexed by receiver id, so a frame's blocks can be borrowed disjointly
+/// and committed in parallel without hashing; other ids (this type takes any `u32`) go to a
+/// hash table, so a stray huge id costs one entry, not a table up to it.
 #[derive(Clone, Debug)]
 struct Receivers<B> {
-    blocks: HashMap<u32, Box<B>>,
+    /// Block of receiver `r < DENSE_RECEIVERS` at index `r`, grown to the highest one touched.
+    dense: Vec<Option<Box<B>>>,
+    sparse: HashMap<u32, Box<B>>,
     len: usize,
 }
 
+/// Receiver ids kept in the dense table: the most receivers a scene can have.
+const DENSE_RECEIVERS: usize = datagen::scene::MAX_RECEIVERS;
+
 impl<B> Default for Receivers<B> {
     fn default() -> Self {
-        Receivers { blocks: HashMap::default(), len: 0 }
+        Receivers { dense: Vec::new(), sparse: HashMap::default(), len: 0 }
     }
 }
 
@@ -68,27 +77,45 @@ fn vec_bytes<T>(v: &Vec<T>) -> usize {
 
 impl<B> Receivers<B> {
     fn receiver(&self, receiver: usize) -> Option<&B> {
-        self.blocks.get(&(receiver as u32)).map(|b| &**b)
+        if receiver < DENSE_RECEIVERS {
+            self.dense.get(receiver).and_then(|b| b.as_deref())
+        } else {
+            self.sparse.get(&(receiver as u32)).map(|b| &**b)
+        }
     }
     /// The block of receiver `r`, made by `empty` on first use.
     fn block_mut(&mut self, r: u32, empty: impl FnOnce() -> B) -> &mut B {
-        self.blocks.entry(r).or_insert_with(|| Box::new(empty()))
+        let i = r as usize;
+        if i < DENSE_RECEIVERS {
+            if self.dense.len() <= i {
+                self.dense.resize_with(i + 1, || None);
+            }
+            self.dense[i].get_or_insert_with(|| Box::new(empty()))
+        } else {
+            self.sparse.entry(r).or_insert_with(|| Box::new(empty()))
+        }
     }
-    /// Heap bytes: the receiver table (hashbrown: a key, a box pointer and a control byte per
-    /// bucket) plus each boxed block and what `block_heap` says it owns.
+    /// Heap bytes: the receiver tables (a pointer per dense slot; hashbrown: a key, a box
+    /// pointer and a control byte per bucket) plus each boxed block and what `block_heap` says
+    /// it owns.
     fn heap_bytes(&self, block_heap: impl Fn(&B) -> usize) -> usize {
-        hash_table_bytes::<u32, Box<B>>(self.blocks.capacity())
-            + self.blocks.values().map(|b| std::mem::size_of::<B>() + block_heap(b)).sum::<usize>()
+        let block = |b: &B| std::mem::size_of::<B>() + block_heap(b);
+        vec_bytes(&self.dense)
+            + hash_table_bytes::<u32, Box<B>>(self.sparse.capacity())
+            + self.dense.iter().flatten().map(|b| block(b)).sum::<usize>()
+            + self.sparse.values().map(|b| block(b)).sum::<usize>()
     }
     fn clear(&mut self) {
-        self.blocks.clear();
+        self.dense.clear();
+        self.sparse.clear();
         self.len = 0;
     }
 
     /// Apply a frame's `items` to their receivers' blocks: the same blocks as `apply` to each
     /// item in order (`apply` returns whether the item added a term). A large frame's items come
-    /// in runs of one receiver (a frame's receivers are distinct), so the runs are applied in
-    /// parallel; items within a run keep their order, which is all a block depends on.
+    /// in runs of one receiver, receivers ascending (a frame's receivers are distinct), so the
+    /// runs are applied in parallel; items within a run keep their order, which is all a block
+    /// depends on. Any other order is applied serially, to the same result.
     fn apply_frame<T: Sync>(
         &mut self,
         items: &[(TermKey, T)],
@@ -106,11 +133,9 @@ impl<B> Receivers<B> {
                 _ => runs.push((k.receiver, at..at + 1)),
             }
         }
-        let distinct = || {
-            let mut seen = rustc_hash::FxHashSet::default();
-            runs.iter().all(|(r, _)| seen.insert(*r))
-        };
-        if items.len() < PARALLEL_ITEMS || !distinct() {
+        let ascending = runs.windows(2).all(|w| w[0].0 < w[1].0);
+        let dense = runs.last().is_some_and(|(r, _)| (*r as usize) < DENSE_RECEIVERS);
+        if items.len() < PARALLEL_ITEMS || !ascending || !dense {
             for (k, v) in items {
                 let (r, j) = split(*k);
                 let added = apply(self.block_mut(r, &empty), j, v);
@@ -118,20 +143,22 @@ impl<B> Receivers<B> {
             }
             return;
         }
-        let mut blocks: Vec<Box<B>> =
-            runs.iter().map(|(r, _)| self.blocks.remove(r).unwrap_or_else(|| Box::new(empty()))).collect();
-        use rayon::prelude::*;
-        let added: usize = blocks
-            .par_iter_mut()
-            .zip(&runs)
-            .map(|(block, (_, range))| {
-                items[range.clone()].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count()
-            })
-            .sum();
-        self.blocks.reserve(blocks.len());
-        for ((r, _), block) in runs.into_iter().zip(blocks) {
-            self.blocks.insert(r, block);
+        let top = runs.last().map_or(0, |(r, _)| *r as usize + 1);
+        if self.dense.len() < top {
+            self.dense.resize_with(top, || None);
         }
+        // Each run with its receiver's block, by one pass over the table (runs ascend).
+        let mut work: Vec<(&mut B, std::ops::Range<usize>)> = Vec::with_capacity(runs.len());
+        let mut slots = self.dense.iter_mut().enumerate();
+        for (r, range) in runs {
+            let slot = slots.find_map(|(i, slot)| (i == r as usize).then_some(slot)).expect("runs ascend below `top`");
+            work.push((&mut **slot.get_or_insert_with(|| Box::new(empty())), range));
+        }
+        use rayon::prelude::*;
+        let added: usize = work
+            .into_par_iter()
+            .map(|(block, range)| items[range].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count())
+            .sum();
         self.len += added;
     }
 }
@@ -635,6 +662,21 @@ mod tests {
                 assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
             }
         }
+        // A frame in another order (receivers descending) and with ids past any scene's
+        // (kept apart in the sparse table): the serial path, the same memory, and no dense
+        // table up to the huge ids.
+        let mut odd = frame(2);
+        odd.reverse();
+        let huge = [u32::MAX as usize, u32::MAX as usize - 7, super::DENSE_RECEIVERS];
+        odd.extend(huge.iter().map(|&i| (key(i, 3), true)));
+        odd.iter().for_each(|&(k, v)| serial.commit(k, v));
+        parallel.commit_all(&odd);
+        assert_eq!(serial.len(), parallel.len());
+        for i in (0..5_000).chain(huge) {
+            assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
+            assert!(parallel.receiver(i).is_some(), "receiver {i}");
+        }
+        assert!(parallel.heap_bytes() < 1 << 22, "{} heap bytes", parallel.heap_bytes());
     }
 
     /// Memory per stored fact (issue 15): a full global-ledger store of a floor36 grid, sized
