@@ -131,7 +131,22 @@ fn dense_lanes<const L: usize, F: Fused>(
 #[inline(always)]
 fn dense_block<F: Fused>(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
     let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
-    let o = dense_lanes::<8, F>(srcs, dst, width, w, bias, no, 0);
+    dense_from::<F>(srcs, dst, width, w, bias, no, 0);
+}
+
+/// Outputs `from..no` of a hidden layer: blocks of 8, then single outputs (the vector kernels'
+/// remainder, and the whole layer on the portable path).
+#[inline(always)]
+fn dense_from<F: Fused>(
+    srcs: [&[f32]; ROWS],
+    dst: &mut [f32],
+    width: usize,
+    w: &[f32],
+    bias: &[f32],
+    no: usize,
+    from: usize,
+) {
+    let o = dense_lanes::<8, F>(srcs, dst, width, w, bias, no, from);
     dense_tail::<F>(srcs, dst, width, w, bias, no, o);
 }
 
@@ -240,8 +255,7 @@ unsafe fn dense_block_avx2(src: &[f32], dst: &mut [f32], width: usize, w: &[f32]
             ob += 16;
         }
     }
-    let o = dense_lanes::<8, Instruction>(srcs, dst, width, w, bias, no, ob);
-    dense_tail::<Instruction>(srcs, dst, width, w, bias, no, o);
+    dense_from::<Instruction>(srcs, dst, width, w, bias, no, ob);
 }
 
 /// The output unit of `ROWS` rows with AVX2: lanes 0-7 and 8-15 of the canonical sum in two
@@ -354,8 +368,7 @@ unsafe fn dense_block_avx512(
             ob += 16;
         }
     }
-    let o = dense_lanes::<8, Instruction>(srcs, dst, width, w, bias, no, ob);
-    dense_tail::<Instruction>(srcs, dst, width, w, bias, no, o);
+    dense_from::<Instruction>(srcs, dst, width, w, bias, no, ob);
 }
 
 /// The output unit of `ROWS` rows with AVX-512: the sixteen partial sums are one register a
