@@ -126,19 +126,24 @@ fn burn_vs_infer(file: &str) -> (f32, f64, f64) {
     let burn_p = burn_p.as_slice::<f32>().unwrap();
     let ours = ck.predict(&test.features);
     let (mut worst, mut worst_ratio, mut widest) = (0.0f32, 0.0f64, 0.0f64);
+    // Each path's largest distance from the f64 evaluation: [burn, infer].
+    let mut from_f64 = [0.0f64; 2];
     for ((&b, &i), &(z, e)) in burn_p.iter().zip(&ours).zip(&reference) {
         let p = 1.0 / (1.0 + (-z).exp());
         // Sigmoid is 1/4-Lipschitz; each f32 sigmoid adds a few ulps of rounding.
         let bound = 0.25 * e + 4.0 * f32::EPSILON as f64;
-        for got in [b as f64, i as f64] {
+        for (got, far) in [b as f64, i as f64].into_iter().zip(&mut from_f64) {
             assert!((got - p).abs() <= bound, "{file}: |{got} - {p}| exceeds the f32 forward-error bound {bound:e}");
+            *far = far.max((got - p).abs());
         }
         worst = worst.max((b - i).abs());
         worst_ratio = worst_ratio.max((b - i).abs() as f64 / (2.0 * bound));
         widest = widest.max(bound);
     }
     println!(
-        "{file}: max |burn - infer| = {worst:e}; largest per-row bound {widest:e}; worst ratio to 2*bound {worst_ratio:.3}"
+        "{file}: max |burn - infer| = {worst:e}; largest per-row bound {widest:e}; worst ratio to 2*bound {worst_ratio:.3}; \
+         max distance from the f64 evaluation: burn {:.2e}, infer {:.2e}",
+        from_f64[0], from_f64[1]
     );
     (worst, worst_ratio, widest)
 }
