@@ -222,6 +222,10 @@ impl MethodSpec {
     pub fn uses_world_memory(self) -> bool {
         matches!(self.memory, Memory::World { .. })
     }
+    /// Reads the previous frame's observations (a screen-space cache).
+    pub fn uses_screen_history(self) -> bool {
+        self.memory == Memory::Screen
+    }
     pub fn guarded(self) -> bool {
         self.memory == Memory::World { guard: true }
     }

@@ -653,10 +653,14 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     if spec.uses_world_memory() {
         state.memory.commit_all(&observations);
     }
-    for &(k, v) in &observations {
-        state.screen.record(k, v);
+    // Only a screen-space method reads the history; keeping it for the others would cost a
+    // hash insert per observation in the frame's serial part and read nothing.
+    if spec.uses_screen_history() {
+        for &(k, v) in &observations {
+            state.screen.record(k, v);
+        }
+        state.screen.end_frame();
     }
-    state.screen.end_frame();
     let online_seconds = t0.elapsed().as_secs_f64();
 
     let mut t = Tally { queries, ..Tally::default() };
