@@ -4,10 +4,10 @@
 //! term slots (one per emitter, grown to the highest emitter observed) the first time any of
 //! its terms is observed, so a receiver's batch reads one cache-resident block instead of a
 //! hash entry per emitter; the receivers' blocks are found by receiver id in a dense table
-//! (hashed only past any scene's receiver count). Nothing here knows a scene's emitter count: a slot past the end of a
-//! block is simply unknown. World memory holds one record per
-//! (receiver, emitter) term ever observed, holding the
-//! exact visibility seen last and the trust epoch it was accepted in. Nothing else is stored:
+//! (hashed only past any scene's receiver count). Nothing here knows a scene's emitter count:
+//! a slot past the end of a block is simply unknown. World memory holds one record per
+//! (receiver, emitter) term ever observed, holding the exact visibility seen last and the trust
+//! epoch it was accepted in. Nothing else is stored:
 //! unoccluded contributions, albedo and intensities belong to the engine and are recomputed
 //! when needed. A record is *trusted* iff its epoch is the memory's current epoch; revoking
 //! the epoch (the contradiction guard) distrusts every record at once while keeping the values
