@@ -270,9 +270,10 @@ unsafe fn output_block_avx2(x: &[f32], width: usize, w: &[f32], bias: f32, ni: u
     unsafe {
         let mut lo = [_mm256_setzero_ps(); ROWS];
         let mut hi = [_mm256_setzero_ps(); ROWS];
+        // Only the last chunk can be short, so its padding is zero past `n` once filled.
+        let (mut wpad, mut xpad) = ([0.0f32; LANES], [[0.0f32; LANES]; ROWS]);
         let mut j = 0;
         while j < ni {
-            let (mut wpad, mut xpad) = ([0.0f32; LANES], [[0.0f32; LANES]; ROWS]);
             let (wp, xp): (*const f32, [*const f32; ROWS]) = if j + LANES <= ni {
                 (w.as_ptr().add(j), std::array::from_fn(|r| x.as_ptr().add(r * width + j)))
             } else {
