@@ -117,7 +117,8 @@ pub struct Checkpoint {
     pub(crate) input_mean: Vec<f32>,
     pub(crate) input_std: Vec<f32>,
     pub(crate) metadata: BTreeMap<String, String>,
-    /// `W` transposed to `[in, out]` per layer, for the forward kernel's contiguous inner loop.
+    /// `W` transposed to `[in, out]` per hidden layer, for the forward kernel's contiguous inner
+    /// loop (the output unit reads its row of `W` as stored).
     pub(crate) transposed: Vec<Vec<f32>>,
 }
 
@@ -264,7 +265,7 @@ impl Checkpoint {
         if names.len() != inputs {
             return Err(meta_err("feature_names", format!("{} names for {inputs} inputs", names.len())));
         }
-        let transposed = layers
+        let transposed = layers[..layers.len() - 1]
             .iter()
             .map(|l| {
                 let mut t = vec![0.0f32; l.weight.len()];
