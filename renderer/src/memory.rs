@@ -36,16 +36,18 @@ pub struct Record {
     pub epoch: u32,
 }
 
-/// One boxed block per receiver touched so far and the number of terms stored in them: the
+/// One block per receiver touched so far and the number of terms stored in them: the
 /// bookkeeping both memories share. Receivers below [`DENSE_RECEIVERS`] (every receiver of any
 /// scene) are a table indexed by receiver id, so a frame's blocks can be borrowed disjointly
 /// and committed in parallel without hashing; other ids (this type takes any `u32`) go to a
-/// hash table, so a stray huge id costs one entry, not a table up to it.
+/// hash table, so a stray huge id costs one entry, not a table up to it. Blocks sit in the
+/// table itself, not boxed: a receiver's read is then one pointer chase fewer (a cache miss
+/// per receiver, per frame, in the batch and in the commit).
 #[derive(Clone, Debug)]
 struct Receivers<B> {
     /// Block of receiver `r < DENSE_RECEIVERS` at index `r`, grown to the highest one touched.
-    dense: Vec<Option<Box<B>>>,
-    sparse: HashMap<u32, Box<B>>,
+    dense: Vec<Option<B>>,
+    sparse: HashMap<u32, B>,
     len: usize,
 }
 
@@ -78,9 +80,9 @@ fn vec_bytes<T>(v: &Vec<T>) -> usize {
 impl<B> Receivers<B> {
     fn receiver(&self, receiver: usize) -> Option<&B> {
         if receiver < DENSE_RECEIVERS {
-            self.dense.get(receiver).and_then(|b| b.as_deref())
+            self.dense.get(receiver).and_then(Option::as_ref)
         } else {
-            self.sparse.get(&(receiver as u32)).map(|b| &**b)
+            self.sparse.get(&(receiver as u32))
         }
     }
     /// The block of receiver `r`, made by `empty` on first use.
@@ -90,20 +92,18 @@ impl<B> Receivers<B> {
             if self.dense.len() <= i {
                 self.dense.resize_with(i + 1, || None);
             }
-            self.dense[i].get_or_insert_with(|| Box::new(empty()))
+            self.dense[i].get_or_insert_with(empty)
         } else {
-            self.sparse.entry(r).or_insert_with(|| Box::new(empty()))
+            self.sparse.entry(r).or_insert_with(empty)
         }
     }
-    /// Heap bytes: the receiver tables (a pointer per dense slot; hashbrown: a key, a box
-    /// pointer and a control byte per bucket) plus each boxed block and what `block_heap` says
-    /// it owns.
+    /// Heap bytes: the receiver tables (a block per dense slot, touched or not; hashbrown: a
+    /// key, a block and a control byte per bucket) plus what `block_heap` says each block owns.
     fn heap_bytes(&self, block_heap: impl Fn(&B) -> usize) -> usize {
-        let block = |b: &B| std::mem::size_of::<B>() + block_heap(b);
         vec_bytes(&self.dense)
-            + hash_table_bytes::<u32, Box<B>>(self.sparse.capacity())
-            + self.dense.iter().flatten().map(|b| block(b)).sum::<usize>()
-            + self.sparse.values().map(|b| block(b)).sum::<usize>()
+            + hash_table_bytes::<u32, B>(self.sparse.capacity())
+            + self.dense.iter().flatten().map(&block_heap).sum::<usize>()
+            + self.sparse.values().map(&block_heap).sum::<usize>()
     }
     fn clear(&mut self) {
         self.dense.clear();
@@ -111,14 +111,21 @@ impl<B> Receivers<B> {
         self.len = 0;
     }
 
-    /// Apply a frame's `items` to their receivers' blocks: the same blocks as `apply` to each
-    /// item in order (`apply` returns whether the item added a term). A large frame's items come
-    /// in runs of one receiver, receivers ascending (a frame's receivers are distinct), so the
-    /// runs are applied in parallel; items within a run keep their order, which is all a block
-    /// depends on. Any other order is applied serially, to the same result.
+    /// Apply a frame's items to their receivers' blocks: the same blocks as `apply` to each
+    /// item in order (`apply` returns whether the item added a term). The frame comes as the
+    /// slices its tiles made, in order (joining them into one vector would be a serial copy of
+    /// every item). A large frame's items come in runs of one receiver, receivers ascending
+    /// across the slices (a frame's receivers are distinct), and the runs are applied in one
+    /// parallel pass; items within a run keep their order, which is all a block depends on. Any
+    /// other order is applied serially, to the same result.
+    ///
+    /// One pass, not one per tile: a pass over a tile is about a millisecond, too short for the
+    /// second thread to join in on this machine (measured: no speedup), and a cold frame's
+    /// blocks, allocated in receiver order, then lie in memory in the order later frames read
+    /// them.
     fn apply_frame<T: Sync>(
         &mut self,
-        items: &[(TermKey, T)],
+        chunks: &[&[(TermKey, T)]],
         empty: impl Fn() -> B + Sync,
         apply: impl Fn(&mut B, usize, &T) -> bool + Sync,
     ) where
@@ -126,38 +133,46 @@ impl<B> Receivers<B> {
     {
         /// Below this many items the parallel bookkeeping costs more than it saves.
         const PARALLEL_ITEMS: usize = 1 << 13;
-        let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
-        for (at, (k, _)) in items.iter().enumerate() {
-            match runs.last_mut() {
-                Some((r, range)) if *r == k.receiver => range.end = at + 1,
-                _ => runs.push((k.receiver, at..at + 1)),
+        // (receiver, slice, items of the run within the slice)
+        let mut runs: Vec<(u32, usize, std::ops::Range<usize>)> = Vec::new();
+        for (c, chunk) in chunks.iter().enumerate() {
+            for (at, (k, _)) in chunk.iter().enumerate() {
+                match runs.last_mut() {
+                    Some((r, rc, range)) if *r == k.receiver && *rc == c => range.end = at + 1,
+                    _ => runs.push((k.receiver, c, at..at + 1)),
+                }
             }
         }
+        let items: usize = chunks.iter().map(|c| c.len()).sum();
         let ascending = runs.windows(2).all(|w| w[0].0 < w[1].0);
-        let dense = runs.last().is_some_and(|(r, _)| (*r as usize) < DENSE_RECEIVERS);
-        if items.len() < PARALLEL_ITEMS || !ascending || !dense {
-            for (k, v) in items {
+        let dense = runs.last().is_some_and(|(r, _, _)| (*r as usize) < DENSE_RECEIVERS);
+        if items < PARALLEL_ITEMS || !ascending || !dense {
+            for (k, v) in chunks.iter().flat_map(|c| c.iter()) {
                 let (r, j) = split(*k);
                 let added = apply(self.block_mut(r, &empty), j, v);
                 self.len += added as usize;
             }
             return;
         }
-        let top = runs.last().map_or(0, |(r, _)| *r as usize + 1);
+        let (first, top) = (runs[0].0 as usize, runs[runs.len() - 1].0 as usize + 1);
         if self.dense.len() < top {
             self.dense.resize_with(top, || None);
         }
-        // Each run with its receiver's block, by one pass over the table (runs ascend).
-        let mut work: Vec<(&mut B, std::ops::Range<usize>)> = Vec::with_capacity(runs.len());
-        let mut slots = self.dense.iter_mut().enumerate();
-        for (r, range) in runs {
+        // Each run with its receiver's slot, by one pass over the frame's part of the table
+        // (runs ascend). A new block is made where it is filled, in parallel.
+        let mut work: Vec<(&mut Option<B>, &[(TermKey, T)])> = Vec::with_capacity(runs.len());
+        let mut slots = (first..).zip(&mut self.dense[first..top]);
+        for (r, c, range) in runs {
             let slot = slots.find_map(|(i, slot)| (i == r as usize).then_some(slot)).expect("runs ascend below `top`");
-            work.push((&mut **slot.get_or_insert_with(|| Box::new(empty())), range));
+            work.push((slot, &chunks[c][range]));
         }
         use rayon::prelude::*;
         let added: usize = work
             .into_par_iter()
-            .map(|(block, range)| items[range].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count())
+            .map(|(slot, run)| {
+                let block = slot.get_or_insert_with(&empty);
+                run.iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count()
+            })
             .sum();
         self.len += added;
     }
@@ -518,11 +533,11 @@ impl FactStore {
         self.terms.len += fresh as usize;
     }
 
-    /// Record a frame's new facts: the same store as [`FactStore::commit`] of each in order
-    /// (receivers' blocks in parallel for a large frame).
-    pub fn commit_all(&mut self, facts: Vec<(TermKey, Fact)>) {
+    /// Record a frame's new facts, given as its tiles' slices in order: the same store as
+    /// [`FactStore::commit`] of each in order (receivers' blocks in parallel for a large frame).
+    pub fn commit_all(&mut self, facts: &[&[(TermKey, Fact)]]) {
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
-        self.terms.apply_frame(&facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
+        self.terms.apply_frame(facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
@@ -566,9 +581,9 @@ impl WorldMemory {
         let r = Record { visible, epoch: self.epoch };
         self.records.upsert(k, r, |old| *old = r);
     }
-    /// Accept a frame's observations: the same memory as [`WorldMemory::commit`] of each in
-    /// order (receivers' blocks in parallel for a large frame).
-    pub fn commit_all(&mut self, observations: &[(TermKey, bool)]) {
+    /// Accept a frame's observations, given as its tiles' slices in order: the same memory as
+    /// [`WorldMemory::commit`] of each in order (receivers' blocks in parallel for a large frame).
+    pub fn commit_all(&mut self, observations: &[&[(TermKey, bool)]]) {
         let epoch = self.epoch;
         self.records.0.apply_frame(observations, Vec::new, |block, j, &visible| {
             let r = Record { visible, epoch };
@@ -656,7 +671,9 @@ mod tests {
             let obs = frame(step);
             assert!(obs.len() >= 1 << 13);
             obs.iter().for_each(|&(k, v)| serial.commit(k, v));
-            parallel.commit_all(&obs);
+            // As one slice, then as tiles of 500 receivers (two observations each).
+            let tiles: Vec<&[(TermKey, bool)]> = if step == 0 { vec![&obs] } else { obs.chunks(1_000).collect() };
+            parallel.commit_all(&tiles);
             assert_eq!(serial.len(), parallel.len());
             for i in 0..5_000 {
                 assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
@@ -670,7 +687,7 @@ mod tests {
         let huge = [u32::MAX as usize, u32::MAX as usize - 7, super::DENSE_RECEIVERS];
         odd.extend(huge.iter().map(|&i| (key(i, 3), true)));
         odd.iter().for_each(|&(k, v)| serial.commit(k, v));
-        parallel.commit_all(&odd);
+        parallel.commit_all(&[&odd]);
         assert_eq!(serial.len(), parallel.len());
         for i in (0..5_000).chain(huge) {
             assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
@@ -690,7 +707,7 @@ mod tests {
         let fact = ledger.record(scene.receiver(0), scene.emitters[0].position);
         let fill = |mut store: FactStore| {
             for j in 0..36 {
-                store.commit_all((0..2048).map(|i| (key(i, j), fact)).collect());
+                store.commit_all(&[&(0..2048).map(|i| (key(i, j), fact)).collect::<Vec<_>>()]);
             }
             store
         };
@@ -723,7 +740,10 @@ mod tests {
                 .collect()
         };
         for rule in [None, Some(Rule::GlobalLedger), Some(Rule::PerSphere), Some(Rule::Snapshot)] {
-            let (mut serial, mut parallel) = (FactStore::new(rule), FactStore::new(rule));
+            // Committed one by one; at once, as tiles of 500 receivers (three facts each, the
+            // parallel path); at once, cut mid-receiver (a receiver's run split across two
+            // slices: the serial path).
+            let mut stores = [FactStore::new(rule), FactStore::new(rule), FactStore::new(rule)];
             for step in 0..2 {
                 if step == 1 {
                     let mut moved = scene.spheres.clone();
@@ -732,11 +752,15 @@ mod tests {
                 }
                 let facts = frame(&ledger, step);
                 assert!(facts.len() >= 1 << 13, "large enough for the parallel path");
-                facts.iter().for_each(|&(k, f)| serial.commit(k, f));
-                parallel.commit_all(facts);
-                assert_eq!(serial.len(), parallel.len(), "{rule:?}");
+                facts.iter().for_each(|&(k, f)| stores[0].commit(k, f));
+                stores[1].commit_all(&facts.chunks(1_500).collect::<Vec<_>>());
+                stores[2].commit_all(&facts.chunks(1_001).collect::<Vec<_>>());
+                let [serial, tiled, cut] = &stores;
+                assert_eq!((serial.len(), serial.len()), (tiled.len(), cut.len()), "{rule:?}");
                 for i in 0..3_000 {
-                    let (a, b) = (serial.receiver(i).unwrap(), parallel.receiver(i).unwrap());
+                    let a = serial.receiver(i).unwrap();
+                    let (b, c) = (tiled.receiver(i).unwrap(), cut.receiver(i).unwrap());
+                    assert_eq!(format!("{a:?}"), format!("{c:?}"), "{rule:?}, receiver {i}");
                     assert_eq!(format!("{a:?}"), format!("{b:?}"), "{rule:?}, receiver {i}");
                 }
             }

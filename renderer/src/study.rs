@@ -631,17 +631,18 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         }
         (online, observations)
     };
-    let (online, observations): (Vec<_>, Vec<_>) = over_tiles(receivers.len(), tile).into_iter().unzip();
-    // Joined by moving each tile's problems (a `concat` would clone every one).
-    let online: Vec<(Frozen, Rgb, u64)> = online.into_iter().flatten().collect();
-    let observations = observations.concat();
-    let queries = online.iter().map(|o| o.2).sum();
+    let (online, observed): (Vec<Vec<(Frozen, Rgb, u64)>>, Vec<Vec<(TermKey, bool)>>) =
+        over_tiles(receivers.len(), tile).into_iter().unzip();
+    let queries = online.iter().flatten().map(|o| o.2).sum();
+    // The frame's observations stay in their tiles, in slot order (joining them into one vector
+    // would be a serial copy of every observation).
+    let observations: Vec<&[(TermKey, bool)]> = observed.iter().map(Vec::as_slice).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // (A large frame's check and world-memory commit run over receivers in parallel: the same
     // answer and the same memory as in order.)
-    let contradicts = |&(k, v): &(TermKey, bool)| state.memory.contradicts(k, v);
+    let contradicts = |tile: &&[(TermKey, bool)]| tile.iter().any(|&(k, v)| state.memory.contradicts(k, v));
     let contradicted = || {
-        if observations.len() > BATCH_TILE {
+        if observations.len() > 1 {
             observations.par_iter().any(contradicts)
         } else {
             observations.iter().any(contradicts)
@@ -656,7 +657,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     // Only a screen-space method reads the history; keeping it for the others would cost a
     // hash insert per observation in the frame's serial part and read nothing.
     if spec.uses_screen_history() {
-        for &(k, v) in &observations {
+        for &(k, v) in observations.iter().flat_map(|tile| tile.iter()) {
             state.screen.record(k, v);
         }
         state.screen.end_frame();
@@ -665,6 +666,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
 
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
+        let online: Vec<&(Frozen, Rgb, u64)> = online.iter().flatten().collect();
         // Offline audit, after the frame: exact contributions of the current scene. Receivers
         // in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, Rgb)> = receivers
@@ -823,9 +825,13 @@ fn certified_frame<'a>(
     };
     let mut tiles = over_tiles(receivers.len(), tile);
     let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
-    // Tiles in slot order: the same store as one commit of every fact in order.
+    // Tiles in slot order: the same store as one commit of every fact in order, in one
+    // parallel pass over the frame's receivers.
+    let pending: Vec<&[(TermKey, Fact)]> = tiles.iter().map(|t| t.pending.as_slice()).collect();
+    state.facts.commit_all(&pending);
+    // Applied: their memory goes back before the audit.
     for t in &mut tiles {
-        state.facts.commit_all(std::mem::take(&mut t.pending));
+        t.pending = Vec::new();
     }
     let online_seconds = t0.elapsed().as_secs_f64();
 
