@@ -113,19 +113,21 @@ impl<B> Receivers<B> {
 
     /// Apply a frame's items to their receivers' blocks: the same blocks as `apply` to each
     /// item in order (`apply` returns whether the item added a term). The frame comes as the
-    /// slices its tiles made, in order (joining them into one vector would be a serial copy of
-    /// every item). A large frame's items come in runs of one receiver, receivers ascending
-    /// across the slices (a frame's receivers are distinct), and the runs are applied in one
-    /// parallel pass; items within a run keep their order, which is all a block depends on. Any
-    /// other order is applied serially, to the same result.
+    /// vectors its tiles made, in order (joining them into one would be a serial copy of every
+    /// item). A large frame's items come in runs of one receiver, receivers ascending across
+    /// the tiles (a frame's receivers are distinct), so the tiles are applied in parallel, one
+    /// task per tile, in one pass; items within a run keep their order, which is all a block
+    /// depends on. Any other order, or a frame of one tile, is applied serially, to the same
+    /// result.
     ///
-    /// One pass, not one per tile: a pass over a tile is about a millisecond, too short for the
-    /// second thread to join in on this machine (measured: no speedup), and a cold frame's
-    /// blocks, allocated in receiver order, then lie in memory in the order later frames read
-    /// them.
-    fn apply_frame<T: Sync>(
+    /// Why this shape (measured on the 65,536-receiver grid, docs/BENCHMARKS.md): one parallel
+    /// call per tile lasts about a millisecond, too short for the second thread to join in
+    /// (no speedup at all); and each tile's items are dropped by the task that applied them,
+    /// so a cold frame's new blocks reuse that memory instead of faulting in fresh pages
+    /// (holding every tile's items to the end cost a tenth of the cold frame).
+    fn apply_frame<T: Send + Sync>(
         &mut self,
-        chunks: &[&[(TermKey, T)]],
+        tiles: Vec<Vec<(TermKey, T)>>,
         empty: impl Fn() -> B + Sync,
         apply: impl Fn(&mut B, usize, &T) -> bool + Sync,
     ) where
@@ -133,45 +135,64 @@ impl<B> Receivers<B> {
     {
         /// Below this many items the parallel bookkeeping costs more than it saves.
         const PARALLEL_ITEMS: usize = 1 << 13;
-        // (receiver, slice, items of the run within the slice)
-        let mut runs: Vec<(u32, usize, std::ops::Range<usize>)> = Vec::new();
-        for (c, chunk) in chunks.iter().enumerate() {
-            for (at, (k, _)) in chunk.iter().enumerate() {
-                match runs.last_mut() {
-                    Some((r, rc, range)) if *r == k.receiver && *rc == c => range.end = at + 1,
-                    _ => runs.push((k.receiver, c, at..at + 1)),
+        // Each tile's runs: (receiver, its items within the tile).
+        let runs: Vec<Vec<(u32, std::ops::Range<usize>)>> = tiles
+            .iter()
+            .map(|tile| {
+                let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
+                for (at, (k, _)) in tile.iter().enumerate() {
+                    match runs.last_mut() {
+                        Some((r, range)) if *r == k.receiver => range.end = at + 1,
+                        _ => runs.push((k.receiver, at..at + 1)),
+                    }
                 }
-            }
-        }
-        let items: usize = chunks.iter().map(|c| c.len()).sum();
-        let ascending = runs.windows(2).all(|w| w[0].0 < w[1].0);
-        let dense = runs.last().is_some_and(|(r, _, _)| (*r as usize) < DENSE_RECEIVERS);
-        if items < PARALLEL_ITEMS || !ascending || !dense {
-            for (k, v) in chunks.iter().flat_map(|c| c.iter()) {
+                runs
+            })
+            .collect();
+        let receivers = || runs.iter().flatten().map(|(r, _)| *r);
+        let items: usize = tiles.iter().map(Vec::len).sum();
+        let ascending = receivers().zip(receivers().skip(1)).all(|(a, b)| a < b);
+        let (first, last) = (receivers().next(), receivers().last());
+        let dense = last.is_some_and(|r| (r as usize) < DENSE_RECEIVERS);
+        if tiles.len() < 2 || items < PARALLEL_ITEMS || !ascending || !dense {
+            for (k, v) in tiles.iter().flatten() {
                 let (r, j) = split(*k);
                 let added = apply(self.block_mut(r, &empty), j, v);
                 self.len += added as usize;
             }
             return;
         }
-        let (first, top) = (runs[0].0 as usize, runs[runs.len() - 1].0 as usize + 1);
+        let (first, top) = (first.unwrap_or(0) as usize, last.unwrap_or(0) as usize + 1);
         if self.dense.len() < top {
             self.dense.resize_with(top, || None);
         }
-        // Each run with its receiver's slot, by one pass over the frame's part of the table
-        // (runs ascend). A new block is made where it is filled, in parallel.
-        let mut work: Vec<(&mut Option<B>, &[(TermKey, T)])> = Vec::with_capacity(runs.len());
+        // Each tile with its receivers' slots, by one pass over the frame's part of the table
+        // (runs ascend). A new block is made where it is filled.
         let mut slots = (first..).zip(&mut self.dense[first..top]);
-        for (r, c, range) in runs {
-            let slot = slots.find_map(|(i, slot)| (i == r as usize).then_some(slot)).expect("runs ascend below `top`");
-            work.push((slot, &chunks[c][range]));
+        let mut work: Vec<(Vec<(TermKey, T)>, Vec<(&mut Option<B>, std::ops::Range<usize>)>)> =
+            Vec::with_capacity(tiles.len());
+        for (tile, runs) in tiles.into_iter().zip(runs) {
+            let slotted = runs
+                .into_iter()
+                .map(|(r, range)| {
+                    let slot =
+                        slots.find_map(|(i, s)| (i == r as usize).then_some(s)).expect("runs ascend below `top`");
+                    (slot, range)
+                })
+                .collect();
+            work.push((tile, slotted));
         }
         use rayon::prelude::*;
         let added: usize = work
             .into_par_iter()
-            .map(|(slot, run)| {
-                let block = slot.get_or_insert_with(&empty);
-                run.iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count()
+            .map(|(tile, slotted)| {
+                let mut added = 0;
+                for (slot, range) in slotted {
+                    let block = slot.get_or_insert_with(&empty);
+                    added += tile[range].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count();
+                }
+                // `tile` is dropped here, by the task that applied it.
+                added
             })
             .sum();
         self.len += added;
@@ -533,9 +554,9 @@ impl FactStore {
         self.terms.len += fresh as usize;
     }
 
-    /// Record a frame's new facts, given as its tiles' slices in order: the same store as
-    /// [`FactStore::commit`] of each in order (receivers' blocks in parallel for a large frame).
-    pub fn commit_all(&mut self, facts: &[&[(TermKey, Fact)]]) {
+    /// Record a frame's new facts, given as its tiles' vectors in order: the same store as
+    /// [`FactStore::commit`] of each in order (tiles in parallel for a large frame).
+    pub fn commit_all(&mut self, facts: Vec<Vec<(TermKey, Fact)>>) {
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
         self.terms.apply_frame(facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
     }
@@ -581,9 +602,9 @@ impl WorldMemory {
         let r = Record { visible, epoch: self.epoch };
         self.records.upsert(k, r, |old| *old = r);
     }
-    /// Accept a frame's observations, given as its tiles' slices in order: the same memory as
-    /// [`WorldMemory::commit`] of each in order (receivers' blocks in parallel for a large frame).
-    pub fn commit_all(&mut self, observations: &[&[(TermKey, bool)]]) {
+    /// Accept a frame's observations, given as its tiles' vectors in order: the same memory as
+    /// [`WorldMemory::commit`] of each in order (tiles in parallel for a large frame).
+    pub fn commit_all(&mut self, observations: Vec<Vec<(TermKey, bool)>>) {
         let epoch = self.epoch;
         self.records.0.apply_frame(observations, Vec::new, |block, j, &visible| {
             let r = Record { visible, epoch };
@@ -671,9 +692,11 @@ mod tests {
             let obs = frame(step);
             assert!(obs.len() >= 1 << 13);
             obs.iter().for_each(|&(k, v)| serial.commit(k, v));
-            // As one slice, then as tiles of 500 receivers (two observations each).
-            let tiles: Vec<&[(TermKey, bool)]> = if step == 0 { vec![&obs] } else { obs.chunks(1_000).collect() };
-            parallel.commit_all(&tiles);
+            // As one tile (the serial path), then as tiles of 500 receivers (two observations
+            // each, the parallel path).
+            let tiles: Vec<Vec<(TermKey, bool)>> =
+                if step == 0 { vec![obs.clone()] } else { obs.chunks(1_000).map(<[_]>::to_vec).collect() };
+            parallel.commit_all(tiles);
             assert_eq!(serial.len(), parallel.len());
             for i in 0..5_000 {
                 assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
@@ -687,7 +710,7 @@ mod tests {
         let huge = [u32::MAX as usize, u32::MAX as usize - 7, super::DENSE_RECEIVERS];
         odd.extend(huge.iter().map(|&i| (key(i, 3), true)));
         odd.iter().for_each(|&(k, v)| serial.commit(k, v));
-        parallel.commit_all(&[&odd]);
+        parallel.commit_all(vec![odd.clone()]);
         assert_eq!(serial.len(), parallel.len());
         for i in (0..5_000).chain(huge) {
             assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
@@ -707,7 +730,7 @@ mod tests {
         let fact = ledger.record(scene.receiver(0), scene.emitters[0].position);
         let fill = |mut store: FactStore| {
             for j in 0..36 {
-                store.commit_all(&[&(0..2048).map(|i| (key(i, j), fact)).collect::<Vec<_>>()]);
+                store.commit_all(vec![(0..2048).map(|i| (key(i, j), fact)).collect()]);
             }
             store
         };
@@ -742,7 +765,7 @@ mod tests {
         for rule in [None, Some(Rule::GlobalLedger), Some(Rule::PerSphere), Some(Rule::Snapshot)] {
             // Committed one by one; at once, as tiles of 500 receivers (three facts each, the
             // parallel path); at once, cut mid-receiver (a receiver's run split across two
-            // slices: the serial path).
+            // tiles: the serial path).
             let mut stores = [FactStore::new(rule), FactStore::new(rule), FactStore::new(rule)];
             for step in 0..2 {
                 if step == 1 {
@@ -753,8 +776,8 @@ mod tests {
                 let facts = frame(&ledger, step);
                 assert!(facts.len() >= 1 << 13, "large enough for the parallel path");
                 facts.iter().for_each(|&(k, f)| stores[0].commit(k, f));
-                stores[1].commit_all(&facts.chunks(1_500).collect::<Vec<_>>());
-                stores[2].commit_all(&facts.chunks(1_001).collect::<Vec<_>>());
+                stores[1].commit_all(facts.chunks(1_500).map(<[_]>::to_vec).collect());
+                stores[2].commit_all(facts.chunks(1_001).map(<[_]>::to_vec).collect());
                 let [serial, tiled, cut] = &stores;
                 assert_eq!((serial.len(), serial.len()), (tiled.len(), cut.len()), "{rule:?}");
                 for i in 0..3_000 {

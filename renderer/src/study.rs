@@ -634,33 +634,27 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let (online, observed): (Vec<Vec<(Frozen, Rgb, u64)>>, Vec<Vec<(TermKey, bool)>>) =
         over_tiles(receivers.len(), tile).into_iter().unzip();
     let queries = online.iter().flatten().map(|o| o.2).sum();
-    // The frame's observations stay in their tiles, in slot order (joining them into one vector
-    // would be a serial copy of every observation).
-    let observations: Vec<&[(TermKey, bool)]> = observed.iter().map(Vec::as_slice).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
-    // (A large frame's check and world-memory commit run over receivers in parallel: the same
-    // answer and the same memory as in order.)
-    let contradicts = |tile: &&[(TermKey, bool)]| tile.iter().any(|&(k, v)| state.memory.contradicts(k, v));
+    // The observations stay in their tiles, in slot order (joining them would be a serial copy
+    // of every one); a large frame's check and world-memory commit run over tiles in parallel:
+    // the same answer and the same memory as in order.
+    let contradicts = |tile: &Vec<(TermKey, bool)>| tile.iter().any(|&(k, v)| state.memory.contradicts(k, v));
     let contradicted = || {
-        if observations.len() > 1 {
-            observations.par_iter().any(contradicts)
-        } else {
-            observations.iter().any(contradicts)
-        }
+        if observed.len() > 1 { observed.par_iter().any(contradicts) } else { observed.iter().any(contradicts) }
     };
     if spec.guarded() && contradicted() {
         state.memory.revoke();
     }
-    if spec.uses_world_memory() {
-        state.memory.commit_all(&observations);
-    }
     // Only a screen-space method reads the history; keeping it for the others would cost a
     // hash insert per observation in the frame's serial part and read nothing.
     if spec.uses_screen_history() {
-        for &(k, v) in observations.iter().flat_map(|tile| tile.iter()) {
+        for &(k, v) in observed.iter().flatten() {
             state.screen.record(k, v);
         }
         state.screen.end_frame();
+    }
+    if spec.uses_world_memory() {
+        state.memory.commit_all(observed);
     }
     let online_seconds = t0.elapsed().as_secs_f64();
 
@@ -825,14 +819,8 @@ fn certified_frame<'a>(
     };
     let mut tiles = over_tiles(receivers.len(), tile);
     let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
-    // Tiles in slot order: the same store as one commit of every fact in order, in one
-    // parallel pass over the frame's receivers.
-    let pending: Vec<&[(TermKey, Fact)]> = tiles.iter().map(|t| t.pending.as_slice()).collect();
-    state.facts.commit_all(&pending);
-    // Applied: their memory goes back before the audit.
-    for t in &mut tiles {
-        t.pending = Vec::new();
-    }
+    // Tiles in slot order: the same store as one commit of every fact in order.
+    state.facts.commit_all(tiles.iter_mut().map(|t| std::mem::take(&mut t.pending)).collect());
     let online_seconds = t0.elapsed().as_secs_f64();
 
     let mut t = Tally { queries, ..Tally::default() };
