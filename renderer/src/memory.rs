@@ -152,7 +152,8 @@ impl<B> Receivers<B> {
         let receivers = || runs.iter().flatten().map(|(r, _)| *r);
         let items: usize = tiles.iter().map(Vec::len).sum();
         let ascending = receivers().zip(receivers().skip(1)).all(|(a, b)| a < b);
-        let (first, last) = (receivers().next(), receivers().last());
+        let first = runs.iter().find_map(|r| r.first()).map(|(r, _)| *r);
+        let last = runs.iter().rev().find_map(|r| r.last()).map(|(r, _)| *r);
         let dense = last.is_some_and(|r| (r as usize) < DENSE_RECEIVERS);
         if tiles.len() < 2 || items < PARALLEL_ITEMS || !ascending || !dense {
             for (k, v) in tiles.iter().flatten() {
@@ -169,10 +170,9 @@ impl<B> Receivers<B> {
         // Each tile with its receivers' slots, by one pass over the frame's part of the table
         // (runs ascend). A new block is made where it is filled.
         let mut slots = (first..).zip(&mut self.dense[first..top]);
-        let mut work: Vec<(Vec<(TermKey, T)>, Vec<(&mut Option<B>, std::ops::Range<usize>)>)> =
-            Vec::with_capacity(tiles.len());
+        let mut work = Vec::with_capacity(tiles.len());
         for (tile, runs) in tiles.into_iter().zip(runs) {
-            let slotted = runs
+            let slotted: Vec<_> = runs
                 .into_iter()
                 .map(|(r, range)| {
                     let slot =

@@ -631,8 +631,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         }
         (online, observations)
     };
-    let (online, observed): (Vec<Vec<(Frozen, Rgb, u64)>>, Vec<Vec<(TermKey, bool)>>) =
-        over_tiles(receivers.len(), tile).into_iter().unzip();
+    let (online, observed): (Vec<_>, Vec<_>) = over_tiles(receivers.len(), tile).into_iter().unzip();
     let queries = online.iter().flatten().map(|o| o.2).sum();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // The observations stay in their tiles, in slot order (joining them would be a serial copy
