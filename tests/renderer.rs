@@ -3,7 +3,7 @@
 
 use renderer::memory::ScreenHistory;
 use renderer::memory::{WorldMemory, key};
-use renderer::methods::{Method, OnlineState, control, proposal};
+use renderer::methods::{Method, OnlineState, control_into, proposal_into};
 use renderer::study::{StudyConfig, run};
 
 #[test]
@@ -37,7 +37,11 @@ fn controls_follow_the_protocol_table() {
     screen.end_frame();
     let prior = [0.3f32; 36];
     let s = state(&memory, &screen, &prior);
-    let v = |m: Method| control(m.spec(), 0, &s);
+    let v = |m: Method| {
+        let mut out = Vec::new();
+        control_into(m.spec(), 0, &s, &mut out);
+        out
+    };
     assert!(v(Method::RawImportance).iter().all(|&x| x == 0.0));
     assert_eq!(v(Method::NeuralCv)[1], 0.3f32 as f64);
     assert_eq!(v(Method::ScreenCv)[2], 1.0);
@@ -63,7 +67,8 @@ fn p14_detection_delay_bound_holds_for_the_active_proposal() {
         for j in open..36 {
             memory.commit(key(9, j), true);
         }
-        let w = proposal(Method::ActiveWorldCv.spec(), 9, &b, &state(&memory, &screen, &prior));
+        let mut w = vec![f64::NAN; 3]; // cleared first: stale contents must not leak
+        proposal_into(Method::ActiveWorldCv.spec(), 9, &b, &state(&memory, &screen, &prior), &mut w);
         let total: f64 = w.iter().sum();
         assert!((total - 1.0).abs() < 1e-12, "the proposal is normalised");
         for j in 0..36 {
@@ -91,7 +96,8 @@ fn every_method_keeps_support_on_every_contributing_term() {
     let prior = [0.0f32; 36];
     let b: Vec<renderer::Rgb> = (0..36).map(|j| [0.1 * j as f64 + 0.01, 0.2, 0.3]).collect();
     for m in Method::E8.iter().chain(&[Method::GuardedActive]) {
-        let w = proposal(m.spec(), 1, &b, &state(&memory, &screen, &prior));
+        let mut w = Vec::new();
+        proposal_into(m.spec(), 1, &b, &state(&memory, &screen, &prior), &mut w);
         assert!(w.iter().all(|&x| x > 0.0), "{m:?}");
     }
 }

@@ -82,9 +82,41 @@ impl<'a> Frozen<'a> {
         Self::with_control(b, h, weights)
     }
 
+    /// [`Frozen::new`] for the next receiver, in this problem's buffers: the same problem, bit
+    /// for bit, without allocating (a frame freezes one problem per receiver, and allocating
+    /// three vectors each was most of what kept a large frame's tiles from scaling across
+    /// cores). `self` is consumed: the old problem, and any batch still to be corrected by it,
+    /// are gone.
+    pub fn refreeze<'b>(
+        self,
+        b: impl Into<Cow<'b, [Rgb]>>,
+        vhat: &[f64],
+        weights: &[f64],
+    ) -> Result<Frozen<'b>, EstimatorError> {
+        let b = b.into();
+        let Frozen { mut h, mut q, mut cdf, .. } = self;
+        h.clear();
+        h.extend(b.iter().zip(vhat).map(|(b, &v)| b.map(|x| x * v)));
+        q.clear();
+        cdf.clear();
+        Frozen::build(b, h, weights, q, cdf)
+    }
+
     /// As [`Frozen::new`] with an arbitrary RGB control (adversarial controls included).
     pub fn with_control(b: impl Into<Cow<'a, [Rgb]>>, h: Vec<Rgb>, weights: &[f64]) -> Result<Self, EstimatorError> {
-        let b = b.into();
+        let n = weights.len();
+        Frozen::build(b.into(), h, weights, Vec::with_capacity(n), Vec::with_capacity(n))
+    }
+
+    /// The checks and the proposal of [`Frozen::with_control`], written into `q` and `cdf`
+    /// (empty, with whatever capacity the caller has).
+    fn build(
+        b: Cow<'a, [Rgb]>,
+        h: Vec<Rgb>,
+        weights: &[f64],
+        mut q: Vec<f64>,
+        mut cdf: Vec<f64>,
+    ) -> Result<Self, EstimatorError> {
         assert_eq!(b.len(), h.len(), "one control per term");
         assert_eq!(b.len(), weights.len(), "one proposal weight per term");
         let total: f64 = weights.iter().sum();
@@ -100,13 +132,13 @@ impl<'a> Frozen<'a> {
                 None if b.is_empty() => Err(EstimatorError::Empty),
                 None => {
                     let n = b.len();
-                    Ok(Frozen { b, h, q: vec![0.0; n], cdf: vec![0.0; n], sum_h: [0.0; 3] })
+                    q.resize(n, 0.0);
+                    cdf.resize(n, 0.0);
+                    Ok(Frozen { b, h, q, cdf, sum_h: [0.0; 3] })
                 }
             };
         }
-        let mut cdf = Vec::with_capacity(weights.len());
         let mut acc = 0.0;
-        let mut q = Vec::with_capacity(weights.len());
         for (j, &w) in weights.iter().enumerate() {
             if !w.is_finite() || w < 0.0 || h[j].iter().chain(&b[j]).any(|x| !x.is_finite()) {
                 return Err(EstimatorError::NonFinite { term: j });

@@ -394,7 +394,9 @@ pub struct OnlineState<'a> {
 /// The visibility guesses `vhat_j` (control `h_j = b_j vhat_j`) of one receiver of a memory
 /// method: its memory's value where it has one, else its guess. (A certified method's
 /// unresolved terms take the guess; the runner builds them with the certificates.)
-pub fn control(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>) -> Vec<f64> {
+///
+/// Written into `out` (cleared first), so a frame's tiles reuse one vector for every receiver.
+pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out: &mut Vec<f64>) {
     let block = s.memory.receiver(receiver);
     let control = |j: usize| {
         let remembered = match spec.memory {
@@ -411,14 +413,18 @@ pub fn control(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>) -> Vec<f6
         };
         remembered.map_or(guess, |v| v as u8 as f64)
     };
-    (0..s.prior.len()).map(control).collect()
+    out.clear();
+    out.extend((0..s.prior.len()).map(control));
 }
 
 /// Unnormalised proposal weights of one receiver of a memory method. Every term with `b != 0`
 /// keeps positive mass. (The shaped proposal depends on the certificates of the frame: the
 /// runner builds it with them, from [`shaped_weight`].)
-pub fn proposal(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>) -> Vec<f64> {
-    let mut base: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
+/// Written into `out` (cleared first), as [`control_into`].
+pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(b.iter().map(|&c| luminance(c)));
+    let base = out;
     match spec.proposal {
         Proposal::Active => {
             let block = s.memory.receiver(receiver);
@@ -429,7 +435,7 @@ pub fn proposal(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_
             let open_sum: f64 = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).sum();
             let base_sum: f64 = base.iter().sum();
             if base_sum == 0.0 {
-                return base; // a dark receiver: nothing to draw (the estimator draws nothing)
+                return; // a dark receiver: nothing to draw (the estimator draws nothing)
             }
             let terms = base.len() as f64;
             let (open, vsum) = if open_sum > 0.0 { (true, open_sum) } else { (false, base_sum) };
@@ -437,9 +443,8 @@ pub fn proposal(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_
                 let v = if open && trusted(j) { 0.0 } else { *w };
                 *w = 0.9 * v / vsum + 0.1 / terms;
             }
-            base
         }
-        Proposal::Luminance | Proposal::Shaped => base,
+        Proposal::Luminance | Proposal::Shaped => {}
     }
 }
 

@@ -22,7 +22,9 @@ use crate::certificate::{Fact, Ledger};
 use crate::elimination::{Certified, Draws, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
-use crate::methods::{ControlSource, Memory, Method, OnlineState, Support, control, proposal, residual_scale};
+use crate::methods::{
+    ControlSource, Memory, Method, OnlineState, Support, control_into, proposal_into, residual_scale,
+};
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
 };
@@ -606,10 +608,13 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let engine = Visibility::of(scene);
     let us_all = uniforms(input, receivers.len());
     let state_now: &MethodState = state;
+    let emitters = scene.emitters.len();
     let tile = |slots: Range<usize>| {
         let state = state_now;
-        let mut online: Vec<(Frozen, Rgb, u64)> = Vec::with_capacity(slots.len());
-        let mut observations: Vec<(TermKey, bool)> = Vec::with_capacity(slots.len() * n);
+        let mut t = MemoryTile::with_capacity(slots.len(), emitters, n);
+        // One control, proposal and frozen problem, refilled for every receiver.
+        let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
+        let mut scratch: Option<Frozen> = None;
         for slot in slots {
             let i = receivers[slot];
             let b: &[Rgb] = input.unoccluded.row(i);
@@ -619,20 +624,28 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
                 prior: &input.prior[slot],
                 p_const: input.p_const,
             };
-            let vhat = control(spec, i, &s);
-            let w = proposal(spec, i, b, &s);
-            let frozen = Frozen::new(b, &vhat, &w).expect("every method keeps full support");
+            control_into(spec, i, &s, &mut vhat);
+            proposal_into(spec, i, b, &s, &mut w);
+            let frozen = match scratch.take() {
+                Some(old) => old.refreeze(b, &vhat, &w),
+                None => Frozen::new(b, &vhat, &w),
+            }
+            .expect("every method keeps full support");
             let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
             let mut oracle = Oracle { scene: &engine, receiver: i, queries: 0 };
             let batch = frozen.sample(us, &mut oracle);
-            let y = frozen.correct(&batch);
-            observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
-            online.push((frozen, y, oracle.queries));
+            t.estimates.push(frozen.correct(&batch));
+            t.queries += oracle.queries;
+            t.observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
+            t.vhat.extend_from_slice(&vhat);
+            t.weights.extend_from_slice(&w);
+            scratch = Some(frozen);
         }
-        (online, observations)
+        t
     };
-    let (online, observed): (Vec<_>, Vec<_>) = over_tiles(receivers.len(), tile).into_iter().unzip();
-    let queries = online.iter().flatten().map(|o| o.2).sum();
+    let mut tiles = over_tiles(receivers.len(), tile);
+    let queries = tiles.iter().map(|t| t.queries).sum();
+    let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // The observations stay in their tiles, in slot order (joining them would be a serial copy
     // of every one); a large frame's check and world-memory commit run over tiles in parallel:
@@ -659,34 +672,69 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
 
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
-        let online: Vec<&(Frozen, Rgb, u64)> = online.iter().flatten().collect();
+        // Every slot's problem, as (tile, slot within it).
+        let slots: Vec<(&MemoryTile, usize)> =
+            tiles.iter().flat_map(|t| (0..t.estimates.len()).map(move |k| (t, k))).collect();
         // Offline audit, after the frame: exact contributions of the current scene. Receivers
         // in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, Rgb)> = receivers
             .par_iter()
-            .zip(&online)
-            .map(|(&i, (frozen, _, _))| {
-                let exact: Vec<Rgb> = (0..scene.emitters.len())
+            .zip(&slots)
+            .map(|(&i, &(tile, k))| {
+                let frozen = tile.problem(k, input.unoccluded.row(i));
+                let exact: Vec<Rgb> = (0..emitters)
                     .map(|j| frozen.contributions()[j].map(|x| x * engine.visible(i, j) as u8 as f64))
                     .collect();
                 let r = if spec.draws_rays() {
-                    audit::iid_risk(frozen, &exact, n)
+                    audit::iid_risk(&frozen, &exact, n)
                 } else {
-                    audit::plug_in_risk(frozen, &exact)
+                    audit::plug_in_risk(&frozen, &exact)
                 };
                 (r, audit::exact_sum(&exact))
             })
             .collect();
-        for ((r, reference), (_, y, _)) in audited.into_iter().zip(&online) {
+        for ((r, reference), &(tile, k)) in audited.into_iter().zip(&slots) {
+            let y = tile.estimates[k];
             t.expected += r;
-            t.observed += audit::squared_error(*y, reference);
-            t.shown.push((*y, reference));
+            t.observed += audit::squared_error(y, reference);
+            t.shown.push((y, reference));
         }
     } else {
-        std::hint::black_box(&online);
+        std::hint::black_box(&tiles);
     }
     let (record, shown) = t.record(input, m, state, receivers.len());
     Rendered { record, online_seconds, shown }
+}
+
+/// One tile of a memory method's frame: its estimates, queries and observations, and every
+/// slot's control and proposal weights in flat buffers of `emitters` entries a slot, from which
+/// the audit refreezes the slot's problem (the same problem, bit for bit: freezing is a pure
+/// function), so the batch keeps two growing vectors a tile instead of three a receiver.
+struct MemoryTile {
+    emitters: usize,
+    vhat: Vec<f64>,
+    weights: Vec<f64>,
+    estimates: Vec<Rgb>,
+    queries: u64,
+    observations: Vec<(TermKey, bool)>,
+}
+
+impl MemoryTile {
+    fn with_capacity(slots: usize, emitters: usize, budget: usize) -> Self {
+        MemoryTile {
+            emitters,
+            vhat: Vec::with_capacity(slots * emitters),
+            weights: Vec::with_capacity(slots * emitters),
+            estimates: Vec::with_capacity(slots),
+            queries: 0,
+            observations: Vec::with_capacity(slots * budget),
+        }
+    }
+    /// Slot `k`'s frozen problem, over the receiver's unoccluded contributions `b`.
+    fn problem<'t>(&self, k: usize, b: &'t [Rgb]) -> Frozen<'t> {
+        let r = k * self.emitters..(k + 1) * self.emitters;
+        Frozen::new(b, &self.vhat[r.clone()], &self.weights[r]).expect("it froze online")
+    }
 }
 
 /// Every receiver slot's sampling problem of one tile of a certified frame (certified terms,

@@ -319,3 +319,50 @@ fn a_more_accurate_control_can_have_more_variance() {
     assert_eq!(variance(vec![[0.0; 3], [0.0; 3]]), 0.0);
     assert!((variance(vec![[1.0; 3], [0.0; 3]]) - 1.0).abs() < 1e-12);
 }
+
+/// Refreezing a problem in another's buffers is freezing it anew, bit for bit, whatever the
+/// buffers held before: over random problems of varying size (capacity grows and shrinks), a
+/// dark receiver, and a refused problem (the error is the same, and the next refreeze from
+/// fresh buffers still works).
+#[test]
+fn refreezing_in_old_buffers_is_freezing_anew() {
+    let mut rng = SceneRng::new("estimator/refreeze", Stream::Labels);
+    let mut scratch: Option<Frozen<'static>> = None;
+    for trial in 0..500 {
+        let k = 1 + (rng.below(40) as usize);
+        let b: Vec<Rgb> = (0..k).map(|_| [rng.uniform(), rng.uniform(), rng.uniform()]).collect();
+        let vhat: Vec<f64> = (0..k).map(|_| rng.uniform()).collect();
+        let mut w: Vec<f64> = (0..k).map(|_| 0.01 + rng.uniform()).collect();
+        let dark = trial % 50 == 7;
+        let b = if dark { vec![[0.0; 3]; k] } else { b };
+        if dark {
+            w.iter_mut().for_each(|x| *x = 0.0);
+        }
+        let refused = trial % 50 == 13;
+        if refused {
+            w[k / 2] = 0.0;
+        }
+        let fresh = Frozen::new(b.clone(), &vhat, &w);
+        let again = match scratch.take() {
+            Some(old) => old.refreeze(b.clone(), &vhat, &w),
+            None => Frozen::new(b.clone(), &vhat, &w),
+        };
+        match (fresh, again) {
+            (Ok(f), Ok(g)) => {
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(f.proposal()), bits(g.proposal()), "trial {trial}");
+                assert_eq!(format!("{f:?}"), format!("{g:?}"), "trial {trial}");
+                let us: Vec<f64> = (0..3).map(|_| rng.uniform()).collect();
+                let vis: Vec<bool> = (0..k).map(|j| j % 3 != 0).collect();
+                let (bf, bg) = (f.sample(&us, &mut Table(&vis)), g.sample(&us, &mut Table(&vis)));
+                assert_eq!(f.correct(&bf).map(f64::to_bits), g.correct(&bg).map(f64::to_bits), "trial {trial}");
+                scratch = Some(g);
+            }
+            (Err(e), Err(f)) => {
+                assert!(refused, "trial {trial}: {e}");
+                assert_eq!(e, f, "trial {trial}");
+            }
+            (f, g) => panic!("trial {trial}: {f:?} vs {g:?}"),
+        }
+    }
+}
