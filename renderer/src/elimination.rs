@@ -62,8 +62,17 @@ impl Certified<'_> {
 
     /// [`Certified::unresolved`] into a reused buffer (cleared first).
     fn unresolved_into(&self, open: &mut Vec<usize>) {
+        // Branch-free compaction: every index is written, and the end advances past the
+        // unresolved ones only (a filtered `extend` pushed one by one).
+        let terms = self.b.len();
         open.clear();
-        open.extend((0..self.b.len()).filter(|&j| self.known[j].is_none() && self.b[j].iter().any(|&x| x != 0.0)));
+        open.resize(terms, 0);
+        let mut end = 0;
+        for j in 0..terms {
+            open[end] = j;
+            end += (self.known[j].is_none() & self.b[j].iter().any(|&x| x != 0.0)) as usize;
+        }
+        open.truncate(end);
     }
 
     /// C5: deterministic enclosure of the true radiance from the certified facts alone.

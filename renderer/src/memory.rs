@@ -461,21 +461,28 @@ impl FactBlock {
         // The global ledger's check (`Ledger::global_valid` at eta = 0), branch-free per term:
         // the ledger side is the same for every term, so it is computed once. Terms that fail
         // and have an older fact take the general path.
+        // Written into place (no per-term push) with a select, not a branch; an older fact is
+        // looked at in a second pass, only if some failing term has one.
         let (bound, now) = (ledger.global().next_up(), ledger.geometry());
         let stored = self.flags.len().min(emitters);
-        out.reserve(emitters);
+        let base = out.len();
+        out.resize(base + emitters, None);
+        let dst = &mut out[base..base + stored];
+        let (flags, expiry, geometry) = (&self.flags[..stored], &self.expiry[..stored], &self.geometry[..stored]);
+        let mut older = false;
         for j in 0..stored {
-            let (f, e, g) = (self.flags[j], self.expiry[j], self.geometry[j]);
+            let (f, e, g) = (flags[j], expiry[j], geometry[j]);
             let ok = (f & PRESENT != 0) & ((bound < e) | ((g == now) & !e.is_nan()));
-            out.push(if ok {
-                Some(f & VISIBLE != 0)
-            } else if f & HAS_PREVIOUS != 0 {
-                self.certified(j, ledger, rule)
-            } else {
-                None
-            });
+            dst[j] = if ok { Some(f & VISIBLE != 0) } else { None };
+            older |= !ok & (f & HAS_PREVIOUS != 0);
         }
-        out.resize(out.len() + emitters - stored, None);
+        if older {
+            for j in 0..stored {
+                if dst[j].is_none() && flags[j] & HAS_PREVIOUS != 0 {
+                    dst[j] = self.certified(j, ledger, rule);
+                }
+            }
+        }
     }
     /// Record a new fact for emitter `j` (`hint`: [`FactBlock::grow`]); true if the term had none.
     fn commit(&mut self, j: usize, f: Fact, hint: usize) -> bool {
