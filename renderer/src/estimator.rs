@@ -8,7 +8,9 @@
 //! `Y = H + (1/n) Σ_k (f_{J_k} - h_{J_k}) / q_{J_k}`,  `H = Σ_j h_j`   (R1)
 //!
 //! unbiased for `I = Σ_j f_j` whatever `h` is. The types enforce the contract:
-//! - `Frozen` has no mutators, so the control cannot be refitted on its own batch;
+//! - `Frozen` has no mutators, so the control cannot be refitted on its own batch
+//!   ([`Frozen::refreeze`] consumes a problem to freeze the next one in its buffers: the old
+//!   problem is gone, as if dropped);
 //! - a [`Batch`] can only come from [`Frozen::sample`] (which queries) and is consumed by
 //!   [`Frozen::correct`]; its observations are handed back for memory commits only after;
 //! - construction refuses zero or non-finite proposal mass on any term with nonzero `b`
