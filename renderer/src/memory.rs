@@ -41,8 +41,9 @@ pub struct Record {
 /// scene) are a table indexed by receiver id, so a frame's blocks can be borrowed disjointly
 /// and committed in parallel without hashing; other ids (this type takes any `u32`) go to a
 /// hash table, so a stray huge id costs one entry, not a table up to it. Blocks sit in the
-/// table itself, not boxed: a receiver's read is then one pointer chase fewer (a cache miss
-/// per receiver, per frame, in the batch and in the commit).
+/// table itself, not boxed: one pointer chase and one pointer a receiver fewer (the time saved
+/// was within this machine's noise; the bytes are in docs/BENCHMARKS.md, "Memory per stored
+/// fact").
 #[derive(Clone, Debug)]
 struct Receivers<B> {
     /// Block of receiver `r < DENSE_RECEIVERS` at index `r`, grown to the highest one touched.
