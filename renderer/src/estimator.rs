@@ -79,24 +79,34 @@ impl<'a> Frozen<'a> {
     /// visibility) and the proposal `q ∝ weights` over the receiver's terms. `b` are the
     /// engine's current unoccluded contributions.
     pub fn new(b: impl Into<Cow<'a, [Rgb]>>, vhat: &[f64], weights: &[f64]) -> Result<Self, EstimatorError> {
-        let b = b.into();
-        let h: Vec<Rgb> = b.iter().zip(vhat).map(|(b, &v)| b.map(|x| x * v)).collect();
-        Self::with_control(b, h, weights)
+        let n = weights.len();
+        Frozen::refill(b.into(), vhat, weights, Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n))
     }
 
     /// [`Frozen::new`] for the next receiver, in this problem's buffers: the same problem, bit
     /// for bit, without allocating (a frame freezes one problem per receiver, and allocating
-    /// three vectors each was most of what kept a large frame's tiles from scaling across
-    /// cores). `self` is consumed: the old problem, and any batch still to be corrected by it,
-    /// are gone.
+    /// three vectors each was a large part of what kept a large frame's tiles from scaling
+    /// across cores). `self` is consumed: the old problem, and any batch still to be corrected
+    /// by it, are gone.
     pub fn refreeze<'b>(
         self,
         b: impl Into<Cow<'b, [Rgb]>>,
         vhat: &[f64],
         weights: &[f64],
     ) -> Result<Frozen<'b>, EstimatorError> {
-        let b = b.into();
-        let Frozen { mut h, mut q, mut cdf, .. } = self;
+        let Frozen { h, q, cdf, .. } = self;
+        Frozen::refill(b.into(), vhat, weights, h, q, cdf)
+    }
+
+    /// [`Frozen::new`] in the given buffers (their contents are discarded).
+    fn refill(
+        b: Cow<'a, [Rgb]>,
+        vhat: &[f64],
+        weights: &[f64],
+        mut h: Vec<Rgb>,
+        mut q: Vec<f64>,
+        mut cdf: Vec<f64>,
+    ) -> Result<Self, EstimatorError> {
         h.clear();
         h.extend(b.iter().zip(vhat).map(|(b, &v)| b.map(|x| x * v)));
         q.clear();
