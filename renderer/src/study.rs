@@ -537,6 +537,12 @@ fn over_tiles<T: Send>(slots: usize, tile: impl Fn(Range<usize>) -> T + Sync) ->
         .collect()
 }
 
+/// Every slot of a frame's tiles, in slot order, as (tile, slot within it): how the audit walks
+/// the problems a frame kept. `slots` says how many a tile holds.
+fn tile_slots<T>(tiles: &[T], slots: impl Fn(&T) -> usize) -> Vec<(&T, usize)> {
+    tiles.iter().flat_map(|t| (0..slots(t)).map(move |k| (t, k))).collect()
+}
+
 /// Common random numbers: the same uniforms for every method, per receiver slot and draw.
 fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
     let mut crn = SceneRng::new(
@@ -672,9 +678,7 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
 
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
-        // Every slot's problem, as (tile, slot within it).
-        let slots: Vec<(&MemoryTile, usize)> =
-            tiles.iter().flat_map(|t| (0..t.estimates.len()).map(move |k| (t, k))).collect();
+        let slots = tile_slots(&tiles, |t| t.estimates.len());
         // Offline audit, after the frame: exact contributions of the current scene. Receivers
         // in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, Rgb)> = receivers
@@ -874,9 +878,7 @@ fn certified_frame<'a>(
     if audit_on {
         let spheres = &scene.spheres;
         let engine = Visibility::through(scene, &state.ledger);
-        // Every slot's problem, as (tile, slot within it).
-        let slots: Vec<(&CertifiedTile, usize)> =
-            tiles.iter().flat_map(|t| (0..t.estimates.len()).map(move |k| (t, k))).collect();
+        let slots = tile_slots(&tiles, |t| t.estimates.len());
         // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
