@@ -178,6 +178,12 @@ pub struct SphereExpiries {
     pub rest: f64,
 }
 
+impl SphereExpiries {
+    /// Fields not computed or not kept: NaN never certifies anything.
+    pub const UNKNOWN: SphereExpiries =
+        SphereExpiries { spheres: [NO_SPHERE; TRACKED], expiry: [f64::NAN; TRACKED], rest: f64::NAN };
+}
+
 /// What the snapshot rule reads of a fact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SphereMargins {
@@ -190,6 +196,26 @@ pub struct SphereMargins {
     /// A clear fact's smallest certified margin among untracked spheres (`+inf` when every
     /// sphere is tracked); unused for a blocked fact (`+inf`).
     pub rest: f64,
+}
+
+impl SphereMargins {
+    /// Fields not computed or not kept: NaN never certifies anything.
+    pub const UNKNOWN: SphereMargins =
+        SphereMargins { spheres: [NO_SPHERE; TRACKED], margin: [f64::NAN; TRACKED], rest: f64::NAN };
+}
+
+/// Which of a fact's fields [`Ledger::record_fields`] computes: what the store keeping it reads.
+/// A field left out is unknown (NaN), which certifies nothing, so a fact of either kind is
+/// sound under every rule; the lighter one is simply useless to the per-sphere and snapshot
+/// rules.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FactFields {
+    /// Every field.
+    All,
+    /// What the global ledger reads: visibility, clearance, ledger entry and expiry (no
+    /// per-sphere slots: measured, the slots and their expiries were a third of a record on
+    /// floor36, issue 15).
+    GlobalLedger,
 }
 
 /// A stored exact fact about one segment (`Copy`, no allocation).
@@ -425,14 +451,26 @@ impl Ledger {
         (self.entries() - 1) as u32
     }
 
-    /// Trace the segment at the current geometry and record the fact.
+    /// Trace the segment at the current geometry and record the fact (every field).
     pub fn record(&self, p: DVec3, l: DVec3) -> Fact {
+        self.record_fields(p, l, FactFields::All)
+    }
+
+    /// [`Ledger::record`] computing only `fields`; the fields it shares with the full fact are
+    /// the full fact's, bit for bit, and the others are unknown (NaN).
+    pub fn record_fields(&self, p: DVec3, l: DVec3, fields: FactFields) -> Fact {
         let endpoints = max_abs(p).max(max_abs(l));
         match &self.hierarchy {
             Some(h) if endpoints <= MAX_MAGNITUDE => {
-                self.record_near(p, l, endpoints, h).unwrap_or_else(|| self.record_scan(p, l))
+                let f = self.record_near(p, l, endpoints, h).unwrap_or_else(|| self.record_scan(p, l, fields));
+                match fields {
+                    FactFields::All => f,
+                    FactFields::GlobalLedger => {
+                        Fact { margins: SphereMargins::UNKNOWN, sphere_expiry: SphereExpiries::UNKNOWN, ..f }
+                    }
+                }
             }
-            _ => self.record_scan(p, l),
+            _ => self.record_scan(p, l, fields),
         }
     }
 
@@ -484,8 +522,8 @@ impl Ledger {
         Some(self.fact(&seg, min, smallest, deepest, false, spheres, margins, best[TRACKED].0))
     }
 
-    /// [`Ledger::record`] by a scan of every sphere.
-    fn record_scan(&self, p: DVec3, l: DVec3) -> Fact {
+    /// [`Ledger::record_fields`] by a scan of every sphere.
+    fn record_scan(&self, p: DVec3, l: DVec3, fields: FactFields) -> Fact {
         let seg = Segment::new(p, l);
         let endpoints = max_abs(p).max(max_abs(l));
         // Endpoints outside the proven domain (or NaN) leave every margin NaN: never certified.
@@ -510,6 +548,9 @@ impl Ledger {
             if m < 0.0 {
                 deepest = deepest.max(-m);
             }
+            if fields == FactFields::GlobalLedger {
+                continue;
+            }
             if n <= TRACKED {
                 (spheres[id], margins[id]) = (id as u32, m);
                 continue;
@@ -531,7 +572,10 @@ impl Ledger {
             }
             (margins[slot], spheres[slot]) = (m, id);
         }
-        self.fact(&seg, min, smallest, deepest, nan, spheres, margins, rest)
+        match fields {
+            FactFields::All => self.fact(&seg, min, smallest, deepest, nan, spheres, margins, rest),
+            FactFields::GlobalLedger => self.global_fact(&seg, min, smallest, deepest, nan),
+        }
     }
 
     /// The fact of a traced segment from its sphere minimum and margins (both record paths).
@@ -548,12 +592,9 @@ impl Ledger {
         rest: f64,
     ) -> Fact {
         let n = self.spheres;
-        let clearance = seg.clearance_from_min(min, self.current());
-        let visible = datagen::oracle::visible_from_clearance(clearance);
+        let global = self.global_fact(seg, min, smallest, deepest, nan);
+        let (visible, clearance) = (global.visible, global.clearance);
         let broken = clearance.is_nan() || nan;
-        // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
-        // its deepest certified witness (0 when none is certified).
-        let margin = if visible { smallest } else { deepest };
         let now = self.entries() - 1;
         let expiry = |margin: f64, ledger: f64| (ledger + margin).next_down();
         let used = n.min(TRACKED);
@@ -574,12 +615,30 @@ impl Ledger {
         };
         let rest_expiry = if rest < f64::INFINITY { expiry(rest, self.global[now]) } else { rest };
         Fact {
+            margins: SphereMargins { spheres, margin: margins, rest },
+            sphere_expiry: SphereExpiries { spheres, expiry: sphere_expiry, rest: rest_expiry },
+            ..global
+        }
+    }
+
+    /// The fields the global ledger reads (the rest unknown), from the sphere minimum, the
+    /// smallest margin and the deepest witness over every sphere.
+    #[inline]
+    fn global_fact(&self, seg: &Segment, min: f64, smallest: f64, deepest: f64, nan: bool) -> Fact {
+        let clearance = seg.clearance_from_min(min, self.current());
+        let visible = datagen::oracle::visible_from_clearance(clearance);
+        let broken = clearance.is_nan() || nan;
+        // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
+        // its deepest certified witness (0 when none is certified).
+        let margin = if visible { smallest } else { deepest };
+        let ledger = self.global[self.entries() - 1];
+        Fact {
             visible,
             clearance,
-            margins: SphereMargins { spheres, margin: margins, rest },
+            margins: SphereMargins::UNKNOWN,
             geometry: self.geometry(),
-            expiry: if broken { f64::NAN } else { expiry(margin, self.global[now]) },
-            sphere_expiry: SphereExpiries { spheres, expiry: sphere_expiry, rest: rest_expiry },
+            expiry: if broken { f64::NAN } else { (ledger + margin).next_down() },
+            sphere_expiry: SphereExpiries::UNKNOWN,
         }
     }
 
@@ -685,6 +744,78 @@ mod tests {
         format!("{f:?}")
     }
 
+    /// `n` spheres over floor36's extent, radii shrinking as `n` grows; the last two are copies
+    /// of the first (tied margins).
+    fn random_spheres(rng: &mut SceneRng, n: usize) -> Vec<Sphere> {
+        let r = 0.6 / (n as f64).cbrt();
+        let mut spheres: Vec<Sphere> = (0..n)
+            .map(|_| Sphere {
+                center: DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.2, 3.0)),
+                radius: r * rng.range(0.3, 1.0),
+            })
+            .collect();
+        if n >= 3 {
+            spheres[n - 1] = spheres[0];
+            spheres[n - 2] = spheres[0];
+        }
+        spheres
+    }
+
+    /// A floor-to-light segment; `grazing`: aimed past a sphere's rim, at exactly its radius
+    /// from the centre along the perpendicular (up to rounding).
+    fn random_segment(rng: &mut SceneRng, spheres: &[Sphere], grazing: bool) -> (DVec3, DVec3) {
+        let p = DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), 0.0);
+        let mut l = DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(2.0, 4.0));
+        if grazing {
+            let s = spheres[rng.below(spheres.len() as u64) as usize];
+            let to = s.center - p;
+            let side = to.cross(DVec3::Z).normalize() * s.radius;
+            l = p + (to + side) * 1.5;
+        }
+        (p, l)
+    }
+
+    /// A fact recorded with only the global ledger's fields has the full fact's values of those
+    /// fields bit for bit, and the others unknown: it certifies exactly what the full fact does
+    /// under the global ledger and nothing under the other rules. Scans of at most and of more
+    /// than `TRACKED` spheres, the hierarchy, grazing segments, after motion, at and after the
+    /// record's entry, with an endpoint displacement.
+    #[test]
+    fn global_ledger_facts_are_the_full_facts_global_fields() {
+        let mut rng = SceneRng::new("tests/certificate/global-fields", Stream::Motion);
+        for n in [1, 3, TRACKED, TRACKED + 3, HIERARCHY_SPHERES + 16] {
+            let mut spheres = random_spheres(&mut rng, n);
+            let mut ledger = Ledger::new(&spheres).unwrap().with_guard(FLOOR36_GUARD);
+            let mut facts = Vec::new();
+            for step in 0..3 {
+                if step > 0 {
+                    spheres.iter_mut().for_each(|s| s.center.x += rng.range(-1e-3, 1e-3));
+                    assert!(ledger.advance(&spheres).unwrap());
+                }
+                for k in 0..300 {
+                    let (p, l) = random_segment(&mut rng, &spheres, k % 3 == 0);
+                    let (all, global) = (ledger.record(p, l), ledger.record_fields(p, l, FactFields::GlobalLedger));
+                    let bits = |f: &Fact| (f.visible, f.clearance.to_bits(), f.geometry, f.expiry.to_bits());
+                    assert_eq!(bits(&all), bits(&global), "{n} spheres, step {step}, segment {k}");
+                    assert_eq!(format!("{:?}", global.margins), format!("{:?}", SphereMargins::UNKNOWN));
+                    assert_eq!(format!("{:?}", global.sphere_expiry), format!("{:?}", SphereExpiries::UNKNOWN));
+                    facts.push((all, global));
+                }
+                let mut certified = 0;
+                for (all, global) in &facts {
+                    for eta in [0.0, 1e-4] {
+                        let by_global = ledger.valid(global, eta, Rule::GlobalLedger);
+                        assert_eq!(by_global, ledger.valid(all, eta, Rule::GlobalLedger));
+                        certified += by_global as usize;
+                        assert!(!ledger.valid(global, eta, Rule::PerSphere));
+                        assert!(!ledger.valid(global, eta, Rule::Snapshot));
+                    }
+                }
+                assert!(certified > 0, "{n} spheres, step {step}: some fact certified");
+            }
+        }
+    }
+
     /// Facts recorded through the hierarchy are the scan's, bit for bit: clear, blocked and
     /// grazing segments (tangent to a sphere within a few ulps), sphere counts from the
     /// hierarchy's threshold to 2,000, after motion, with and without a guard, and tied
@@ -693,16 +824,7 @@ mod tests {
     fn facts_through_the_hierarchy_are_the_scans_bit_for_bit() {
         let mut rng = SceneRng::new("tests/certificate/hierarchy", Stream::Motion);
         for (n, guard) in [(HIERARCHY_SPHERES, 0.0), (150, FLOOR36_GUARD), (600, 0.0), (2_000, 1e-6)] {
-            let r = 0.6 / (n as f64).cbrt();
-            let mut spheres: Vec<Sphere> = (0..n)
-                .map(|_| Sphere {
-                    center: DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), rng.range(0.2, 3.0)),
-                    radius: r * rng.range(0.3, 1.0),
-                })
-                .collect();
-            // Ties: three copies of one sphere.
-            spheres[n - 1] = spheres[0];
-            spheres[n - 2] = spheres[0];
+            let mut spheres = random_spheres(&mut rng, n);
             let mut ledger = Ledger::new(&spheres).unwrap().with_guard(guard);
             assert!(ledger.hierarchy.is_some());
             for step in 0..2 {
@@ -712,17 +834,8 @@ mod tests {
                 }
                 let mut checked = [0usize; 3];
                 for k in 0..400 {
-                    let p = DVec3::new(rng.range(-2.0, 2.0), rng.range(-4.0, 4.0), 0.0);
-                    let mut l = DVec3::new(rng.range(-3.0, 3.0), rng.range(-5.0, 5.0), rng.range(2.0, 4.0));
-                    if k % 4 == 0 {
-                        // Grazing: aim past a sphere's rim, at exactly its radius from the centre
-                        // along the perpendicular (up to rounding).
-                        let s = spheres[rng.below(n as u64) as usize];
-                        let to = s.center - p;
-                        let side = to.cross(DVec3::Z).normalize() * s.radius;
-                        l = p + (to + side) * 1.5;
-                    }
-                    let (near, scan) = (ledger.record(p, l), ledger.record_scan(p, l));
+                    let (p, l) = random_segment(&mut rng, &spheres, k % 4 == 0);
+                    let (near, scan) = (ledger.record(p, l), ledger.record_scan(p, l, FactFields::All));
                     assert_eq!(bits(&near), bits(&scan), "{n} spheres, step {step}, segment {k}");
                     checked[(scan.clearance > 0.0) as usize] += 1;
                     checked[2] += (scan.clearance.abs() < 1e-3) as usize;

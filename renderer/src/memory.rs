@@ -15,7 +15,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use crate::certificate::{Fact, FactSlot, Ledger, NO_SPHERE, Rule, SphereExpiries, SphereMargins, TRACKED};
+use crate::certificate::{Fact, FactFields, FactSlot, Ledger, Rule, SphereExpiries, SphereMargins};
 
 /// Key of a term: its receiver and emitter (any counts up to `u32::MAX` each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -303,12 +303,6 @@ const VISIBLE: u8 = 2;
 /// The term's `previous` is set (so a miss never touches the cold array).
 const HAS_PREVIOUS: u8 = 4;
 
-/// Fields a store did not keep: NaN never certifies anything.
-const UNKNOWN_EXPIRIES: SphereExpiries =
-    SphereExpiries { spheres: [NO_SPHERE; TRACKED], expiry: [f64::NAN; TRACKED], rest: f64::NAN };
-const UNKNOWN_MARGINS: SphereMargins =
-    SphereMargins { spheres: [NO_SPHERE; TRACKED], margin: [f64::NAN; TRACKED], rest: f64::NAN };
-
 impl FactBlock {
     fn empty(rule: Option<Rule>, margins: bool) -> Self {
         let cold = ColdFields {
@@ -373,10 +367,10 @@ impl FactBlock {
         resized(&mut self.expiry, n, f64::NAN);
         if let Some(c) = &mut self.cold {
             if let Some(e) = &mut c.sphere_expiry {
-                exact(e, n, UNKNOWN_EXPIRIES);
+                exact(e, n, SphereExpiries::UNKNOWN);
             }
             if let Some(m) = &mut c.margins {
-                exact(m, n, (f64::NAN, UNKNOWN_MARGINS));
+                exact(m, n, (f64::NAN, SphereMargins::UNKNOWN));
             }
             if let Some(p) = &mut c.previous {
                 exact(p, n, None);
@@ -398,7 +392,7 @@ impl FactBlock {
         if !self.has(j) {
             return None;
         }
-        let (clearance, margins) = self.margins().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
+        let (clearance, margins) = self.margins().map_or((f64::NAN, SphereMargins::UNKNOWN), |m| m[j]);
         Some(FactSlot {
             newest: Fact {
                 visible: self.bit(j),
@@ -406,7 +400,7 @@ impl FactBlock {
                 margins,
                 geometry: self.geometry[j],
                 expiry: self.expiry[j],
-                sphere_expiry: self.sphere_expiry().map_or(UNKNOWN_EXPIRIES, |e| e[j]),
+                sphere_expiry: self.sphere_expiry().map_or(SphereExpiries::UNKNOWN, |e| e[j]),
             },
             previous: self.previous().and_then(|p| p[j]),
         })
@@ -431,10 +425,10 @@ impl FactBlock {
         let ok = match rule {
             Rule::GlobalLedger => ledger.global_valid(self.expiry[j], g, 0.0),
             Rule::PerSphere => {
-                ledger.per_sphere_valid(v, self.sphere_expiry().map_or(&UNKNOWN_EXPIRIES, |e| &e[j]), g, 0.0)
+                ledger.per_sphere_valid(v, self.sphere_expiry().map_or(&SphereExpiries::UNKNOWN, |e| &e[j]), g, 0.0)
             }
             Rule::Snapshot => {
-                let (c, m) = self.margins().map_or((f64::NAN, UNKNOWN_MARGINS), |m| m[j]);
+                let (c, m) = self.margins().map_or((f64::NAN, SphereMargins::UNKNOWN), |m| m[j]);
                 ledger.snapshot_valid(v, c, &m, g, 0.0)
             }
         };
@@ -487,6 +481,14 @@ impl FactBlock {
     }
     /// Record a new fact for emitter `j` (`hint`: [`FactBlock::grow`]); true if the term had none.
     fn commit(&mut self, j: usize, f: Fact, hint: usize) -> bool {
+        if self.cold.is_none() {
+            // Only the hot fields are kept and no older fact: the newest simply replaces.
+            let fresh = !self.has(j);
+            self.grow(j, hint);
+            (self.geometry[j], self.expiry[j]) = (f.geometry, f.expiry);
+            self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 };
+            return fresh;
+        }
         let (slot, fresh) = match self.slot(j) {
             Some(mut s) => {
                 s.push(f);
@@ -553,6 +555,14 @@ impl FactStore {
     }
     pub fn receiver(&self, receiver: usize) -> Option<&FactBlock> {
         self.terms.receiver(receiver)
+    }
+    /// The fields of a fact this store keeps (what its facts need be recorded with).
+    pub fn fields(&self) -> FactFields {
+        if FactBlock::empty(self.rule, self.margins).cold.is_none() {
+            FactFields::GlobalLedger
+        } else {
+            FactFields::All
+        }
     }
     /// Record a new fact for term `k` (superseding as [`FactSlot::push`] does).
     pub fn commit(&mut self, k: TermKey, f: Fact) {

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::audit;
-use crate::certificate::{Fact, Ledger};
+use crate::certificate::{Fact, FactFields, Ledger};
 use crate::elimination::{Certified, Draws, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
@@ -106,13 +106,16 @@ struct FactOracle<'a> {
     ledger: &'a Ledger,
     scene: &'a Scene,
     receiver: usize,
+    /// What the store keeps of a fact ([`FactStore::fields`]): only that is computed.
+    fields: FactFields,
     /// New facts of the frame, committed after every estimate exists.
     pending: &'a mut Vec<(TermKey, Fact)>,
 }
 
 impl PhysicalQueries for FactOracle<'_> {
     fn query(&mut self, j: usize) -> bool {
-        let f = self.ledger.record(self.scene.receiver(self.receiver), self.scene.emitters[j].position);
+        let f =
+            self.ledger.record_fields(self.scene.receiver(self.receiver), self.scene.emitters[j].position, self.fields);
         self.pending.push((key(self.receiver, j), f));
         f.visible
     }
@@ -825,6 +828,7 @@ fn certified_frame<'a>(
     let unoccluded: &'a Unoccluded = input.unoccluded;
     let constant = spec.control == ControlSource::Constant;
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
+    let fields = state_now.facts.fields();
     let tile = |slots: Range<usize>| {
         let state = state_now;
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n);
@@ -860,7 +864,7 @@ fn certified_frame<'a>(
                 counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
             }
             let c = t.problems.problem(t.estimates.len(), b);
-            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut t.pending };
+            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, fields, pending: &mut t.pending };
             let us = &us_all[slot * n..(slot + 1) * n];
             let (estimate, _) = c.draw_into(draws, us, &mut oracle, &mut open, &mut t.traced);
             t.estimates.push(estimate);
