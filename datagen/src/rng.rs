@@ -11,6 +11,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use sha2::{Digest, Sha256};
 
 /// One independent stream of scene randomness.
+#[derive(Clone)]
 pub struct SceneRng(ChaCha20Rng);
 
 /// What a stream is used for; the discriminant is the ChaCha stream number.
@@ -36,6 +37,14 @@ impl SceneRng {
     /// Uniform on `[0, 1)` with 53 random bits.
     pub fn uniform(&mut self) -> f64 {
         (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Skip the next `k` draws of [`SceneRng::uniform`] (each one 64-bit word), in constant
+    /// time: a clone that skips `k` then draws gives the `k`-th uniform onward, bit for bit, so
+    /// a long run of uniforms can be filled in parallel chunks.
+    pub fn skip_uniforms(&mut self, k: u64) {
+        let at = self.0.get_word_pos();
+        self.0.set_word_pos(at + 2 * u128::from(k));
     }
 
     /// Uniform on `[lo, hi)`.
@@ -64,6 +73,29 @@ impl SceneRng {
             if s < 1.0 && s > 0.0 {
                 let f = 2.0 * (1.0 - s).sqrt();
                 return glam::DVec3::new(a * f, b * f, 1.0 - 2.0 * s);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Skipping `k` uniforms then drawing gives exactly the `k`-th uniform onward, from any
+    /// position (block boundaries included: a ChaCha block is 8 uniforms, its buffer 32).
+    #[test]
+    fn skipping_uniforms_is_drawing_them() {
+        let mut rng = SceneRng::new("tests/rng/skip", Stream::Labels);
+        let drawn: Vec<u64> = (0..300).map(|_| rng.uniform().to_bits()).collect();
+        for start in [0usize, 1, 7, 8, 31, 32, 33, 100] {
+            for k in [0u64, 1, 5, 8, 31, 32, 64, 99] {
+                let mut r = SceneRng::new("tests/rng/skip", Stream::Labels);
+                (0..start).for_each(|_| drop(r.uniform()));
+                r.skip_uniforms(k);
+                let at = start + k as usize;
+                let next: Vec<u64> = (0..40).map(|_| r.uniform().to_bits()).collect();
+                assert_eq!(next, drawn[at..at + 40], "start {start}, skip {k}");
             }
         }
     }

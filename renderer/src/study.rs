@@ -548,14 +548,29 @@ fn tile_slots<T>(tiles: &[T], slots: impl Fn(&T) -> usize) -> Vec<(&T, usize)> {
 
 /// Common random numbers: the same uniforms for every method, per receiver slot and draw.
 fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
-    let mut crn = SceneRng::new(
+    let crn = SceneRng::new(
         &format!(
             "{}/scene/{}/replicate/{}/frame/{}",
             input.sampling.seed, input.scene.id, input.replicate, input.frame.index
         ),
         Stream::Labels,
     );
-    (0..receivers * input.sampling.rays_per_receiver).map(|_| crn.uniform()).collect()
+    let mut out = vec![0.0; receivers * input.sampling.rays_per_receiver];
+    // In parallel chunks for a large frame, each from a clone skipped to its start: the same
+    // uniforms, bit for bit, as one serial run, which was part of every frame's serial work
+    // (issue 15's 2-core speedup).
+    const CHUNK: usize = 1 << 14;
+    let fill = |(c, chunk): (usize, &mut [f64])| {
+        let mut rng = crn.clone();
+        rng.skip_uniforms((c * CHUNK) as u64);
+        chunk.iter_mut().for_each(|u| *u = rng.uniform());
+    };
+    if out.len() > CHUNK {
+        out.par_chunks_mut(CHUNK).enumerate().for_each(fill);
+    } else {
+        out.chunks_mut(CHUNK).enumerate().for_each(fill);
+    }
+    out
 }
 
 pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
