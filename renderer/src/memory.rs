@@ -203,49 +203,83 @@ impl<B> Receivers<B> {
 /// Slots of the receivers touched so far: one block per receiver, allocated on first use and
 /// grown to the highest emitter stored.
 #[derive(Clone, Debug)]
-pub struct Blocks<T: Copy>(Receivers<Vec<Option<T>>>);
+pub struct Blocks<T: Copy> {
+    slots: Receivers<Vec<Option<T>>>,
+    /// The scene's emitter count where known (0: unknown; [`Blocks::sized_for`]).
+    emitters: usize,
+}
 
 impl<T: Copy> Default for Blocks<T> {
     fn default() -> Self {
-        Blocks(Receivers::default())
+        Blocks { slots: Receivers::default(), emitters: 0 }
     }
 }
 
 impl<T: Copy> Blocks<T> {
+    /// A block's first allocation holds `emitters` slots (the scene's emitter count), so it is
+    /// never reallocated as higher emitters arrive; without it blocks grow by doubling. Only
+    /// the slots up to the highest emitter stored are written (touched).
+    pub fn sized_for(emitters: usize) -> Self {
+        Blocks { emitters, ..Blocks::default() }
+    }
     pub fn get(&self, k: TermKey) -> Option<&T> {
         let (r, j) = split(k);
-        self.0.receiver(r as usize)?.get(j)?.as_ref()
+        self.slots.receiver(r as usize)?.get(j)?.as_ref()
     }
     /// The slots of one receiver (None if it was never touched); slot `j` is emitter `j`, and
     /// emitters past the end were never stored.
     pub fn receiver(&self, receiver: usize) -> Option<&[Option<T>]> {
-        self.0.receiver(receiver).map(|b| b.as_slice())
+        self.slots.receiver(receiver).map(|b| b.as_slice())
     }
     /// Insert `fresh` or update the slot in place.
     pub fn upsert(&mut self, k: TermKey, fresh: T, update: impl FnOnce(&mut T)) {
         let (r, j) = split(k);
-        let added = upsert_slot(self.0.block_mut(r, Vec::new), j, fresh, update);
-        self.0.len += added as usize;
+        let emitters = self.emitters;
+        let added = upsert_slot(self.slots.block_mut(r, Vec::new), j, emitters, fresh, update);
+        self.slots.len += added as usize;
+    }
+    /// A frame's upserts, given as its tiles' vectors in order: the same slots as
+    /// [`Blocks::upsert`] of each in order (tiles in parallel for a large frame).
+    fn upsert_frame<V: Send + Sync>(&mut self, items: Vec<Vec<(TermKey, V)>>, fresh: impl Fn(&V) -> T + Sync)
+    where
+        T: Send,
+    {
+        let emitters = self.emitters;
+        self.slots.apply_frame(items, Vec::new, |block, j, v| {
+            let r = fresh(v);
+            upsert_slot(block, j, emitters, r, |old| *old = r)
+        });
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
-        self.0.len
+        self.slots.len
     }
     /// Heap bytes held (receiver table, blocks, slots).
     pub fn heap_bytes(&self) -> usize {
-        self.0.heap_bytes(vec_bytes)
+        self.slots.heap_bytes(vec_bytes)
     }
     pub fn is_empty(&self) -> bool {
-        self.0.len == 0
+        self.slots.len == 0
     }
     pub fn clear(&mut self) {
-        self.0.clear();
+        self.slots.clear();
     }
 }
 
 /// Insert `fresh` at slot `j` of a block or update it in place; true if the slot was empty.
-fn upsert_slot<T: Copy>(block: &mut Vec<Option<T>>, j: usize, fresh: T, update: impl FnOnce(&mut T)) -> bool {
+/// A block without room for `j` first reserves `emitters` slots where that covers `j`
+/// ([`Blocks::sized_for`]).
+fn upsert_slot<T: Copy>(
+    block: &mut Vec<Option<T>>,
+    j: usize,
+    emitters: usize,
+    fresh: T,
+    update: impl FnOnce(&mut T),
+) -> bool {
     if block.len() <= j {
+        if block.capacity() <= j && emitters > j {
+            block.reserve_exact(emitters - block.len());
+        }
         block.resize(j + 1, None);
     }
     match &mut block[j] {
@@ -595,6 +629,12 @@ impl FactStore {
 }
 
 impl WorldMemory {
+    /// A memory whose receivers' blocks are allocated once, for `emitters` terms
+    /// ([`Blocks::sized_for`]: measured, the doubling growth's reallocations were half of a
+    /// warm 65,536-receiver frame's commit).
+    pub fn sized_for(emitters: usize) -> Self {
+        WorldMemory { records: Blocks::sized_for(emitters), epoch: 0 }
+    }
     pub fn get(&self, k: TermKey) -> Option<Record> {
         self.records.get(k).copied()
     }
@@ -624,10 +664,7 @@ impl WorldMemory {
     /// [`WorldMemory::commit`] of each in order (tiles in parallel for a large frame).
     pub fn commit_all(&mut self, observations: Vec<Vec<(TermKey, bool)>>) {
         let epoch = self.epoch;
-        self.records.0.apply_frame(observations, Vec::new, |block, j, &visible| {
-            let r = Record { visible, epoch };
-            upsert_slot(block, j, r, |old| *old = r)
-        });
+        self.records.upsert_frame(observations, |&visible| Record { visible, epoch });
     }
     /// The guard: distrust every record (values stay as controls).
     pub fn revoke(&mut self) {
@@ -702,10 +739,13 @@ mod tests {
                 .collect()
         };
         let (mut serial, mut parallel) = (WorldMemory::default(), WorldMemory::default());
+        // Blocks allocated once for 36 emitters hold the same records.
+        let mut sized = WorldMemory::sized_for(36);
         for step in 0..2 {
             if step == 1 {
                 serial.revoke();
                 parallel.revoke();
+                sized.revoke();
             }
             let obs = frame(step);
             assert!(obs.len() >= 1 << 13);
@@ -714,10 +754,12 @@ mod tests {
             // each, the parallel path).
             let tiles: Vec<Vec<(TermKey, bool)>> =
                 if step == 0 { vec![obs.clone()] } else { obs.chunks(1_000).map(<[_]>::to_vec).collect() };
+            sized.commit_all(tiles.clone());
             parallel.commit_all(tiles);
-            assert_eq!(serial.len(), parallel.len());
+            assert_eq!((serial.len(), serial.len()), (parallel.len(), sized.len()));
             for i in 0..5_000 {
                 assert_eq!(serial.receiver(i), parallel.receiver(i), "receiver {i}");
+                assert_eq!(serial.receiver(i), sized.receiver(i), "receiver {i}");
             }
         }
         // A frame in another order (receivers descending) and with ids past any scene's
@@ -735,6 +777,29 @@ mod tests {
             assert!(parallel.receiver(i).is_some(), "receiver {i}");
         }
         assert!(parallel.heap_bytes() < 1 << 22, "{} heap bytes", parallel.heap_bytes());
+    }
+
+    /// Memory per world record (issue 15): a full world memory sized for its 36 emitters holds
+    /// at most 9 heap bytes a record (8 of them the record), however its terms arrived; grown
+    /// without the size it holds more, and the same records.
+    #[test]
+    fn a_full_sized_world_memory_holds_at_most_9_bytes_a_record() {
+        let fill = |mut memory: WorldMemory| {
+            // Emitters in a scattered order, two a receiver a frame (the guard at budget 2).
+            for frame in 0..18 {
+                let terms = |i: usize| [(7 * frame + i) % 36, (7 * frame + 18 + i) % 36];
+                memory.commit_all(vec![(0..2048).flat_map(|i| terms(i).map(|j| (key(i, j), j % 2 == 0))).collect()]);
+            }
+            memory
+        };
+        let (sized, grown) = (fill(WorldMemory::sized_for(36)), fill(WorldMemory::default()));
+        assert_eq!((sized.len(), grown.len()), (2048 * 36, 2048 * 36));
+        let per_record = |m: &WorldMemory| m.heap_bytes() as f64 / m.len() as f64;
+        assert!((8.0..=9.0).contains(&per_record(&sized)), "{} B a record", per_record(&sized));
+        assert!(per_record(&grown) > per_record(&sized), "{} B a record", per_record(&grown));
+        for i in [0, 1000, 2047] {
+            assert_eq!(sized.receiver(i), grown.receiver(i));
+        }
     }
 
     /// Memory per stored fact (issue 15): a full global-ledger store of a floor36 grid, sized

@@ -374,7 +374,7 @@ impl MethodState {
     /// A method's empty state on `scene`; refused when the ledger cannot track its geometry.
     pub(crate) fn for_scene(scene: &Scene, m: Method) -> Result<Self, crate::certificate::GeometryError> {
         Ok(MethodState {
-            memory: WorldMemory::default(),
+            memory: WorldMemory::sized_for(scene.emitters.len()),
             screen: ScreenHistory::default(),
             facts: {
                 let spec = m.spec();
