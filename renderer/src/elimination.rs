@@ -233,14 +233,21 @@ impl Certified<'_> {
     /// One-draw variance over `set` (proposal restricted and renormalised), centred form
     /// `Σ q_j (r_j / q_j - R)²`.
     fn one_draw(&self, truth: &[bool], set: &[usize], ch: usize) -> f64 {
-        let total: f64 = set.iter().map(|&j| self.weights[j]).sum();
-        let rs: f64 = set.iter().map(|&j| self.residual(truth, j, ch)).sum();
-        set.iter()
-            .map(|&j| {
-                let q = self.weights[j] / total;
-                q * (self.residual(truth, j, ch) / q - rs).powi(2)
-            })
-            .sum()
+        self.one_draw_over(set.iter().copied(), truth, ch)
+    }
+
+    /// [`Certified::one_draw`] over the terms an iterator yields (walked three times), so a set
+    /// with one term left out is read in place rather than collected: the same operations in
+    /// the same order, so the same bits (a collected set per left-out term was most of an
+    /// elimination render's audit: allocation, measured with `perf`).
+    fn one_draw_over(&self, set: impl Iterator<Item = usize> + Clone, truth: &[bool], ch: usize) -> f64 {
+        let total: f64 = set.clone().map(|j| self.weights[j]).sum();
+        let rs: f64 = set.clone().map(|j| self.residual(truth, j, ch)).sum();
+        set.map(|j| {
+            let q = self.weights[j] / total;
+            q * (self.residual(truth, j, ch) / q - rs).powi(2)
+        })
+        .sum()
     }
 }
 
@@ -261,8 +268,8 @@ impl Certified<'_> {
         let total: f64 = open.iter().map(|&k| self.weights[k]).sum();
         open.iter()
             .map(|&j| {
-                let rest: Vec<usize> = open.iter().copied().filter(|&k| k != j).collect();
-                self.weights[j] / total * self.one_draw(truth, &rest, ch)
+                let rest = open.iter().copied().filter(move |&k| k != j);
+                self.weights[j] / total * self.one_draw_over(rest, truth, ch)
             })
             .sum()
     }
