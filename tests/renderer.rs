@@ -222,6 +222,34 @@ fn e10_certificates_are_sound_and_the_unsafe_control_is_not() {
     assert_eq!(key(&out), key(&one));
 }
 
+/// The audit's truth is computed once per frame and shared by the methods rendered in one run:
+/// every method's records are the ones it gets rendered alone (announced motion with a jump
+/// and a return). The table's own guard against another frame's input is tested in
+/// `study.rs` (`a_frames_truth_is_always_the_asked_inputs`).
+#[test]
+fn a_methods_records_do_not_depend_on_the_methods_beside_it() {
+    let ck = shipped_prior();
+    let methods = [Method::GuardedActive, Method::CertificateElimination, Method::UnsafeElimination];
+    let cfg = |methods: Vec<Method>| StudyConfig {
+        schedule: renderer::study::Schedule::AnnouncedMotion,
+        scenes: vec![405],
+        replicates: 1,
+        methods,
+        ..tiny(vec![])
+    };
+    let key = |r: &renderer::study::FrameRecord| {
+        (r.method, r.frame, r.expected_mse.to_bits(), r.observed_se.to_bits(), r.false_accepts, r.false_accepts_engine)
+    };
+    let together: Vec<_> = run(&cfg(methods.to_vec()), &ck, 0.64, || {}).records.iter().map(key).collect();
+    let alone: Vec<_> = methods
+        .iter()
+        .flat_map(|&m| run(&cfg(vec![m]), &ck, 0.64, || {}).records.iter().map(key).collect::<Vec<_>>())
+        .collect();
+    assert_eq!(together.len(), 3 * 72);
+    assert_eq!(together, alone);
+    assert!(together.iter().any(|k| k.4 > 0), "the unsafe control's false accepts are counted");
+}
+
 /// E11: every output is an exact sum of exact terms, so it equals the independent reference
 /// to the last bit; no transferred fact is false; the accounting adds up.
 #[test]

@@ -32,7 +32,7 @@ use crate::Rgb;
 use crate::elimination::RiskKind;
 use crate::methods::Method;
 use crate::schedule::{Frame, Phase};
-use crate::study::{FrameInput, MethodState, Sampling, Unoccluded, ViewPrior, prior_rows, render_frame};
+use crate::study::{FrameInput, FrameTruth, MethodState, Sampling, Unoccluded, ViewPrior, prior_rows, render_frame};
 
 /// Most frames one render may ask for (as many as a schedule may announce).
 pub const MAX_FRAMES: usize = datagen::announced::MAX_FRAMES;
@@ -269,6 +269,8 @@ pub fn render(
         rays_per_receiver: cfg.budget,
         counterfactual: cfg.counterfactual.as_deref(),
     };
+    // The audit's truth per epoch (one geometry), shared by the methods, held like the priors.
+    let mut truths: Vec<FrameTruth> = (0..plan.epoch_terms.len()).map(|_| FrameTruth::default()).collect();
     let mut methods = Vec::with_capacity(cfg.methods.len());
     for &m in &cfg.methods {
         let mut state = MethodState::for_scene(scene, m)?;
@@ -288,6 +290,7 @@ pub fn render(
                     prior_seconds += t0.elapsed().as_secs_f64();
                     if !keep_all {
                         priors.iter_mut().for_each(|p| *p = None);
+                        truths.iter_mut().for_each(|t| *t = FrameTruth::default());
                     }
                     priors[epoch] = Some(p.clone());
                     p
@@ -302,6 +305,7 @@ pub fn render(
                 prior: &view_prior,
                 p_const,
                 replicate: 0,
+                truth: &truths[epoch],
             };
             let out = render_frame(&input, m, &mut state, true);
             // NaN-propagating: a NaN estimate must show, not be skipped by `f64::max`.

@@ -80,15 +80,6 @@ impl<'a> Visibility<'a> {
             .flatten();
         Visibility { scene, hierarchy }
     }
-    /// The frame's visibility through a ledger that has advanced to this frame's spheres: its
-    /// hierarchy is that geometry's, so it is shared rather than built twice.
-    fn through(scene: &'a Scene, ledger: &Ledger) -> Self {
-        debug_assert_eq!(ledger.current(), &scene.spheres[..], "the ledger is at the frame's geometry");
-        match ledger.hierarchy() {
-            Some(h) => Visibility { scene, hierarchy: Some(h.clone()) },
-            None => Visibility::of(scene),
-        }
-    }
     #[inline]
     fn visible(&self, i: usize, j: usize) -> bool {
         match &self.hierarchy {
@@ -97,6 +88,82 @@ impl<'a> Visibility<'a> {
             ),
             None => self.scene.visible(i, j),
         }
+    }
+}
+
+/// The exact visibility of a frame's terms (slot-major: `slot * emitters + j`), computed once
+/// and shared by every method's audit of that frame: the engine's oracle (the truth every
+/// estimate is scored against) and, where a certified method asks, the independent quadratic
+/// oracle that checks served facts. Each table is kept with the spheres, lights and receivers
+/// it was computed for, and an input that differs gets a table computed for itself, so sharing
+/// can never hand a method another frame's truth. (The audits computed the same truth once per
+/// method: with ten E10 methods it was a third of the study's time, measured with `perf`.)
+#[derive(Default)]
+pub(crate) struct FrameTruth {
+    engine: std::sync::OnceLock<TruthTable>,
+    independent: std::sync::OnceLock<TruthTable>,
+}
+
+/// One oracle's visibilities of a frame and what they were computed for.
+struct TruthTable {
+    spheres: Vec<Sphere>,
+    lights: Vec<glam::DVec3>,
+    receivers: Vec<usize>,
+    visible: Vec<bool>,
+}
+
+impl TruthTable {
+    fn of(input: &FrameInput<'_>, visible: impl Fn(usize, usize) -> bool + Sync) -> Self {
+        let (scene, emitters) = (input.scene, input.scene.emitters.len());
+        let mut out = vec![false; input.receivers.len() * emitters];
+        // Receivers in parallel (each slot's row written by one task): the same table for any
+        // thread count.
+        out.par_chunks_mut(emitters.max(1)).zip(input.receivers.par_iter()).for_each(|(row, &i)| {
+            row.iter_mut().enumerate().for_each(|(j, v)| *v = visible(i, j));
+        });
+        TruthTable {
+            spheres: scene.spheres.clone(),
+            lights: scene.emitters.iter().map(|e| e.position).collect(),
+            receivers: input.receivers.to_vec(),
+            visible: out,
+        }
+    }
+    fn is_for(&self, input: &FrameInput<'_>) -> bool {
+        self.spheres == input.scene.spheres
+            && self.receivers == input.receivers
+            && self.lights.len() == input.scene.emitters.len()
+            && self.lights.iter().zip(&input.scene.emitters).all(|(l, e)| *l == e.position)
+    }
+}
+
+impl FrameTruth {
+    /// The stored table when it is `input`'s, else one computed (and stored if none was); the
+    /// oracle is made only when a table is computed.
+    fn table<'t, F: Fn(usize, usize) -> bool + Sync>(
+        cell: &'t std::sync::OnceLock<TruthTable>,
+        input: &FrameInput<'_>,
+        oracle: impl Fn() -> F,
+    ) -> Cow<'t, [bool]> {
+        let stored = cell.get_or_init(|| TruthTable::of(input, oracle()));
+        if stored.is_for(input) {
+            Cow::Borrowed(&stored.visible)
+        } else {
+            Cow::Owned(TruthTable::of(input, oracle()).visible)
+        }
+    }
+    /// The engine's visibilities ([`Visibility`]) of `input`'s terms.
+    fn engine(&self, input: &FrameInput<'_>) -> Cow<'_, [bool]> {
+        Self::table(&self.engine, input, || {
+            let engine = Visibility::of(input.scene);
+            move |i, j| engine.visible(i, j)
+        })
+    }
+    /// The independent quadratic oracle's visibilities of `input`'s terms.
+    fn independent(&self, input: &FrameInput<'_>) -> Cow<'_, [bool]> {
+        let scene = input.scene;
+        Self::table(&self.independent, input, || {
+            |i, j| datagen::quadratic::visible(scene.receiver(i), scene.emitters[j].position, &scene.spheres)
+        })
     }
 }
 
@@ -421,6 +488,8 @@ pub(crate) struct FrameInput<'a> {
     pub(crate) prior: &'a ViewPrior,
     pub(crate) p_const: f64,
     pub(crate) replicate: u32,
+    /// The frame's exact visibilities for the audit, shared by the methods rendering it.
+    pub(crate) truth: &'a FrameTruth,
 }
 
 /// Every receiver's unoccluded contributions `b_ij` (they depend on the receiver, its albedo
@@ -485,6 +554,8 @@ fn run_one(
     let mut previews = Vec::new();
     let keep = cfg.preview == Some((scene_id, replicate));
     let sampling = cfg.sampling();
+    // One truth per frame, computed by the first method's audit and read by the others'.
+    let truths: Vec<FrameTruth> = schedule.iter().map(|_| FrameTruth::default()).collect();
     for &m in &cfg.methods {
         let mut walk = Walk::new(&world, m);
         for f in &schedule {
@@ -498,6 +569,7 @@ fn run_one(
                 prior: &priors[f.index],
                 p_const,
                 replicate,
+                truth: &truths[f.index],
             };
             let out = render_frame(&input, m, &mut walk.state, true);
             timings.push(Timing {
@@ -697,16 +769,17 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
         let slots = tile_slots(&tiles, |t| t.estimates.len());
+        let truth = input.truth.engine(input);
         // Offline audit, after the frame: exact contributions of the current scene. Receivers
         // in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, Rgb)> = receivers
             .par_iter()
             .zip(&slots)
-            .map(|(&i, &(tile, k))| {
+            .zip(truth.par_chunks(emitters.max(1)))
+            .map(|((&i, &(tile, k)), truth)| {
                 let frozen = tile.problem(k, input.unoccluded.row(i));
-                let exact: Vec<Rgb> = (0..emitters)
-                    .map(|j| frozen.contributions()[j].map(|x| x * engine.visible(i, j) as u8 as f64))
-                    .collect();
+                let exact: Vec<Rgb> =
+                    (0..emitters).map(|j| frozen.contributions()[j].map(|x| x * truth[j] as u8 as f64)).collect();
                 let r = if spec.draws_rays() {
                     audit::iid_risk(&frozen, &exact, n)
                 } else {
@@ -895,25 +968,27 @@ fn certified_frame<'a>(
 
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
-        let spheres = &scene.spheres;
-        let engine = Visibility::through(scene, &state.ledger);
         let slots = tile_slots(&tiles, |t| t.estimates.len());
+        let row = emitters.max(1);
+        let truth = input.truth.engine(input);
+        // The independent oracle checks served terms only: a frame that served none skips it.
+        let served = tiles.iter().any(|t| t.problems.known.iter().any(Option::is_some));
+        let independent = if served { input.truth.independent(input) } else { Cow::Borrowed(&truth[..]) };
         // Receivers in parallel, summed in receiver order (the same bytes for any thread count).
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
             .zip(&slots)
-            .map(|(&i, &(tile, k))| {
+            .zip(truth.par_chunks(row).zip(independent.par_chunks(row)))
+            .map(|((&i, &(tile, k)), (truth, independent))| {
                 let c = tile.problems.problem(k, unoccluded.row(i));
-                let p = scene.receiver(i);
-                let truth: Vec<bool> = (0..emitters).map(|j| engine.visible(i, j)).collect();
-                let (r, kind) = risk(&c, &truth, n, spec.sequential(), tile.traced(k));
+                let (r, kind) = risk(&c, truth, n, spec.sequential(), tile.traced(k));
                 // (certified, false against the engine's oracle, false against the independent one)
                 let mut counts = [0u64; 3];
                 for (j, k) in c.known.iter().enumerate() {
                     if let Some(v) = *k {
                         counts[0] += 1;
                         counts[1] += (v != truth[j]) as u64;
-                        counts[2] += (v != datagen::quadratic::visible(p, scene.emitters[j].position, spheres)) as u64;
+                        counts[2] += (v != independent[j]) as u64;
                     }
                 }
                 let exact: Vec<Rgb> = (0..emitters).map(|j| c.b[j].map(|x| x * truth[j] as u8 as f64)).collect();
@@ -1061,6 +1136,7 @@ impl BatchBench {
                 prior: &priors[f.index],
                 p_const,
                 replicate: 0,
+                truth: &FrameTruth::default(),
             };
             render_frame(&input, method, &mut walk.state, false);
         }
@@ -1096,7 +1172,67 @@ impl BatchBench {
             prior: &self.prior,
             p_const: self.p_const,
             replicate: 0,
+            truth: &FrameTruth::default(),
         };
         render_frame(&input, self.method, &mut state.0, false).record.queries
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame's shared truth is the oracles' answers for the input it is asked about: the
+    /// first input's table is kept, and an input with other spheres, lights or receivers gets
+    /// its own answers, never the kept ones (nor does it replace them).
+    #[test]
+    fn a_frames_truth_is_always_the_asked_inputs() {
+        let a = Scene::generate(100);
+        let mut moved = a.clone();
+        moved.spheres[0].center.x += 0.7;
+        moved.spheres[1].radius *= 1.5;
+        let mut relit = a.clone();
+        relit.emitters.swap(0, 5);
+        let all: Vec<usize> = (0..a.receivers.len()).collect();
+        let some: Vec<usize> = (0..a.receivers.len()).rev().step_by(3).collect();
+        let unoccluded = Unoccluded::of(&a);
+        let sampling = Sampling { seed: "tests/truth", rays_per_receiver: 2, counterfactual: None };
+        let frame = Frame { index: 0, phase: Phase::Cold, column: 0, first_of_phase: true, step: 0, after_gap: false };
+        let prior = ViewPrior { emitters: a.emitters.len(), p: Vec::new(), shape: Vec::new() };
+        let truth = FrameTruth::default();
+        let input = |scene, receivers| FrameInput {
+            sampling: &sampling,
+            scene,
+            receivers,
+            unoccluded: &unoccluded,
+            frame: &frame,
+            prior: &prior,
+            p_const: 0.5,
+            replicate: 0,
+            truth: &truth,
+        };
+        let brute = |scene: &Scene, receivers: &[usize], independent: bool| -> Vec<bool> {
+            receivers
+                .iter()
+                .flat_map(|&i| {
+                    (0..scene.emitters.len()).map(move |j| {
+                        let (p, l) = (scene.receiver(i), scene.emitters[j].position);
+                        if independent {
+                            datagen::quadratic::visible(p, l, &scene.spheres)
+                        } else {
+                            scene.visible(i, j)
+                        }
+                    })
+                })
+                .collect()
+        };
+        for (scene, receivers) in [(&a, &all[..]), (&moved, &all), (&relit, &all), (&a, &some), (&a, &all)] {
+            let i = input(scene, receivers);
+            assert_eq!(truth.engine(&i).as_ref(), brute(scene, receivers, false));
+            assert_eq!(truth.independent(&i).as_ref(), brute(scene, receivers, true));
+        }
+        assert!(brute(&a, &all, false) != brute(&moved, &all, false), "the moved spheres change some answers");
+        assert!(brute(&a, &all, false) != brute(&relit, &all, false), "the swapped lights change some answers");
+        assert!(matches!(truth.engine(&input(&a, &all)), Cow::Borrowed(_)), "the first input's table is kept");
     }
 }
