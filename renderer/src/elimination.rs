@@ -253,15 +253,43 @@ impl Certified<'_> {
 
 impl Certified<'_> {
     /// `E V2`: the one-draw variance of the second C2 draw, averaged over the first draw's term
-    /// `j ~ q` (`Σ_j q_j V(open minus j)`). Up to [`ENUMERATED_SECOND_DRAW`] open terms it is
-    /// enumerated in centred form (every floor36 record is computed so: at most 36 terms), above
-    /// it the linear-time form ([`Certified::second_draw_linear`]).
-    fn second_draw(&self, truth: &[bool], open: &[usize], ch: usize) -> f64 {
+    /// `j ~ q` (`Σ_j q_j V(open minus j)`), per channel. Up to [`ENUMERATED_SECOND_DRAW`] open
+    /// terms it is enumerated in centred form (every floor36 record is computed so: at most 36
+    /// terms), above it the linear-time form ([`Certified::second_draw_linear`]).
+    fn second_draw_channels(&self, truth: &[bool], open: &[usize]) -> [f64; 3] {
         if open.len() <= ENUMERATED_SECOND_DRAW {
-            self.second_draw_enumerated(truth, open, ch)
+            self.second_draw_enumerated_channels(truth, open)
         } else {
-            self.second_draw_linear(truth, open, ch)
+            [0, 1, 2].map(|ch| self.second_draw_linear(truth, open, ch))
         }
+    }
+
+    /// [`Certified::second_draw_enumerated`] of the three channels in one walk: the weights'
+    /// sums and `q` do not depend on the channel and each residual is computed once, while
+    /// each channel's sums are the same operations in the same order, so the same bits (the
+    /// enumeration was half of the E10 study's time: `perf`). Sums start where `Iterator::sum`
+    /// does.
+    fn second_draw_enumerated_channels(&self, truth: &[bool], open: &[usize]) -> [f64; 3] {
+        let zero: f64 = std::iter::empty::<f64>().sum();
+        let total: f64 = open.iter().map(|&k| self.weights[k]).sum();
+        let r: Vec<[f64; 3]> = open.iter().map(|&k| [0, 1, 2].map(|ch| self.residual(truth, k, ch))).collect();
+        let mut out = [zero; 3];
+        for (a, &j) in open.iter().enumerate() {
+            // The one-draw variance over `open` minus `j` (position `a`).
+            let rest = || open.iter().zip(&r).enumerate().filter(move |&(b, _)| b != a).map(|(_, x)| x);
+            let t: f64 = rest().map(|(&k, _)| self.weights[k]).sum();
+            let mut rs = [zero; 3];
+            for (_, rk) in rest() {
+                (0..3).for_each(|ch| rs[ch] += rk[ch]);
+            }
+            let mut v = [zero; 3];
+            for (&k, rk) in rest() {
+                let q = self.weights[k] / t;
+                (0..3).for_each(|ch| v[ch] += q * (rk[ch] / q - rs[ch]).powi(2));
+            }
+            (0..3).for_each(|ch| out[ch] += self.weights[j] / total * v[ch]);
+        }
+        out
     }
 
     fn second_draw_enumerated(&self, truth: &[bool], open: &[usize], ch: usize) -> f64 {
@@ -333,6 +361,7 @@ pub fn risk(
     let open = c.unresolved();
     let mut kind = RiskKind::Exact;
     let mut out = 0.0;
+    let mut second: Option<[f64; 3]> = None;
     for ch in 0..3 {
         let bias: f64 = (0..c.b.len())
             .filter_map(|j| c.known[j].map(|v| c.b[j][ch] * (v as u8 as f64 - truth[j] as u8 as f64)))
@@ -342,7 +371,8 @@ pub fn risk(
         } else if !sequential || n == 1 {
             c.one_draw(truth, &open, ch) / n as f64
         } else if n == 2 {
-            (c.one_draw(truth, &open, ch) + c.second_draw(truth, &open, ch)) / 4.0
+            (c.one_draw(truth, &open, ch) + second.get_or_insert_with(|| c.second_draw_channels(truth, &open))[ch])
+                / 4.0
         } else {
             kind = RiskKind::Path;
             let mut set = open.clone();
@@ -367,4 +397,46 @@ pub fn two_draw_risk(c: &Certified<'_>, truth: &[bool]) -> f64 {
     let fixed =
         Certified { known: c.known.iter().enumerate().map(|(j, k)| k.map(|_| truth[j])).collect(), ..c.clone() };
     risk(&fixed, truth, 2, true, &[]).0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use datagen::rng::{SceneRng, Stream};
+
+    /// The three-channel walk gives each channel's enumerated second-draw risk bit for bit:
+    /// open sets of 3 to 40 terms, random and exact controls (zero residuals, where a sum's
+    /// starting zero decides the sign of the result), contributions with zero channels.
+    #[test]
+    fn the_three_channel_second_draw_is_each_channels_bit_for_bit() {
+        let mut rng = SceneRng::new("tests/elimination/channels", Stream::Labels);
+        for trial in 0..400 {
+            let n = 3 + rng.below(38) as usize;
+            let truth: Vec<bool> = (0..n).map(|_| rng.uniform() < 0.6).collect();
+            let b: Vec<Rgb> = (0..n)
+                .map(|_| {
+                    let mut x = [rng.range(0.0, 2.0), rng.range(0.0, 1e-3), rng.range(0.0, 5.0)];
+                    if trial % 5 == 0 {
+                        x[1] = 0.0;
+                    }
+                    x
+                })
+                .collect();
+            let vhat: Vec<f64> =
+                (0..n).map(|j| if trial % 7 == 0 { truth[j] as u8 as f64 } else { rng.uniform() }).collect();
+            let known: Vec<Option<bool>> = (0..n).map(|j| (rng.uniform() < 0.2).then_some(truth[j])).collect();
+            let weights: Vec<f64> = (0..n).map(|_| rng.range(1e-3, 1.0)).collect();
+            let c = Certified { b: b.into(), known: known.into(), vhat: vhat.into(), weights: weights.into() };
+            let open = c.unresolved();
+            let together = c.second_draw_enumerated_channels(&truth, &open);
+            for ch in 0..3 {
+                assert_eq!(
+                    together[ch].to_bits(),
+                    c.second_draw_enumerated(&truth, &open, ch).to_bits(),
+                    "trial {trial}, channel {ch}, {} open",
+                    open.len()
+                );
+            }
+        }
+    }
 }
