@@ -241,6 +241,24 @@ pub struct Fact {
     pub sphere_expiry: SphereExpiries,
 }
 
+/// What a global-ledger store keeps of a fact ([`FactFields::GlobalLedger`] without the
+/// clearance): 16 bytes where a [`Fact`] is 136, so a frame's new facts wait for their commit
+/// in a seventh of the memory (a million-receiver frame's two new facts a receiver were 300 MB).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LedgerFact {
+    pub visible: bool,
+    /// The ledger entry the fact was made at.
+    pub geometry: u32,
+    /// As [`Fact::expiry`].
+    pub expiry: f64,
+}
+
+impl From<&Fact> for LedgerFact {
+    fn from(f: &Fact) -> Self {
+        LedgerFact { visible: f.visible, geometry: f.geometry, expiry: f.expiry }
+    }
+}
+
 /// What memory keeps for one term: the newest fact and the one before it if that was made
 /// at a different geometry. Two, not one, because a jump re-queries terms whose pre-jump facts
 /// the snapshot rule can revive after a return; a fact at the same geometry is superseded.

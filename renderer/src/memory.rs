@@ -15,7 +15,7 @@
 
 use rustc_hash::FxHashMap as HashMap;
 
-use crate::certificate::{Fact, FactFields, FactSlot, Ledger, Rule, SphereExpiries, SphereMargins};
+use crate::certificate::{Fact, FactFields, FactSlot, Ledger, LedgerFact, Rule, SphereExpiries, SphereMargins};
 
 /// Key of a term: its receiver and emitter (any counts up to `u32::MAX` each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -516,12 +516,7 @@ impl FactBlock {
     /// Record a new fact for emitter `j` (`hint`: [`FactBlock::grow`]); true if the term had none.
     fn commit(&mut self, j: usize, f: Fact, hint: usize) -> bool {
         if self.cold.is_none() {
-            // Only the hot fields are kept and no older fact: the newest simply replaces.
-            let fresh = !self.has(j);
-            self.grow(j, hint);
-            (self.geometry[j], self.expiry[j]) = (f.geometry, f.expiry);
-            self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 };
-            return fresh;
+            return self.commit_ledger(j, LedgerFact::from(&f), hint);
         }
         let (slot, fresh) = match self.slot(j) {
             Some(mut s) => {
@@ -531,6 +526,17 @@ impl FactBlock {
             None => (FactSlot::new(f), true),
         };
         self.set(j, slot, hint);
+        fresh
+    }
+
+    /// [`FactBlock::commit`] of a block that keeps only the hot fields (no older fact: the
+    /// newest simply replaces).
+    fn commit_ledger(&mut self, j: usize, f: LedgerFact, hint: usize) -> bool {
+        debug_assert!(self.cold.is_none(), "a block with cold fields needs the whole fact");
+        let fresh = !self.has(j);
+        self.grow(j, hint);
+        (self.geometry[j], self.expiry[j]) = (f.geometry, f.expiry);
+        self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 };
         fresh
     }
 
@@ -612,6 +618,34 @@ impl FactStore {
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
         self.terms.apply_frame(facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
     }
+    /// An empty buffer for a frame's (or a tile's) new facts, holding what this store keeps.
+    pub fn pending(&self, capacity: usize) -> PendingFacts {
+        PendingFacts(match self.fields() {
+            FactFields::GlobalLedger => Pending::Ledger(Vec::with_capacity(capacity)),
+            FactFields::All => Pending::Full(Vec::with_capacity(capacity)),
+        })
+    }
+    /// Record a frame's new facts, given as its tiles' buffers in order ([`FactStore::pending`]
+    /// of this store): the same store as [`FactStore::commit`] of each fact in order.
+    pub fn commit_pending(&mut self, tiles: Vec<PendingFacts>) {
+        let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
+        let empty = || FactBlock::empty(rule, margins);
+        let (mut ledger, mut full) = (Vec::new(), Vec::new());
+        for t in tiles {
+            match t.0 {
+                Pending::Ledger(v) => ledger.push(v),
+                Pending::Full(v) => full.push(v),
+            }
+        }
+        // A store's buffers are all of one kind; a mix (buffers of another store) is still
+        // committed in full where the block needs it, through `commit`.
+        if full.is_empty() && self.fields() == FactFields::GlobalLedger {
+            self.terms.apply_frame(ledger, empty, |block, j, f| block.commit_ledger(j, *f, hint));
+        } else {
+            full.extend(ledger.into_iter().map(|v| v.into_iter().map(|(k, f)| (k, f.into())).collect()));
+            self.commit_all(full);
+        }
+    }
     /// Terms stored.
     pub fn len(&self) -> usize {
         self.terms.len
@@ -625,6 +659,70 @@ impl FactStore {
     }
     pub fn clear(&mut self) {
         self.terms.clear();
+    }
+}
+
+/// A frame's new facts until they are committed, holding only what their store keeps
+/// ([`FactStore::pending`]): a [`LedgerFact`] each for a global-ledger store, else the whole
+/// [`Fact`].
+#[derive(Clone, Debug)]
+pub struct PendingFacts(Pending);
+
+impl Default for PendingFacts {
+    /// An empty buffer (what is left behind when a tile's buffer is taken for its commit).
+    fn default() -> Self {
+        PendingFacts(Pending::Ledger(Vec::new()))
+    }
+}
+
+#[derive(Clone, Debug)]
+enum Pending {
+    Ledger(Vec<(TermKey, LedgerFact)>),
+    Full(Vec<(TermKey, Fact)>),
+}
+
+impl PendingFacts {
+    /// Trace the segment `p -> l` through `ledger` and keep its fact for term `k`; returns the
+    /// traced visibility.
+    #[inline]
+    pub fn record(&mut self, ledger: &Ledger, k: TermKey, p: glam::DVec3, l: glam::DVec3) -> bool {
+        match &mut self.0 {
+            Pending::Ledger(v) => {
+                let f = ledger.record_fields(p, l, FactFields::GlobalLedger);
+                v.push((k, LedgerFact::from(&f)));
+                f.visible
+            }
+            Pending::Full(v) => {
+                let f = ledger.record(p, l);
+                v.push((k, f));
+                f.visible
+            }
+        }
+    }
+    /// Facts held.
+    pub fn len(&self) -> usize {
+        match &self.0 {
+            Pending::Ledger(v) => v.len(),
+            Pending::Full(v) => v.len(),
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl From<LedgerFact> for Fact {
+    /// The whole fact of a ledger fact: the fields it does not hold are unknown (NaN), which
+    /// certifies nothing.
+    fn from(f: LedgerFact) -> Self {
+        Fact {
+            visible: f.visible,
+            clearance: f64::NAN,
+            margins: SphereMargins::UNKNOWN,
+            geometry: f.geometry,
+            expiry: f.expiry,
+            sphere_expiry: SphereExpiries::UNKNOWN,
+        }
     }
 }
 
@@ -777,6 +875,56 @@ mod tests {
             assert!(parallel.receiver(i).is_some(), "receiver {i}");
         }
         assert!(parallel.heap_bytes() < 1 << 22, "{} heap bytes", parallel.heap_bytes());
+    }
+
+    /// A frame's facts kept in a store's own pending buffers (ledger facts for a global-ledger
+    /// store, whole facts otherwise) and committed by tile give the store that committing
+    /// every whole fact in order gives, for every kind of store, over two geometries.
+    #[test]
+    fn pending_facts_commit_as_the_whole_facts_do() {
+        let scene = datagen::Scene::generate(100);
+        let stores: [fn() -> FactStore; 5] = [
+            || FactStore::new(Some(Rule::GlobalLedger)).sized_for(36),
+            || FactStore::new(Some(Rule::PerSphere)),
+            || FactStore::new(Some(Rule::Snapshot)),
+            || FactStore::new(None),
+            || FactStore::with_margins(Some(Rule::GlobalLedger)),
+        ];
+        for (kind, make) in stores.iter().enumerate() {
+            let mut ledger = Ledger::new(&scene.spheres).unwrap();
+            let (mut whole, mut pending) = (make(), make());
+            assert_eq!(pending.fields() == FactFields::GlobalLedger, kind == 0 || kind == 3, "store {kind}");
+            let mut spheres = scene.spheres.clone();
+            for step in 0..2 {
+                if step == 1 {
+                    spheres[0].center.y += 0.05;
+                    ledger.advance(&spheres).unwrap();
+                }
+                let terms: Vec<(usize, usize)> =
+                    (0..2048).flat_map(|i| [(i, (i + step) % 36), (i, (7 * i) % 36)]).collect();
+                let mut tiles: Vec<PendingFacts> = Vec::new();
+                for chunk in terms.chunks(1000) {
+                    let mut t = pending.pending(chunk.len());
+                    for &(i, j) in chunk {
+                        let (p, l) = (scene.receiver(i), scene.emitters[j].position);
+                        let f = ledger.record(p, l);
+                        assert_eq!(t.record(&ledger, key(i, j), p, l), f.visible);
+                        whole.commit(key(i, j), f);
+                    }
+                    tiles.push(t);
+                }
+                assert_eq!(tiles.iter().map(PendingFacts::len).sum::<usize>(), terms.len());
+                pending.commit_pending(tiles);
+                assert_eq!(whole.len(), pending.len(), "store {kind}, step {step}");
+                for i in (0..2048).step_by(37) {
+                    for j in 0..36 {
+                        let (a, b) =
+                            (whole.receiver(i).and_then(|b| b.slot(j)), pending.receiver(i).and_then(|b| b.slot(j)));
+                        assert_eq!(format!("{a:?}"), format!("{b:?}"), "store {kind}, step {step}, term ({i}, {j})");
+                    }
+                }
+            }
+        }
     }
 
     /// Memory per world record (issue 15): a full world memory sized for its 36 emitters holds

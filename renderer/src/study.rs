@@ -18,10 +18,10 @@ use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::audit;
-use crate::certificate::{Fact, FactFields, Ledger};
+use crate::certificate::Ledger;
 use crate::elimination::{Certified, Draws, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
-use crate::memory::{FactStore, ScreenHistory, TermKey, WorldMemory, key};
+use crate::memory::{FactStore, PendingFacts, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{
     ControlSource, Memory, Method, OnlineState, Support, control_into, proposal_into, residual_scale,
 };
@@ -173,18 +173,15 @@ struct FactOracle<'a> {
     ledger: &'a Ledger,
     scene: &'a Scene,
     receiver: usize,
-    /// What the store keeps of a fact ([`FactStore::fields`]): only that is computed.
-    fields: FactFields,
-    /// New facts of the frame, committed after every estimate exists.
-    pending: &'a mut Vec<(TermKey, Fact)>,
+    /// New facts of the frame (only what the store keeps), committed after every estimate
+    /// exists.
+    pending: &'a mut PendingFacts,
 }
 
 impl PhysicalQueries for FactOracle<'_> {
     fn query(&mut self, j: usize) -> bool {
-        let f =
-            self.ledger.record_fields(self.scene.receiver(self.receiver), self.scene.emitters[j].position, self.fields);
-        self.pending.push((key(self.receiver, j), f));
-        f.visible
+        let (p, l) = (self.scene.receiver(self.receiver), self.scene.emitters[j].position);
+        self.pending.record(self.ledger, key(self.receiver, j), p, l)
     }
 }
 
@@ -863,11 +860,11 @@ struct CertifiedTile {
     /// Terms traced, every slot's in order; slot `k`'s end at `traced_end[k]`.
     traced: Vec<(usize, bool)>,
     traced_end: Vec<usize>,
-    pending: Vec<(TermKey, Fact)>,
+    pending: PendingFacts,
 }
 
 impl CertifiedTile {
-    fn with_capacity(slots: usize, emitters: usize, budget: usize) -> Self {
+    fn with_capacity(slots: usize, emitters: usize, budget: usize, pending: PendingFacts) -> Self {
         let terms = slots * emitters;
         CertifiedTile {
             problems: Problems {
@@ -879,7 +876,7 @@ impl CertifiedTile {
             estimates: Vec::with_capacity(slots),
             traced: Vec::with_capacity(slots * budget),
             traced_end: Vec::with_capacity(slots),
-            pending: Vec::with_capacity(slots * budget),
+            pending,
         }
     }
     /// The terms slot `k` traced, in order.
@@ -916,10 +913,9 @@ fn certified_frame<'a>(
     let unoccluded: &'a Unoccluded = input.unoccluded;
     let constant = spec.control == ControlSource::Constant;
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
-    let fields = state_now.facts.fields();
     let tile = |slots: Range<usize>| {
         let state = state_now;
-        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n);
+        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, state.facts.pending(slots.len() * n));
         let mut open = Vec::with_capacity(emitters);
         for slot in slots {
             let i = receivers[slot];
@@ -952,7 +948,7 @@ fn certified_frame<'a>(
                 counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
             }
             let c = t.problems.problem(t.estimates.len(), b);
-            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, fields, pending: &mut t.pending };
+            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut t.pending };
             let us = &us_all[slot * n..(slot + 1) * n];
             let (estimate, _) = c.draw_into(draws, us, &mut oracle, &mut open, &mut t.traced);
             t.estimates.push(estimate);
@@ -963,7 +959,7 @@ fn certified_frame<'a>(
     let mut tiles = over_tiles(receivers.len(), tile);
     let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
     // Tiles in slot order: the same store as one commit of every fact in order.
-    state.facts.commit_all(tiles.iter_mut().map(|t| std::mem::take(&mut t.pending)).collect());
+    state.facts.commit_pending(tiles.iter_mut().map(|t| std::mem::take(&mut t.pending)).collect());
     let online_seconds = t0.elapsed().as_secs_f64();
 
     let mut t = Tally { queries, ..Tally::default() };
