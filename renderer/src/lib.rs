@@ -15,6 +15,10 @@
 //! - State grows with what is touched: memories are sparse per touched receiver; the ledger
 //!   grows only when the geometry changes; unoccluded contributions are the engine's and are
 //!   never stored.
+//! - A fact is recorded with only the fields its store keeps ([`certificate::FactFields`]); a
+//!   field left out is NaN, which no rule certifies, so a lighter fact is never a weaker one.
+//! - The audit's exact visibility of a frame is computed once and shared by the methods that
+//!   render it, but only for the spheres, lights and receivers it was computed for.
 //! - float64 throughout; risks use cancellation-free centred forms.
 //! - No burn: priors arrive as `infer` checkpoints.
 

@@ -4,8 +4,10 @@
 //! term slots (one per emitter, grown to the highest emitter observed) the first time any of
 //! its terms is observed, so a receiver's batch reads one cache-resident block instead of a
 //! hash entry per emitter; the receivers' blocks are found by receiver id in a dense table
-//! (hashed only past any scene's receiver count). Nothing here knows a scene's emitter count:
-//! a slot past the end of a block is simply unknown. World memory holds one record per
+//! (hashed only past any scene's receiver count). A store told the scene's emitter count
+//! (`sized_for`) bounds its blocks' growth by it (a world memory's blocks are then allocated
+//! once); a slot past the end of a block is simply unknown. A certificate store's new facts
+//! wait for their commit in its own [`PendingFacts`], holding only what it keeps. World memory holds one record per
 //! (receiver, emitter) term ever observed, holding the exact visibility seen last and the trust
 //! epoch it was accepted in. Nothing else is stored:
 //! unoccluded contributions, albedo and intensities belong to the engine and are recomputed
