@@ -212,9 +212,9 @@ impl SphereMargins {
 pub enum FactFields {
     /// Every field.
     All,
-    /// What the global ledger reads: visibility, clearance, ledger entry and expiry (no
-    /// per-sphere slots: measured, the slots and their expiries were a third of a record on
-    /// floor36, issue 15).
+    /// What the global ledger reads: visibility, clearance, ledger entry and expiry, without
+    /// the per-sphere slots and their expiries (measured: with it the E10 elimination batch went
+    /// from 1.00-1.02x to 0.90-0.92x the guard's at n = 4, issue 15).
     GlobalLedger,
 }
 
