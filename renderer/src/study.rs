@@ -117,7 +117,7 @@ impl TruthTable {
         let (scene, emitters) = (input.scene, input.scene.emitters.len());
         let mut out = vec![false; input.receivers.len() * emitters];
         // Receivers in parallel (each slot's row written by one task): the same table for any
-        // thread count.
+        // thread count. (`max(1)`: a chunk size of 0 panics; without emitters `out` is empty.)
         out.par_chunks_mut(emitters.max(1)).zip(input.receivers.par_iter()).for_each(|(row, &i)| {
             row.iter_mut().enumerate().for_each(|(j, v)| *v = visible(i, j));
         });
@@ -772,8 +772,9 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
         let audited: Vec<(f64, Rgb)> = receivers
             .par_iter()
             .zip(&slots)
-            .zip(truth.par_chunks(emitters.max(1)))
-            .map(|((&i, &(tile, k)), truth)| {
+            .enumerate()
+            .map(|(slot, (&i, &(tile, k)))| {
+                let truth = &truth[slot * emitters..(slot + 1) * emitters];
                 let frozen = tile.problem(k, input.unoccluded.row(i));
                 let exact: Vec<Rgb> =
                     (0..emitters).map(|j| frozen.contributions()[j].map(|x| x * truth[j] as u8 as f64)).collect();
@@ -965,7 +966,6 @@ fn certified_frame<'a>(
     let mut t = Tally { queries, ..Tally::default() };
     if audit_on {
         let slots = tile_slots(&tiles, |t| t.estimates.len());
-        let row = emitters.max(1);
         let truth = input.truth.engine(input);
         // The independent oracle checks served terms only: a frame that served none skips it.
         let served = tiles.iter().any(|t| t.problems.known.iter().any(Option::is_some));
@@ -974,8 +974,10 @@ fn certified_frame<'a>(
         let audited: Vec<(f64, RiskKind, [u64; 3], Rgb)> = receivers
             .par_iter()
             .zip(&slots)
-            .zip(truth.par_chunks(row).zip(independent.par_chunks(row)))
-            .map(|((&i, &(tile, k)), (truth, independent))| {
+            .enumerate()
+            .map(|(slot, (&i, &(tile, k)))| {
+                let row = slot * emitters..(slot + 1) * emitters;
+                let (truth, independent) = (&truth[row.clone()], &independent[row]);
                 let c = tile.problems.problem(k, unoccluded.row(i));
                 let (r, kind) = risk(&c, truth, n, spec.sequential(), tile.traced(k));
                 // (certified, false against the engine's oracle, false against the independent one)
