@@ -455,11 +455,6 @@ impl Ledger {
     pub fn global_at(&self, geometry: u32) -> f64 {
         self.global[geometry as usize]
     }
-    /// The current geometry's bounding-sphere hierarchy (scenes of at least
-    /// [`HIERARCHY_SPHERES`] spheres), for a caller querying the same geometry.
-    pub fn hierarchy(&self) -> Option<&std::sync::Arc<datagen::oracle::SphereBvh>> {
-        self.hierarchy.as_ref()
-    }
 
     pub fn current(&self) -> &[Sphere] {
         self.snapshot(self.entries() - 1)
