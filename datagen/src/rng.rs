@@ -91,7 +91,9 @@ mod tests {
         for start in [0usize, 1, 7, 8, 31, 32, 33, 100] {
             for k in [0u64, 1, 5, 8, 31, 32, 64, 99] {
                 let mut r = SceneRng::new("tests/rng/skip", Stream::Labels);
-                (0..start).for_each(|_| drop(r.uniform()));
+                (0..start).for_each(|_| {
+                    r.uniform();
+                });
                 r.skip_uniforms(k);
                 let at = start + k as usize;
                 let next: Vec<u64> = (0..40).map(|_| r.uniform().to_bits()).collect();
