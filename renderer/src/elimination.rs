@@ -429,9 +429,9 @@ mod tests {
             let c = Certified { b: b.into(), known: known.into(), vhat: vhat.into(), weights: weights.into() };
             let open = c.unresolved();
             let together = c.second_draw_enumerated_channels(&truth, &open);
-            for ch in 0..3 {
+            for (ch, t) in together.iter().enumerate() {
                 assert_eq!(
-                    together[ch].to_bits(),
+                    t.to_bits(),
                     c.second_draw_enumerated(&truth, &open, ch).to_bits(),
                     "trial {trial}, channel {ch}, {} open",
                     open.len()
