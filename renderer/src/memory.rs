@@ -631,22 +631,26 @@ impl FactStore {
     /// of this store): the same store as [`FactStore::commit`] of each fact in order.
     pub fn commit_pending(&mut self, tiles: Vec<PendingFacts>) {
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
-        let empty = || FactBlock::empty(rule, margins);
-        let (mut ledger, mut full) = (Vec::new(), Vec::new());
-        for t in tiles {
-            match t.0 {
-                Pending::Ledger(v) => ledger.push(v),
-                Pending::Full(v) => full.push(v),
-            }
+        let all_ledger = tiles.iter().all(|t| matches!(t.0, Pending::Ledger(_)));
+        if all_ledger && self.fields() == FactFields::GlobalLedger {
+            let ledger = tiles.into_iter().map(|t| if let Pending::Ledger(v) = t.0 { v } else { Vec::new() }).collect();
+            self.terms.apply_frame(
+                ledger,
+                || FactBlock::empty(rule, margins),
+                |block, j, f| block.commit_ledger(j, *f, hint),
+            );
+            return;
         }
-        // A store's buffers are all of one kind; a mix (buffers of another store) is still
-        // committed in full where the block needs it, through `commit`.
-        if full.is_empty() && self.fields() == FactFields::GlobalLedger {
-            self.terms.apply_frame(ledger, empty, |block, j, f| block.commit_ledger(j, *f, hint));
-        } else {
-            full.extend(ledger.into_iter().map(|v| v.into_iter().map(|(k, f)| (k, f.into())).collect()));
-            self.commit_all(full);
-        }
+        // A store's buffers are all of its own kind; any other mix (buffers of another store)
+        // is committed as whole facts, tiles kept in order, so a later fact still supersedes.
+        let full = tiles
+            .into_iter()
+            .map(|t| match t.0 {
+                Pending::Ledger(v) => v.into_iter().map(|(k, f)| (k, f.into())).collect(),
+                Pending::Full(v) => v,
+            })
+            .collect();
+        self.commit_all(full);
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
@@ -927,6 +931,30 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Buffers of another store's kind (a default buffer holds ledger facts) are committed as
+    /// whole facts with the tiles kept in order: the later tile's fact is the newest.
+    #[test]
+    fn mixed_pending_buffers_commit_in_tile_order() {
+        let scene = datagen::Scene::generate(100);
+        let mut spheres = scene.spheres.clone();
+        let mut ledger = Ledger::new(&spheres).unwrap();
+        let mut store = FactStore::new(Some(Rule::PerSphere));
+        let (p, l) = (scene.receiver(5), scene.emitters[3].position);
+        let mut whole = FactStore::new(Some(Rule::PerSphere));
+        let mut first = PendingFacts::default();
+        first.record(&ledger, key(5, 3), p, l);
+        whole.commit(key(5, 3), LedgerFact::from(&ledger.record(p, l)).into());
+        spheres[0].center.y += 0.05;
+        ledger.advance(&spheres).unwrap();
+        let mut second = store.pending(1);
+        second.record(&ledger, key(5, 3), p, l);
+        whole.commit(key(5, 3), ledger.record(p, l));
+        store.commit_pending(vec![first, second]);
+        let slot = |s: &FactStore| format!("{:?}", s.receiver(5).and_then(|b| b.slot(3)));
+        assert_eq!(slot(&store), slot(&whole));
+        assert_eq!(store.receiver(5).and_then(|b| b.slot(3)).unwrap().newest.geometry, 1, "the later tile's fact");
     }
 
     /// Memory per world record (issue 15): a full world memory sized for its 36 emitters holds
