@@ -106,7 +106,7 @@ impl SegmentBatch {
             Kernel::Avx512 => unsafe { self.run_avx512::<EXACT>(spheres, out) },
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2 => unsafe { self.run_avx2::<EXACT>(spheres, out) },
-            _ => self.run::<EXACT>(spheres, out),
+            _ => self.run::<EXACT>(spheres, out, NearCheck::GroupMinimum),
         }
     }
 
@@ -118,19 +118,19 @@ impl SegmentBatch {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn run_avx512<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
-        self.run::<EXACT>(spheres, out)
+        self.run::<EXACT>(spheres, out, NearCheck::Fused)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
-        self.run::<EXACT>(spheres, out)
+        self.run::<EXACT>(spheres, out, NearCheck::GroupMinimum)
     }
 
     /// The kernel, written once; inlined into each `target_feature` wrapper, which is what lets
     /// the compiler vectorise it for that instruction set.
     #[inline(always)]
-    fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
+    fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64], check: NearCheck) {
         // The radius part of the trigger, summed in the scalar path's order.
         let r_sum = spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs());
         let slack = NEAR_REL * r_sum;
@@ -144,6 +144,7 @@ impl SegmentBatch {
                 &self.inv_len2[start..end],
                 self.near_max[start / BLOCK],
                 slack,
+                check,
                 spheres,
                 acc,
             );
@@ -161,10 +162,21 @@ impl SegmentBatch {
     }
 }
 
+/// How a block finds its near-tangent lanes (both give the same answer; which is cheaper
+/// depends on the instruction set, measured in docs/BENCHMARKS.md).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum NearCheck {
+    /// A compare per lane fused into the last sphere's pass: free with AVX-512's mask
+    /// registers, about 9% with AVX2 (its 16 registers then spill).
+    Fused,
+    /// After the spheres' passes, the smallest `|clearance|` of each of eight lane groups
+    /// (abs and min per lane, one comparison per block).
+    GroupMinimum,
+}
+
 /// The f64 clearance of one block of segments: per sphere, one pass over the lanes, the scalar
 /// path's operations in its order. Returns whether any lane's clearance is under the
-/// near-tangency trigger `near_zero + slack` (tested branch-free in the last sphere's pass, so
-/// exact signs cost one compare per lane).
+/// near-tangency trigger `near_zero + slack`, found as `check` says.
 #[inline(always)]
 // Indexing eight parallel arrays by lane is the shape the compiler vectorises.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
@@ -174,6 +186,7 @@ fn block<const EXACT: bool>(
     inv_len2: &[f64],
     near_max: f64,
     slack: f64,
+    check: NearCheck,
     spheres: &[Sphere],
     acc: &mut [f64],
 ) -> bool {
@@ -182,7 +195,8 @@ fn block<const EXACT: bool>(
     let (dx, dy, dz) = (&dir[0][..n], &dir[1][..n], &dir[2][..n]);
     let inv = &inv_len2[..n];
     // One threshold for the block, at least every lane's: a superset of the lanes the scalar
-    // path refines, which the caller narrows to exactly those.
+    // path refines, which the caller narrows to exactly those. A NaN clearance never counts,
+    // as the scalar path never refines one.
     let trigger = near_max + slack;
     let clear = |i: usize, cx: f64, cy: f64, cz: f64, r: f64| {
         let t = ((cx - px[i]) * dx[i] + (cy - py[i]) * dy[i] + (cz - pz[i]) * dz[i]) * inv[i];
@@ -203,14 +217,29 @@ fn block<const EXACT: bool>(
         }
     }
     let (cx, cy, cz, r) = (last.center.x, last.center.y, last.center.z, last.radius);
+    let fused = EXACT && check == NearCheck::Fused;
     let mut any = 0i64;
     for i in 0..n {
         let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
         let m = if d < a || d.is_nan() { d } else { a };
         acc[i] = m;
-        if EXACT {
+        if fused {
             any |= -((m.abs() <= trigger) as i64);
         }
     }
-    any != 0
+    if !EXACT || fused {
+        return any != 0;
+    }
+    let mut low = [f64::INFINITY; 8];
+    let groups = acc.chunks_exact(8);
+    for &m in groups.remainder() {
+        low[0] = if m.abs() < low[0] { m.abs() } else { low[0] };
+    }
+    for g in groups {
+        for j in 0..8 {
+            let m = g[j].abs();
+            low[j] = if m < low[j] { m } else { low[j] };
+        }
+    }
+    low.iter().any(|&m| m <= trigger)
 }
