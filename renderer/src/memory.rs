@@ -132,6 +132,7 @@ impl<B> Receivers<B> {
         &mut self,
         tiles: Vec<Vec<(TermKey, T)>>,
         empty: impl Fn() -> B + Sync,
+        reserve: impl Fn(&mut B, usize) + Sync,
         apply: impl Fn(&mut B, usize, &T) -> bool + Sync,
     ) where
         B: Send,
@@ -158,11 +159,18 @@ impl<B> Receivers<B> {
         let first = runs.iter().find_map(|r| r.first()).map(|(r, _)| *r);
         let last = runs.iter().rev().find_map(|r| r.last()).map(|(r, _)| *r);
         let dense = last.is_some_and(|r| (r as usize) < DENSE_RECEIVERS);
+        // A run's block is made room for once, for its highest emitter (a cold frame's block is
+        // then one allocation, not one per growth).
+        let apply_run = |block: &mut B, run: &[(TermKey, T)]| {
+            reserve(block, run.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0));
+            run.iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count()
+        };
         if tiles.len() < 2 || items < PARALLEL_ITEMS || !ascending || !dense {
-            for (k, v) in tiles.iter().flatten() {
-                let (r, j) = split(*k);
-                let added = apply(self.block_mut(r, &empty), j, v);
-                self.len += added as usize;
+            for (tile, runs) in tiles.iter().zip(&runs) {
+                for (r, range) in runs {
+                    let added = apply_run(self.block_mut(*r, &empty), &tile[range.clone()]);
+                    self.len += added;
+                }
             }
             return;
         }
@@ -191,8 +199,7 @@ impl<B> Receivers<B> {
             .map(|(tile, slotted)| {
                 let mut added = 0;
                 for (slot, range) in slotted {
-                    let block = slot.get_or_insert_with(&empty);
-                    added += tile[range].iter().filter(|(k, v)| apply(block, k.emitter as usize, v)).count();
+                    added += apply_run(slot.get_or_insert_with(&empty), &tile[range]);
                 }
                 // `tile` is dropped here, by the task that applied it.
                 added
@@ -247,10 +254,16 @@ impl<T: Copy> Blocks<T> {
         T: Send,
     {
         let emitters = self.emitters;
-        self.slots.apply_frame(items, Vec::new, |block, j, v| {
-            let r = fresh(v);
-            upsert_slot(block, j, emitters, r, |old| *old = r)
-        });
+        // (A block's first allocation already holds every emitter where the count is known.)
+        self.slots.apply_frame(
+            items,
+            Vec::new,
+            |_, _| {},
+            |block, j, v| {
+                let r = fresh(v);
+                upsert_slot(block, j, emitters, r, |old| *old = r)
+            },
+        );
     }
     /// Terms stored.
     pub fn len(&self) -> usize {
@@ -311,13 +324,77 @@ pub struct WorldMemory {
 /// end, or one without the present bit, holds no fact.
 #[derive(Clone, Debug)]
 pub struct FactBlock {
-    /// [`PRESENT`], [`VISIBLE`] and [`HAS_PREVIOUS`] bits per term.
-    flags: Box<[u8]>,
-    geometry: Box<[u32]>,
-    expiry: Box<[f64]>,
+    /// Expiries, geometry entries and flags in one allocation (a cold frame makes a block per
+    /// receiver: one allocation each, not three).
+    hot: HotFields,
     /// What only the per-sphere and snapshot rules (and the counterfactual control) read, boxed
-    /// so a global-ledger block stays three arrays (memory per stored fact, issue 15).
+    /// so a global-ledger block stays one allocation (memory per stored fact, issue 15).
     cold: Option<Box<ColdFields>>,
+}
+
+/// A block's fields the global ledger reads, for `len` emitters, in one allocation of words:
+/// `len` expiries (`f64`), then `len` geometry entries (`u32`, two a word), then `len` flag
+/// bytes ([`PRESENT`], [`VISIBLE`], [`HAS_PREVIOUS`]; eight a word), each part starting on a
+/// word. Viewed through `bytemuck`, so every part is an ordinary slice.
+#[derive(Clone, Debug, Default)]
+struct HotFields {
+    words: Box<[u64]>,
+    len: usize,
+}
+
+impl HotFields {
+    /// Words holding `n` slots: where the geometry part and the flag part start, and the total.
+    fn layout(n: usize) -> (usize, usize, usize) {
+        let geometry = n;
+        let flags = geometry + n.div_ceil(2);
+        (geometry, flags, flags + n.div_ceil(8))
+    }
+    #[inline]
+    fn len(&self) -> usize {
+        self.len
+    }
+    #[inline]
+    fn expiry(&self) -> &[f64] {
+        bytemuck::cast_slice(&self.words[..self.len()])
+    }
+    #[inline]
+    fn geometry(&self) -> &[u32] {
+        let (g, f, _) = Self::layout(self.len());
+        &bytemuck::cast_slice(&self.words[g..f])[..self.len()]
+    }
+    #[inline]
+    fn flags(&self) -> &[u8] {
+        let (_, f, _) = Self::layout(self.len());
+        &bytemuck::cast_slice(&self.words[f..])[..self.len()]
+    }
+    /// The three parts, writable: (flags, geometry, expiry).
+    #[inline]
+    fn parts_mut(&mut self) -> (&mut [u8], &mut [u32], &mut [f64]) {
+        let n = self.len();
+        let (g, f, _) = Self::layout(n);
+        let (expiry, rest) = self.words.split_at_mut(g);
+        let (geometry, flags) = rest.split_at_mut(f - g);
+        (
+            &mut bytemuck::cast_slice_mut(flags)[..n],
+            &mut bytemuck::cast_slice_mut(geometry)[..n],
+            bytemuck::cast_slice_mut(expiry),
+        )
+    }
+    /// The same slots and `n - len` new ones that hold no fact (`n >= len`), in one new
+    /// allocation of exactly the words they need.
+    fn resized(&self, n: usize) -> Self {
+        let mut out = HotFields { words: vec![0u64; Self::layout(n).2].into_boxed_slice(), len: n };
+        let old = self.len();
+        let (flags, geometry, expiry) = out.parts_mut();
+        flags[..old].copy_from_slice(self.flags());
+        geometry[..old].copy_from_slice(self.geometry());
+        expiry[..old].copy_from_slice(self.expiry());
+        expiry[old..].fill(f64::NAN);
+        out
+    }
+    fn heap_bytes(&self) -> usize {
+        std::mem::size_of_val(&*self.words)
+    }
 }
 
 /// A [`FactBlock`]'s fields for the rules other than the global ledger.
@@ -347,12 +424,7 @@ impl FactBlock {
             previous: (rule == Some(Rule::Snapshot)).then(Vec::new),
         };
         let any = cold.sphere_expiry.is_some() || cold.margins.is_some() || cold.previous.is_some();
-        FactBlock {
-            flags: Box::default(),
-            geometry: Box::default(),
-            expiry: Box::default(),
-            cold: any.then(|| Box::new(cold)),
-        }
+        FactBlock { hot: HotFields::default(), cold: any.then(|| Box::new(cold)) }
     }
     fn sphere_expiry(&self) -> Option<&Vec<SphereExpiries>> {
         self.cold.as_ref()?.sphere_expiry.as_ref()
@@ -365,9 +437,7 @@ impl FactBlock {
     }
     /// Heap bytes of its fields' allocations.
     fn heap_bytes(&self) -> usize {
-        std::mem::size_of_val(&*self.flags)
-            + std::mem::size_of_val(&*self.geometry)
-            + std::mem::size_of_val(&*self.expiry)
+        self.hot.heap_bytes()
             + self.cold.as_ref().map_or(0, |c| {
                 std::mem::size_of::<ColdFields>()
                     + c.sphere_expiry.as_ref().map_or(0, vec_bytes)
@@ -380,27 +450,22 @@ impl FactBlock {
     /// unknown), so a full block holds no slack; the first growth is exactly `j + 1`, so a cold
     /// frame's two facts a receiver do not allocate every emitter's slot (measured: at a million
     /// receivers, sizing blocks for all 36 emitters at once doubled the cold frame's batch).
-    /// The hot arrays are boxed slices (16 bytes each in the block, not a vector's 24).
+    /// The hot arrays are one allocation of exactly their size ([`HotFields`]). A frame's
+    /// commit grows a block once, for the highest emitter among its receiver's new facts
+    /// (`Receivers::apply_frame`), so a cold frame allocates each block once.
     fn grow(&mut self, j: usize, hint: usize) {
         /// Grown to exactly `n` (no capacity slack).
         fn exact<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
             v.reserve_exact(n - v.len());
             v.resize(n, fill);
         }
-        fn resized<T: Clone>(b: &mut Box<[T]>, n: usize, fill: T) {
-            let mut v = std::mem::take(b).into_vec();
-            exact(&mut v, n, fill);
-            *b = v.into_boxed_slice();
-        }
-        let len = self.flags.len();
+        let len = self.hot.len();
         if j < len {
             return;
         }
         let doubled = if hint > j { (2 * len).min(hint) } else { 2 * len };
         let n = (j + 1).max(doubled);
-        resized(&mut self.flags, n, 0);
-        resized(&mut self.geometry, n, 0);
-        resized(&mut self.expiry, n, f64::NAN);
+        self.hot = self.hot.resized(n);
         if let Some(c) = &mut self.cold {
             if let Some(e) = &mut c.sphere_expiry {
                 exact(e, n, SphereExpiries::UNKNOWN);
@@ -415,7 +480,7 @@ impl FactBlock {
     }
     #[inline]
     fn flag(&self, j: usize, bit: u8) -> bool {
-        self.flags.get(j).is_some_and(|f| f & bit != 0)
+        self.hot.flags().get(j).is_some_and(|f| f & bit != 0)
     }
     fn has(&self, j: usize) -> bool {
         self.flag(j, PRESENT)
@@ -434,8 +499,8 @@ impl FactBlock {
                 visible: self.bit(j),
                 clearance,
                 margins,
-                geometry: self.geometry[j],
-                expiry: self.expiry[j],
+                geometry: self.hot.geometry()[j],
+                expiry: self.hot.expiry()[j],
                 sphere_expiry: self.sphere_expiry().map_or(SphereExpiries::UNKNOWN, |e| e[j]),
             },
             previous: self.previous().and_then(|p| p[j]),
@@ -445,7 +510,7 @@ impl FactBlock {
     /// the counterfactual control).
     pub fn newest_evidence(&self, j: usize) -> Option<(bool, f64, u32)> {
         let m = self.margins()?;
-        self.has(j).then(|| (self.bit(j), m[j].0, self.geometry[j]))
+        self.has(j).then(|| (self.bit(j), m[j].0, self.hot.geometry()[j]))
     }
     /// The newest stored visibility, valid or not (global reset, the unsafe control).
     pub fn newest_visible(&self, j: usize) -> Option<bool> {
@@ -457,9 +522,9 @@ impl FactBlock {
         if !self.has(j) {
             return None;
         }
-        let (v, g) = (self.bit(j), self.geometry[j]);
+        let (v, g) = (self.bit(j), self.hot.geometry()[j]);
         let ok = match rule {
-            Rule::GlobalLedger => ledger.global_valid(self.expiry[j], g, 0.0),
+            Rule::GlobalLedger => ledger.global_valid(self.hot.expiry()[j], g, 0.0),
             Rule::PerSphere => {
                 ledger.per_sphere_valid(v, self.sphere_expiry().map_or(&SphereExpiries::UNKNOWN, |e| &e[j]), g, 0.0)
             }
@@ -495,11 +560,12 @@ impl FactBlock {
         // Written into place (no per-term push) with a select, not a branch; an older fact is
         // looked at in a second pass, only if some failing term has one.
         let (bound, now) = (ledger.global().next_up(), ledger.geometry());
-        let stored = self.flags.len().min(emitters);
+        let stored = self.hot.len().min(emitters);
         let base = out.len();
         out.resize(base + emitters, None);
         let dst = &mut out[base..base + stored];
-        let (flags, expiry, geometry) = (&self.flags[..stored], &self.expiry[..stored], &self.geometry[..stored]);
+        let (flags, expiry, geometry) =
+            (&self.hot.flags()[..stored], &self.hot.expiry()[..stored], &self.hot.geometry()[..stored]);
         let mut older = false;
         for j in 0..stored {
             let (f, e, g) = (flags[j], expiry[j], geometry[j]);
@@ -535,18 +601,20 @@ impl FactBlock {
     /// newest simply replaces).
     fn commit_ledger(&mut self, j: usize, f: LedgerFact, hint: usize) -> bool {
         debug_assert!(self.cold.is_none(), "a block with cold fields needs the whole fact");
-        let fresh = !self.has(j);
         self.grow(j, hint);
-        (self.geometry[j], self.expiry[j]) = (f.geometry, f.expiry);
-        self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 };
+        let (flags, geometry, expiry) = self.hot.parts_mut();
+        // (Slots a growth adds hold no fact, so this is whether the term had one before.)
+        let fresh = flags[j] & PRESENT == 0;
+        (geometry[j], expiry[j]) = (f.geometry, f.expiry);
+        flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 };
         fresh
     }
 
     fn set(&mut self, j: usize, slot: FactSlot, hint: usize) {
         self.grow(j, hint);
         let f = slot.newest;
-        self.geometry[j] = f.geometry;
-        self.expiry[j] = f.expiry;
+        let (_, geometry, expiry) = self.hot.parts_mut();
+        (geometry[j], expiry[j]) = (f.geometry, f.expiry);
         let mut keep = false;
         if let Some(c) = &mut self.cold {
             if let Some(e) = &mut c.sphere_expiry {
@@ -560,7 +628,7 @@ impl FactBlock {
                 keep = slot.previous.is_some();
             }
         }
-        self.flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
+        self.hot.parts_mut().0[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
     }
 }
 
@@ -618,7 +686,12 @@ impl FactStore {
     /// [`FactStore::commit`] of each in order (tiles in parallel for a large frame).
     pub fn commit_all(&mut self, facts: Vec<Vec<(TermKey, Fact)>>) {
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
-        self.terms.apply_frame(facts, || FactBlock::empty(rule, margins), |block, j, f| block.commit(j, *f, hint));
+        self.terms.apply_frame(
+            facts,
+            || FactBlock::empty(rule, margins),
+            |block, j| block.grow(j, hint),
+            |block, j, f| block.commit(j, *f, hint),
+        );
     }
     /// An empty buffer for a frame's (or a tile's) new facts, holding what this store keeps.
     pub fn pending(&self, capacity: usize) -> PendingFacts {
@@ -637,6 +710,7 @@ impl FactStore {
             self.terms.apply_frame(
                 ledger,
                 || FactBlock::empty(rule, margins),
+                |block, j| block.grow(j, hint),
                 |block, j, f| block.commit_ledger(j, *f, hint),
             );
             return;
@@ -1041,11 +1115,15 @@ mod tests {
                 stores[2].commit_all(facts.chunks(1_001).map(<[_]>::to_vec).collect());
                 let [serial, tiled, cut] = &stores;
                 assert_eq!((serial.len(), serial.len()), (tiled.len(), cut.len()), "{rule:?}");
+                // The same facts in every slot (a frame's commit grows a block once for its
+                // highest emitter, so the blocks' lengths may differ).
+                let facts = |s: &FactStore, i: usize| {
+                    let block = s.receiver(i).unwrap();
+                    format!("{:?}", (0..36).map(|j| block.slot(j)).collect::<Vec<_>>())
+                };
                 for i in 0..3_000 {
-                    let a = serial.receiver(i).unwrap();
-                    let (b, c) = (tiled.receiver(i).unwrap(), cut.receiver(i).unwrap());
-                    assert_eq!(format!("{a:?}"), format!("{c:?}"), "{rule:?}, receiver {i}");
-                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{rule:?}, receiver {i}");
+                    assert_eq!(facts(serial, i), facts(cut, i), "{rule:?}, receiver {i}");
+                    assert_eq!(facts(serial, i), facts(tiled, i), "{rule:?}, receiver {i}");
                 }
             }
         }
