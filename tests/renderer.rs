@@ -17,7 +17,7 @@ fn the_guard_revokes_trust_but_keeps_values_as_controls() {
     assert!(!m.contradicts(key(6, 0), false), "no record, no contradiction");
     m.revoke();
     assert_eq!(m.trusted(key(5, 3)), None, "revoked: no longer trusted");
-    assert_eq!(m.get(key(5, 3)).map(|r| r.visible), Some(true), "value kept as a fallible control");
+    assert_eq!(m.get(key(5, 3)).map(|r| r.visible()), Some(true), "value kept as a fallible control");
     assert!(!m.contradicts(key(5, 3), false), "untrusted records cannot be contradicted");
     m.commit(key(5, 4), true);
     assert_eq!(m.trusted(key(5, 4)), Some(true), "new observations are trusted in the new epoch");

@@ -31,11 +31,31 @@ pub fn key(receiver: usize, emitter: usize) -> TermKey {
     TermKey { receiver: receiver as u32, emitter: emitter as u32 }
 }
 
-/// What memory knows of one term.
+/// What memory knows of one term: the visibility observed and the trust epoch it was accepted
+/// in, packed into four non-zero bytes (`(epoch + 1) << 1 | visible`), so an `Option<Record>`
+/// slot is four bytes too (a `(bool, u32)` pair took eight): a world memory's blocks, and the
+/// fresh memory a cold frame faults in for them, are half the size.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Record {
-    pub visible: bool,
-    pub epoch: u32,
+pub struct Record(std::num::NonZeroU32);
+
+impl Record {
+    /// The largest epoch a record holds: [`WorldMemory::revoke`] starts over below it.
+    pub const MAX_EPOCH: u32 = (1 << 31) - 2;
+
+    /// `epoch` at most [`Record::MAX_EPOCH`] (larger ones are held as it).
+    #[inline]
+    pub fn new(visible: bool, epoch: u32) -> Record {
+        let bits = ((epoch.min(Self::MAX_EPOCH) + 1) << 1) | visible as u32;
+        Record(std::num::NonZeroU32::new(bits).expect("(epoch + 1) << 1 is never 0"))
+    }
+    #[inline]
+    pub fn visible(self) -> bool {
+        self.0.get() & 1 != 0
+    }
+    #[inline]
+    pub fn epoch(self) -> u32 {
+        (self.0.get() >> 1) - 1
+    }
 }
 
 /// One block per receiver touched so far and the number of terms stored in them: the
@@ -823,11 +843,11 @@ impl WorldMemory {
     }
     /// Is `r` accepted in the current trust epoch?
     pub fn is_trusted(&self, r: &Record) -> bool {
-        r.epoch == self.epoch
+        r.epoch() == self.epoch
     }
     /// A record accepted in the current trust epoch.
     pub fn trusted(&self, k: TermKey) -> Option<bool> {
-        self.records.get(k).filter(|r| r.epoch == self.epoch).map(|r| r.visible)
+        self.records.get(k).filter(|r| r.epoch() == self.epoch).map(|r| r.visible())
     }
     /// Would this fresh observation contradict a trusted record?
     pub fn contradicts(&self, k: TermKey, visible: bool) -> bool {
@@ -835,18 +855,25 @@ impl WorldMemory {
     }
     /// Accept an exact observation in the current epoch.
     pub fn commit(&mut self, k: TermKey, visible: bool) {
-        let r = Record { visible, epoch: self.epoch };
+        let r = Record::new(visible, self.epoch);
         self.records.upsert(k, r, |old| *old = r);
     }
     /// Accept a frame's observations, given as its tiles' vectors in order: the same memory as
     /// [`WorldMemory::commit`] of each in order (tiles in parallel for a large frame).
     pub fn commit_all(&mut self, observations: Vec<Vec<(TermKey, bool)>>) {
         let epoch = self.epoch;
-        self.records.upsert_frame(observations, |&visible| Record { visible, epoch });
+        self.records.upsert_frame(observations, |&visible| Record::new(visible, epoch));
     }
-    /// The guard: distrust every record (values stay as controls).
+    /// The guard: distrust every record (values stay as controls). After
+    /// [`Record::MAX_EPOCH`] revocations (two billion frames) the records are dropped and the
+    /// epochs start over, so an old record can never read as trusted again.
     pub fn revoke(&mut self) {
-        self.epoch += 1;
+        if self.epoch >= Record::MAX_EPOCH {
+            self.records.clear();
+            self.epoch = 0;
+        } else {
+            self.epoch += 1;
+        }
     }
     pub fn epoch(&self) -> u32 {
         self.epoch
@@ -1031,11 +1058,35 @@ mod tests {
         assert_eq!(store.receiver(5).and_then(|b| b.slot(3)).unwrap().newest.geometry, 1, "the later tile's fact");
     }
 
+    /// A record keeps its visibility and epoch for every epoch it can hold, an `Option` of it
+    /// is four bytes, and revoking past the last epoch drops the records rather than letting an
+    /// old one read as trusted.
+    #[test]
+    fn records_pack_visibility_and_epoch_into_four_bytes() {
+        assert_eq!(std::mem::size_of::<Option<Record>>(), 4);
+        for epoch in [0, 1, 2, 1 << 20, Record::MAX_EPOCH - 1, Record::MAX_EPOCH] {
+            for visible in [false, true] {
+                let r = Record::new(visible, epoch);
+                assert_eq!((r.visible(), r.epoch()), (visible, epoch));
+            }
+        }
+        assert_eq!(Record::new(true, u32::MAX).epoch(), Record::MAX_EPOCH, "held as the largest");
+        let mut memory = WorldMemory::sized_for(4);
+        memory.epoch = Record::MAX_EPOCH - 1;
+        memory.commit(key(0, 1), true);
+        memory.revoke();
+        memory.commit(key(0, 2), false);
+        assert_eq!((memory.trusted(key(0, 1)), memory.trusted(key(0, 2))), (None, Some(false)));
+        memory.revoke();
+        assert_eq!((memory.epoch(), memory.len()), (0, 0), "started over");
+        assert_eq!(memory.get(key(0, 2)), None, "an epoch-0 record of the old count is gone");
+    }
+
     /// Memory per world record (issue 15): a full world memory sized for its 36 emitters holds
-    /// at most 9 heap bytes a record (8 of them the record), however its terms arrived; grown
+    /// at most 5 heap bytes a record (4 of them the record), however its terms arrived; grown
     /// without the size it holds more, and the same records.
     #[test]
-    fn a_full_sized_world_memory_holds_at_most_9_bytes_a_record() {
+    fn a_full_sized_world_memory_holds_at_most_5_bytes_a_record() {
         let fill = |mut memory: WorldMemory| {
             // Emitters in a scattered order, two a receiver a frame (the guard at budget 2).
             for frame in 0..18 {
@@ -1047,7 +1098,7 @@ mod tests {
         let (sized, grown) = (fill(WorldMemory::sized_for(36)), fill(WorldMemory::default()));
         assert_eq!((sized.len(), grown.len()), (2048 * 36, 2048 * 36));
         let per_record = |m: &WorldMemory| m.heap_bytes() as f64 / m.len() as f64;
-        assert!((8.0..=9.0).contains(&per_record(&sized)), "{} B a record", per_record(&sized));
+        assert!((4.0..=5.0).contains(&per_record(&sized)), "{} B a record", per_record(&sized));
         assert!(per_record(&grown) > per_record(&sized), "{} B a record", per_record(&grown));
         for i in [0, 1000, 2047] {
             assert_eq!(sized.receiver(i), grown.receiver(i));

@@ -9,7 +9,7 @@ use datagen::scene::luminance;
 
 use crate::Rgb;
 use crate::certificate::Rule;
-use crate::memory::{ScreenHistory, WorldMemory, key};
+use crate::memory::{Record, ScreenHistory, WorldMemory, key};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -401,7 +401,7 @@ pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out:
     let control = |j: usize| {
         let remembered = match spec.memory {
             Memory::Screen => s.screen.get(key(receiver, j)),
-            Memory::World { .. } => block.and_then(|b| b.get(j).copied().flatten()).map(|r| r.visible),
+            Memory::World { .. } => block.and_then(|b| b.get(j).copied().flatten()).map(Record::visible),
             Memory::None | Memory::Facts(_) => None,
         };
         // A method's spec never holds the future heads (MethodSpec::check).
