@@ -6,7 +6,8 @@
 //! hash entry per emitter; the receivers' blocks are found by receiver id in a dense table
 //! (hashed only past any scene's receiver count). A store told the scene's emitter count
 //! (`sized_for`) bounds its blocks' growth by it (a world memory's blocks are then allocated
-//! once); a slot past the end of a block is simply unknown. A certificate store's new facts
+//! once); a slot past the end of a block is simply unknown. A frame's commit grows a block at
+//! most once, for the highest emitter among its receiver's new facts. A certificate store's new facts
 //! wait for their commit in its own [`PendingFacts`], holding only what it keeps. World memory holds one record per
 //! (receiver, emitter) term ever observed, holding the exact visibility seen last and the trust
 //! epoch it was accepted in. Nothing else is stored:
