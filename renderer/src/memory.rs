@@ -634,8 +634,6 @@ impl FactBlock {
     fn set(&mut self, j: usize, slot: FactSlot, hint: usize) {
         self.grow(j, hint);
         let f = slot.newest;
-        let (_, geometry, expiry) = self.hot.parts_mut();
-        (geometry[j], expiry[j]) = (f.geometry, f.expiry);
         let mut keep = false;
         if let Some(c) = &mut self.cold {
             if let Some(e) = &mut c.sphere_expiry {
@@ -649,7 +647,9 @@ impl FactBlock {
                 keep = slot.previous.is_some();
             }
         }
-        self.hot.parts_mut().0[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
+        let (flags, geometry, expiry) = self.hot.parts_mut();
+        (geometry[j], expiry[j]) = (f.geometry, f.expiry);
+        flags[j] = PRESENT | if f.visible { VISIBLE } else { 0 } | if keep { HAS_PREVIOUS } else { 0 };
     }
 }
 
@@ -848,7 +848,7 @@ impl WorldMemory {
     }
     /// A record accepted in the current trust epoch.
     pub fn trusted(&self, k: TermKey) -> Option<bool> {
-        self.records.get(k).filter(|r| r.epoch() == self.epoch).map(|r| r.visible())
+        self.records.get(k).filter(|r| self.is_trusted(r)).map(|r| r.visible())
     }
     /// Would this fresh observation contradict a trusted record?
     pub fn contradicts(&self, k: TermKey, visible: bool) -> bool {
