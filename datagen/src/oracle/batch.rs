@@ -167,7 +167,7 @@ impl SegmentBatch {
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum NearCheck {
     /// A compare per lane fused into the last sphere's pass: free with AVX-512's mask
-    /// registers, about 9% with AVX2 (its 16 registers then spill).
+    /// registers, about 9% with AVX2 (measured; its 16 registers seem to spill).
     Fused,
     /// After the spheres' passes, the smallest `|clearance|` of each of eight lane groups
     /// (abs and min per lane, one comparison per block).
