@@ -466,14 +466,18 @@ impl FactBlock {
                     + c.previous.as_ref().map_or(0, vec_bytes)
             })
     }
-    /// Make room for emitter `j` (new slots hold no fact). Growth at least doubles, so growing
-    /// emitter by emitter stays linear, but never past `hint` (the scene's emitter count, 0 if
-    /// unknown), so a full block holds no slack; the first growth is exactly `j + 1`, so a cold
-    /// frame's two facts a receiver do not allocate every emitter's slot (measured: at a million
-    /// receivers, sizing blocks for all 36 emitters at once doubled the cold frame's batch).
-    /// The hot arrays are one allocation of exactly their size ([`HotFields`]). A frame's
-    /// commit grows a block once, for the highest emitter among its receiver's new facts
-    /// (`Receivers::apply_frame`), so a cold frame allocates each block once.
+    /// Make room for emitter `j` (new slots hold no fact). The first growth is exactly `j + 1`,
+    /// so a cold frame's two facts a receiver do not allocate every emitter's slot (measured: at
+    /// a million receivers, sizing blocks for all 36 emitters at once doubled the cold frame's
+    /// batch, and at 65,536 it slowed the two-thread cold commit by ~1.5x). Any later growth
+    /// goes straight to `hint` (the scene's emitter count), so a block is reallocated at most
+    /// once after its first frame and a full block holds no slack (measured: growing by
+    /// doubling instead made the warm commits at 65,536 receivers ~1.2x slower on one thread
+    /// and ~1.9x on two, docs/BENCHMARKS.md). Without a hint (0) growth doubles, so growing
+    /// emitter by emitter stays linear. The hot arrays are one allocation of exactly their
+    /// size ([`HotFields`]). A frame's commit grows a block once, for the highest emitter among
+    /// its receiver's new facts (`Receivers::apply_frame`), so a cold frame allocates each
+    /// block once.
     fn grow(&mut self, j: usize, hint: usize) {
         /// Grown to exactly `n` (no capacity slack).
         fn exact<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
@@ -484,8 +488,11 @@ impl FactBlock {
         if j < len {
             return;
         }
-        let doubled = if hint > j { (2 * len).min(hint) } else { 2 * len };
-        let n = (j + 1).max(doubled);
+        let n = match len {
+            0 => j + 1,
+            _ if hint > j => hint,
+            _ => (j + 1).max(2 * len),
+        };
         self.hot = self.hot.resized(n);
         if let Some(c) = &mut self.cold {
             if let Some(e) = &mut c.sphere_expiry {
