@@ -157,6 +157,8 @@ fn global_margin(ledger: &Ledger, f: &Fact) -> f64 {
 }
 
 /// One adversarial trial with `lo..lo + count` spheres near the segment.
+// `!(m > 0.0)` is true for a NaN margin, which must count as "nothing to certify".
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn trial(rng: &mut SceneRng, t: &mut Tally, (lo, count): (usize, u64)) {
     t.trials += 1;
     let ordinary = rng.uniform() < 0.2;

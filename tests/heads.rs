@@ -18,7 +18,7 @@ fn the_student_input_is_the_same_whatever_the_future_holds() {
         }
     }
     let scenes = SceneRange { first: 60, last: 60 };
-    let (ra, rb) = (HeadRows::of_sequences(scenes, &[a.clone()]), HeadRows::of_sequences(scenes, &[b]));
+    let (ra, rb) = (HeadRows::of_sequences(scenes, std::slice::from_ref(&a)), HeadRows::of_sequences(scenes, &[b]));
     let (mut same, mut differ) = (0, 0);
     for k in 0..ra.rows() {
         // Rows with t <= 12 (all rows whose causal frames are untouched) must agree exactly.

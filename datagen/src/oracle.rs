@@ -154,6 +154,8 @@ impl Segment {
     #[cold]
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
+    // `!(x < y)` is true for NaN, which this test must catch (`x >= y` is not).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn refined(px: f64, py: f64, pz: f64, lx: f64, ly: f64, lz: f64, spheres: &[Sphere]) -> f64 {
         let (p, l) = (DVec3::new(px, py, pz), DVec3::new(lx, ly, lz));
         let seg = Segment::new(p, l);

@@ -13,6 +13,8 @@ use glam::DVec3;
 use crate::oracle::{SEGMENT_TRIM, Sphere};
 
 /// Does the trimmed segment `p → l` meet the closed ball `s`?
+// `!(x >= y)` is true for NaN, which these tests must catch (`x < y` is not).
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn blocked_by(p: DVec3, l: DVec3, s: &Sphere) -> bool {
     let d = l - p;
     let f = p - s.center;

@@ -42,7 +42,7 @@ fn agrees_with_quadratic_on_two_million_random_segments() {
     let (mut worst, mut mismatches) = (0.0f64, 0);
     for k in 0..2_000_000 {
         // Sweep scene scales 1e-6 .. 1e6 (a new decade every 1/13 of the run).
-        let scale = 10f64.powi((k % 13) as i32 - 6);
+        let scale = 10f64.powi(k % 13 - 6);
         let p = rand_vec(&mut rng, -4.0, 4.0) * scale;
         let l = rand_vec(&mut rng, -4.0, 4.0) * scale;
         let spheres: Vec<Sphere> = (0..3)

@@ -148,6 +148,8 @@ impl Checkpoint {
         Self::validated(path, layers, input_mean, input_std, metadata)
     }
 
+    // `!(x <= y)` is true for NaN, which the bound test must catch (`x > y` is not).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn validated(
         path: &Path,
         layers: Vec<Dense>,

@@ -637,7 +637,7 @@ mod tests {
         while n > 1 {
             n /= 2;
             for k in 0..n {
-                p[k] = p[k] + p[k + n];
+                p[k] += p[k + n];
             }
         }
         sigmoid(p[0] + l.bias[0])

@@ -738,7 +738,7 @@ impl Ledger {
 /// An endpoint displacement a check can use: finite and `>= 0` (NaN fails).
 #[inline]
 fn eta_in_domain(eta: f64) -> bool {
-    eta >= 0.0 && eta < f64::INFINITY
+    (0.0..f64::INFINITY).contains(&eta)
 }
 
 /// Known-path lifetime (C3): a fact of margin `m` stays valid for `tau < m / v` under a speed

@@ -28,7 +28,7 @@ fn no_rule_ever_accepts_a_false_fact() {
     let mut rng = SceneRng::new("tests/certificates/soundness", Stream::Motion);
     let (mut accepted, mut checked) = ([0usize; 3], 0usize);
     for trial in 0..300 {
-        let scale = 10f64.powi((trial % 13) as i32 - 6);
+        let scale = 10f64.powi(trial % 13 - 6);
         let mut spheres: Vec<Sphere> = (0..3)
             .map(|_| Sphere { center: v3(&mut rng, -2.0, 2.0) * scale, radius: rng.range(0.3, 1.2) * scale })
             .collect();
@@ -645,7 +645,7 @@ fn block_certificate_checks_equal_the_per_term_checks() {
         for frame in 0..12u32 {
             // Record a third of the terms of receivers 0..40 at this geometry.
             for i in 0..40usize {
-                for j in (0..EMITTERS).filter(|j| (i + *j + frame as usize) % 3 == 0) {
+                for j in (0..EMITTERS).filter(|j| (i + *j + frame as usize).is_multiple_of(3)) {
                     store.commit(key(i, j), ledger.record(receiver_position(i), scene.emitters[j].position));
                 }
             }

@@ -85,10 +85,10 @@ fn find_shards(dir: &std::path::Path, family: datagen::Family, split: Split) -> 
     let mut counts = std::collections::BTreeSet::new();
     for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
         let name = e?.file_name().to_string_lossy().into_owned();
-        if let Some(rest) = name.strip_prefix(&prefix).and_then(|r| r.strip_suffix(".safetensors")) {
-            if let Some((_, n)) = rest.split_once("-of-") {
-                counts.insert(n.parse::<u32>().with_context(|| format!("{name}: not a shard file name"))?);
-            }
+        if let Some(rest) = name.strip_prefix(&prefix).and_then(|r| r.strip_suffix(".safetensors"))
+            && let Some((_, n)) = rest.split_once("-of-")
+        {
+            counts.insert(n.parse::<u32>().with_context(|| format!("{name}: not a shard file name"))?);
         }
     }
     let n = match counts.len() {
