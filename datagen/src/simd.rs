@@ -1,7 +1,6 @@
 //! The instruction sets this workspace's vector kernels dispatch on at run time (the oracle's
-//! [`crate::oracle::SegmentBatch`], `infer`'s forward pass and the renderer's enumerated
-//! second-draw audit). Every kernel of a function gives bit-identical results; the choice
-//! changes speed only.
+//! [`crate::oracle::SegmentBatch`] and `infer`'s forward pass). Every kernel of a function gives
+//! bit-identical results; the choice changes speed only.
 
 /// An instruction set a kernel can use, in increasing order of capability.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
