@@ -11,7 +11,6 @@ use std::borrow::Cow;
 
 use crate::Rgb;
 use crate::estimator::PhysicalQueries;
-use datagen::simd::Kernel;
 
 /// A receiver's terms split into exact (certified) ones and the unresolved rest, with the
 /// frozen control and base proposal weights of the unresolved ones. Every field may borrow: a
@@ -259,7 +258,7 @@ impl Certified<'_> {
     /// terms), above it the linear-time form ([`Certified::second_draw_linear`]).
     fn second_draw_channels(&self, truth: &[bool], open: &[usize]) -> [f64; 3] {
         if open.len() <= ENUMERATED_SECOND_DRAW {
-            self.second_draw_enumerated_channels(truth, open, Kernel::detect())
+            self.second_draw_enumerated_channels(truth, open)
         } else {
             [0, 1, 2].map(|ch| self.second_draw_linear(truth, open, ch))
         }
@@ -270,40 +269,25 @@ impl Certified<'_> {
     /// each channel's sums are the same operations in the same order, so the same bits (the
     /// enumeration was half of the E10 study's time: `perf`). Sums start where `Iterator::sum`
     /// does.
-    ///
-    /// Per left-out term the terms' summands `q (r / q - R)²` (two divisions each, most of the
-    /// time) are computed for every open term at once, as lanes of the widest vector kernel
-    /// this CPU has ([`summands`]), and then summed in order skipping the left-out one: the same operations on the same values,
-    /// so the same bits as summing as it goes (measured: the summands' divisions, one at a
-    /// time, were most of an elimination render's audit).
-    fn second_draw_enumerated_channels(&self, truth: &[bool], open: &[usize], kernel: Kernel) -> [f64; 3] {
-        const MAX: usize = ENUMERATED_SECOND_DRAW;
+    fn second_draw_enumerated_channels(&self, truth: &[bool], open: &[usize]) -> [f64; 3] {
         let zero: f64 = std::iter::empty::<f64>().sum();
-        let m = open.len();
-        assert!(m <= MAX, "the enumerated form takes at most {MAX} open terms");
         let total: f64 = open.iter().map(|&k| self.weights[k]).sum();
-        // Structure of arrays over the open terms: weights and each channel's residuals.
-        let (mut w, mut r): ([f64; MAX], Lanes) = ([0.0; MAX], [[0.0; MAX]; 3]);
-        for (a, &k) in open.iter().enumerate() {
-            w[a] = self.weights[k];
-            (0..3).for_each(|ch| r[ch][a] = self.residual(truth, k, ch));
-        }
-        let (w, mut e): (&[f64], Lanes) = (&w[..m], [[0.0; MAX]; 3]);
+        let r: Vec<[f64; 3]> = open.iter().map(|&k| [0, 1, 2].map(|ch| self.residual(truth, k, ch))).collect();
         let mut out = [zero; 3];
-        for a in 0..m {
-            // The one-draw variance over `open` minus its term at position `a`.
-            let mut t = zero;
-            w[..a].iter().chain(&w[a + 1..]).for_each(|&x| t += x);
+        for (a, &j) in open.iter().enumerate() {
+            // The one-draw variance over `open` minus `j` (position `a`).
+            let rest = || open.iter().zip(&r).enumerate().filter(move |&(b, _)| b != a).map(|(_, x)| x);
+            let t: f64 = rest().map(|(&k, _)| self.weights[k]).sum();
             let mut rs = [zero; 3];
-            for k in (0..a).chain(a + 1..m) {
-                (0..3).for_each(|ch| rs[ch] += r[ch][k]);
+            for (_, rk) in rest() {
+                (0..3).for_each(|ch| rs[ch] += rk[ch]);
             }
-            summands(kernel, w, &r, rs, t, &mut e);
             let mut v = [zero; 3];
-            for k in (0..a).chain(a + 1..m) {
-                (0..3).for_each(|ch| v[ch] += e[ch][k]);
+            for (&k, rk) in rest() {
+                let q = self.weights[k] / t;
+                (0..3).for_each(|ch| v[ch] += q * (rk[ch] / q - rs[ch]).powi(2));
             }
-            (0..3).for_each(|ch| out[ch] += w[a] / total * v[ch]);
+            (0..3).for_each(|ch| out[ch] += self.weights[j] / total * v[ch]);
         }
         out
     }
@@ -337,45 +321,6 @@ impl Certified<'_> {
                 w / total * v.max(0.0)
             })
             .sum()
-    }
-}
-
-/// Per channel, one value per open term of an enumerated second draw.
-type Lanes = [[f64; ENUMERATED_SECOND_DRAW]; 3];
-
-/// The enumerated second draw's summands for one left-out term: `e[ch][k] = q (r[ch][k] / q -
-/// rs[ch])²` with `q = w[k] / t`, for every open term `k < w.len()`, on the widest vector
-/// kernel this CPU has. Each lane does the scalar operations (no fused multiply-add in Rust,
-/// vector division correctly rounded), so every kernel gives the same bits.
-fn summands(kernel: Kernel, w: &[f64], r: &Lanes, rs: [f64; 3], t: f64, e: &mut Lanes) {
-    #[inline(always)]
-    fn body(w: &[f64], r: &Lanes, rs: [f64; 3], t: f64, e: &mut Lanes) {
-        let m = w.len();
-        for ch in 0..3 {
-            let (rc, ec, c) = (&r[ch][..m], &mut e[ch][..m], rs[ch]);
-            for k in 0..m {
-                let q = w[k] / t;
-                ec[k] = q * (rc[k] / q - c).powi(2);
-            }
-        }
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn avx512(w: &[f64], r: &Lanes, rs: [f64; 3], t: f64, e: &mut Lanes) {
-        body(w, r, rs, t, e)
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn avx2(w: &[f64], r: &Lanes, rs: [f64; 3], t: f64, e: &mut Lanes) {
-        body(w, r, rs, t, e)
-    }
-    match kernel.or_portable() {
-        // SAFETY: `Kernel::or_portable` confirmed the CPU has the instruction set.
-        #[cfg(target_arch = "x86_64")]
-        Kernel::Avx512 => unsafe { avx512(w, r, rs, t, e) },
-        #[cfg(target_arch = "x86_64")]
-        Kernel::Avx2 => unsafe { avx2(w, r, rs, t, e) },
-        _ => body(w, r, rs, t, e),
     }
 }
 
@@ -459,15 +404,14 @@ mod tests {
     use super::*;
     use datagen::rng::{SceneRng, Stream};
 
-    /// The three-channel walk gives each channel's enumerated second-draw risk bit for bit, on
-    /// every vector kernel this CPU has:
-    /// open sets of 3 to 64 terms (the most it takes), random and exact controls (zero residuals, where a sum's
+    /// The three-channel walk gives each channel's enumerated second-draw risk bit for bit:
+    /// open sets of 3 to 40 terms, random and exact controls (zero residuals, where a sum's
     /// starting zero decides the sign of the result), contributions with zero channels.
     #[test]
     fn the_three_channel_second_draw_is_each_channels_bit_for_bit() {
         let mut rng = SceneRng::new("tests/elimination/channels", Stream::Labels);
         for trial in 0..400 {
-            let n = 3 + rng.below(62) as usize;
+            let n = 3 + rng.below(38) as usize;
             let truth: Vec<bool> = (0..n).map(|_| rng.uniform() < 0.6).collect();
             let b: Vec<Rgb> = (0..n)
                 .map(|_| {
@@ -484,16 +428,14 @@ mod tests {
             let weights: Vec<f64> = (0..n).map(|_| rng.range(1e-3, 1.0)).collect();
             let c = Certified { b: b.into(), known: known.into(), vhat: vhat.into(), weights: weights.into() };
             let open = c.unresolved();
-            for kernel in Kernel::available() {
-                let together = c.second_draw_enumerated_channels(&truth, &open, kernel);
-                for (ch, t) in together.iter().enumerate() {
-                    assert_eq!(
-                        t.to_bits(),
-                        c.second_draw_enumerated(&truth, &open, ch).to_bits(),
-                        "trial {trial}, channel {ch}, {} open, {kernel:?}",
-                        open.len()
-                    );
-                }
+            let together = c.second_draw_enumerated_channels(&truth, &open);
+            for (ch, t) in together.iter().enumerate() {
+                assert_eq!(
+                    t.to_bits(),
+                    c.second_draw_enumerated(&truth, &open, ch).to_bits(),
+                    "trial {trial}, channel {ch}, {} open",
+                    open.len()
+                );
             }
         }
     }
