@@ -469,7 +469,7 @@ impl FactBlock {
     /// Make room for emitter `j` (new slots hold no fact). The first growth is exactly `j + 1`,
     /// so a cold frame's two facts a receiver do not allocate every emitter's slot (measured: at
     /// a million receivers, sizing blocks for all 36 emitters at once doubled the cold frame's
-    /// batch, and at 65,536 it slowed the two-thread cold commit by ~1.5x). Any later growth
+    /// batch, and at 65,536 it slowed the two-thread cold commit by ~1.6x). Any later growth
     /// goes straight to `hint` (the scene's emitter count), so a block is reallocated at most
     /// once after its first frame and a full block holds no slack (measured: growing by
     /// doubling instead made the warm commits at 65,536 receivers ~1.2x slower on one thread
