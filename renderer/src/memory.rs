@@ -473,7 +473,7 @@ impl FactBlock {
     /// goes straight to `hint` (the scene's emitter count), so a block is reallocated at most
     /// once after its first frame and a full block holds no slack (measured: growing by
     /// doubling instead made the warm commits at 65,536 receivers ~1.2x slower on one thread
-    /// and ~1.9x on two, docs/BENCHMARKS.md). Without a hint (0) growth doubles, so growing
+    /// and ~1.9x on two, docs/BENCHMARKS.md). Without a hint (0), or past it, growth doubles, so growing
     /// emitter by emitter stays linear. The hot arrays are one allocation of exactly their
     /// size ([`HotFields`]). A frame's commit grows a block once, for the highest emitter among
     /// its receiver's new facts (`Receivers::apply_frame`), so a cold frame allocates each
