@@ -106,29 +106,27 @@ pub enum GeometryError {
 }
 
 /// The motion record of a scene: one entry per distinct geometry it has seen (a frame whose
-/// geometry is identical to the previous one adds nothing), with the path ledgers (global and
-/// per sphere, rounded up as they are accumulated) and the geometry snapshot at that entry.
-/// Bounds from every entry to the current geometry are refreshed once per [`Ledger::advance`],
-/// so checking a fact costs a few comparisons, not a geometry walk.
+/// geometry is identical to the previous one adds nothing), with the global path ledger at
+/// each entry and the per-sphere path ledgers at the current one (both rounded up as they are
+/// accumulated; a fact's expiry is fixed when it is recorded, so older per-sphere ledgers are
+/// never read), and the geometry snapshot at each entry.
+///
+/// An advance costs O(spheres): the snapshot rule's bounds from every entry to the current
+/// geometry (O(entries x spheres)) are computed on that rule's first check after the advance
+/// ([`SnapshotBounds`]), so a ledger read only by the global or per-sphere rule never builds
+/// them. Checking a fact then costs a few comparisons, not a geometry walk.
 #[derive(Clone, Debug)]
 pub struct Ledger {
     spheres: usize,
     /// `B` at each entry.
     global: Vec<f64>,
-    /// Per-sphere path length at each entry (entries x spheres).
-    per_sphere: Vec<f64>,
     /// Geometry at each entry (entries x spheres).
     snapshots: Vec<Sphere>,
-    /// `motion_bound(snapshot_k[s], current[s])` (entries x spheres), for the snapshot rule.
-    since_snapshot: Vec<f64>,
-    /// Entry k's geometry is identical to the current one.
-    identical: Vec<bool>,
+    /// The snapshot rule's bounds to the current geometry, once asked for since the last advance.
+    since_snapshot: std::sync::OnceLock<SnapshotBounds>,
     /// Per current sphere: the largest coordinate magnitude of its centre (for the error bound).
     center_extent: Vec<f64>,
-    /// Per entry k: the largest `since_snapshot` of entry k over all spheres (what the snapshot
-    /// rule charges the spheres a fact does not track).
-    since_snapshot_max: Vec<f64>,
-    /// The current entry's ledgers, read by every check.
+    /// The current entry's ledgers, read by every check: `B`, and each sphere's path length.
     global_now: f64,
     path_now: Vec<f64>,
     /// A policy margin that can only enlarge each sphere's error bound (PROTOCOL §4).
@@ -137,6 +135,17 @@ pub struct Ledger {
     /// [`HIERARCHY_SPHERES`] spheres: a fact's nearest margins found without a scan of every
     /// sphere, the same fact bit for bit.
     hierarchy: Option<std::sync::Arc<datagen::oracle::SphereBvh>>,
+}
+
+/// The snapshot rule's view of a ledger: per entry k and sphere s, `motion_bound(snapshot_k[s],
+/// current[s])`; per entry, the largest of those (what the rule charges the spheres a fact does
+/// not track) and whether its geometry is identical to the current one.
+#[derive(Clone, Debug)]
+struct SnapshotBounds {
+    /// entries x spheres.
+    per_sphere: Vec<f64>,
+    max: Vec<f64>,
+    identical: Vec<bool>,
 }
 
 /// From this many spheres a ledger records facts through the bounding-sphere hierarchy.
@@ -360,11 +369,8 @@ impl Ledger {
         let mut ledger = Ledger {
             spheres: n,
             global: vec![0.0],
-            per_sphere: vec![0.0; n],
             snapshots: spheres.to_vec(),
-            since_snapshot: vec![0.0; n],
-            since_snapshot_max: vec![0.0],
-            identical: vec![true],
+            since_snapshot: std::sync::OnceLock::new(),
             center_extent: Vec::new(),
             global_now: 0.0,
             path_now: vec![0.0; n],
@@ -386,7 +392,7 @@ impl Ledger {
     fn refresh(&mut self) {
         let now = self.entries() - 1;
         self.global_now = self.global[now];
-        self.path_now = self.path(now).to_vec();
+        self.since_snapshot = std::sync::OnceLock::new();
         self.center_extent = self.current().iter().map(|s| max_abs(s.center)).collect();
         // Checked geometry always indexes; were it refused, the scan would serve instead.
         self.hierarchy = (self.spheres >= HIERARCHY_SPHERES)
@@ -413,29 +419,42 @@ impl Ledger {
         }
         let mut step = 0.0f64;
         let mut paths = Vec::with_capacity(self.spheres);
-        for (k, (a, b)) in self.current().iter().zip(spheres).enumerate() {
+        for (path, (a, b)) in self.path_now.iter().zip(self.current().iter().zip(spheres)) {
             let d = motion_bound(a, b);
-            paths.push((self.per_sphere[last * self.spheres + k] + d).next_up());
+            paths.push((path + d).next_up());
             step = step.max(d);
         }
         let global = (self.global[last] + step).next_up();
         if !global.is_finite() || paths.iter().any(|p| !p.is_finite()) {
             return Err(overflow);
         }
-        self.per_sphere.extend(paths);
+        self.path_now = paths;
         self.global.push(global);
         self.snapshots.extend_from_slice(spheres);
-        let entries = self.entries();
-        self.identical = (0..entries).map(|e| self.snapshot(e) == spheres).collect();
-        self.since_snapshot = (0..entries)
-            .flat_map(|e| self.snapshot(e).iter().zip(spheres).map(|(a, b)| motion_bound(a, b)).collect::<Vec<_>>())
-            .collect();
-        let n = self.spheres;
-        self.since_snapshot_max =
-            self.since_snapshot.chunks(n.max(1)).map(|c| c.iter().fold(0.0f64, |a, &b| a.max(b))).collect();
-        self.since_snapshot_max.resize(entries, 0.0);
         self.refresh();
         Ok(true)
+    }
+
+    /// The snapshot rule's bounds from every entry to the current geometry (built on first use
+    /// after an advance; the same values on any thread, so which thread builds them does not
+    /// matter).
+    fn snapshot_bounds(&self) -> &SnapshotBounds {
+        self.since_snapshot.get_or_init(|| {
+            let (n, now) = (self.spheres, self.current());
+            let mut bounds = SnapshotBounds {
+                per_sphere: Vec::with_capacity(self.entries() * n),
+                max: Vec::with_capacity(self.entries()),
+                identical: Vec::with_capacity(self.entries()),
+            };
+            for e in 0..self.entries() {
+                let snapshot = self.snapshot(e);
+                let start = bounds.per_sphere.len();
+                bounds.per_sphere.extend(snapshot.iter().zip(now).map(|(a, b)| motion_bound(a, b)));
+                bounds.max.push(bounds.per_sphere[start..].iter().fold(0.0f64, |a, &b| a.max(b)));
+                bounds.identical.push(snapshot == now);
+            }
+            bounds
+        })
     }
 
     fn entries(&self) -> usize {
@@ -443,9 +462,6 @@ impl Ledger {
     }
     fn snapshot(&self, e: usize) -> &[Sphere] {
         &self.snapshots[e * self.spheres..(e + 1) * self.spheres]
-    }
-    fn path(&self, e: usize) -> &[f64] {
-        &self.per_sphere[e * self.spheres..(e + 1) * self.spheres]
     }
 
     pub fn global(&self) -> f64 {
@@ -616,7 +632,7 @@ impl Ledger {
             false => f64::NEG_INFINITY,
             true if broken => f64::NAN,
             true if (visible && margins[s] > 0.0) || (!visible && margins[s] < 0.0) => {
-                expiry(margins[s].abs(), self.path(now)[spheres[s] as usize])
+                expiry(margins[s].abs(), self.path_now[spheres[s] as usize])
             }
             true => f64::NEG_INFINITY,
         });
@@ -718,17 +734,18 @@ impl Ledger {
         {
             return false; // broken geometry is never certified
         }
-        if eta == 0.0 && self.identical[k] {
+        let bounds = self.snapshot_bounds();
+        if eta == 0.0 && bounds.identical[k] {
             return true;
         }
         let need = |rho: f64| if eta == 0.0 { rho } else { (rho + eta).next_up() };
         let covers = |s: usize| {
             let id = m.spheres[s] as usize;
-            id < n && m.margin[s].abs() > need(self.since_snapshot[k * n + id])
+            id < n && m.margin[s].abs() > need(bounds.per_sphere[k * n + id])
         };
         // A clear segment constrains every sphere; a blocked one needs one continuing witness.
         if visible {
-            (0..used).all(|s| m.margin[s] > 0.0 && covers(s)) && m.rest > need(self.since_snapshot_max[k])
+            (0..used).all(|s| m.margin[s] > 0.0 && covers(s)) && m.rest > need(bounds.max[k])
         } else {
             (0..used).any(|s| m.margin[s] < 0.0 && covers(s))
         }
@@ -857,6 +874,47 @@ mod tests {
                     checked.iter().all(|&c| c > 0),
                     "{n} spheres: clear, blocked and grazing all seen: {checked:?}"
                 );
+            }
+        }
+    }
+
+    /// An advance costs O(spheres): the snapshot rule's bounds (entries x spheres) are built on
+    /// that rule's first check after it, never by global- or per-sphere-rule checks, and they
+    /// are each entry's motion bound to the current geometry, with an entry whose geometry
+    /// comes back flagged identical.
+    #[test]
+    fn snapshot_bounds_are_built_only_for_the_snapshot_rule() {
+        let mut rng = SceneRng::new("tests/certificate/snapshot-bounds", Stream::Motion);
+        let start = random_spheres(&mut rng, 5);
+        let mut ledger = Ledger::new(&start).unwrap();
+        let mut frames = vec![start.clone()];
+        for t in 1..6 {
+            let geometry = if t == 4 {
+                start.clone() // back to entry 0's geometry: a new entry, identical to entry 0
+            } else {
+                let mut g = frames[t - 1].clone();
+                g.iter_mut().for_each(|s| s.center.y += rng.range(-0.02, 0.02));
+                g
+            };
+            assert!(ledger.advance(&geometry).unwrap());
+            frames.push(geometry);
+            let (p, l) = random_segment(&mut rng, &frames[t], false);
+            let fact = ledger.record(p, l);
+            for rule in [Rule::GlobalLedger, Rule::PerSphere] {
+                let _ = ledger.valid(&fact, 0.0, rule);
+            }
+            assert!(ledger.since_snapshot.get().is_none(), "frame {t}: no snapshot check, no bounds");
+            let _ = ledger.valid(&fact, 0.0, Rule::Snapshot);
+            let bounds = ledger.since_snapshot.get().expect("a snapshot check builds them");
+            assert_eq!(bounds.max.len(), t + 1);
+            for (e, g) in frames.iter().enumerate() {
+                let want: Vec<f64> = g.iter().zip(&frames[t]).map(|(a, b)| motion_bound(a, b)).collect();
+                assert_eq!(bounds.per_sphere[e * 5..(e + 1) * 5], want[..], "frame {t}, entry {e}");
+                assert_eq!(bounds.max[e], want.iter().fold(0.0f64, |a, &b| a.max(b)));
+                assert_eq!(bounds.identical[e], *g == frames[t], "frame {t}, entry {e}");
+            }
+            if t == 4 {
+                assert!(bounds.identical[0] && bounds.identical[4] && !bounds.identical[3]);
             }
         }
     }
