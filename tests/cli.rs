@@ -741,6 +741,32 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     let csv_text = std::fs::read_to_string(tmp.path().join("alcove/certificate-elimination.csv")).unwrap();
     assert!(csv_text.starts_with("receiver,x,y,z,r,g,b\n") && csv_text.lines().count() == 37, "{csv_text}");
     assert!(!tmp.path().join("alcove/reference.png").exists() && tmp.path().join("alcove/reference.csv").exists());
+    // The same receivers from a points file beside the scene render the same bytes; a scene
+    // naming a points file that is not there is refused naming it, with nothing written.
+    let scene = datagen::scenefile::load(&alcove).unwrap().scene;
+    let datagen::receivers::Receivers::Points(pts) = &scene.receivers else { unreachable!() };
+    let data = datagen::pointsfile::PointsData {
+        positions: pts.positions.iter().map(|v| v.to_array()).collect(),
+        normals: pts.normals.iter().map(|v| v.to_array()).collect(),
+        albedo: scene.albedo.clone(),
+    };
+    std::fs::write(tmp.path().join("alcove.safetensors"), datagen::pointsfile::encode(&data)).unwrap();
+    let text = std::fs::read_to_string(&alcove).unwrap();
+    let (head, tail) = (&text[..text.find("[receivers]").unwrap()], &text[text.find("[[emitters]]").unwrap()..]);
+    let bulk = format!("{head}[receivers]\nlayout = \"points_file\"\nfile = \"alcove.safetensors\"\n\n{tail}");
+    std::fs::write(tmp.path().join("alcove-bulk.toml"), &bulk).unwrap();
+    let o = aureole(&["render", "--scene", &p("alcove-bulk.toml"), "--frames", "2", "--out", &p("alcove-bulk")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["certificate-elimination.csv", "reference.csv", "frames.csv"] {
+        let (a, b) = (tmp.path().join("alcove").join(f), tmp.path().join("alcove-bulk").join(f));
+        assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap(), "{f}");
+    }
+    std::fs::write(tmp.path().join("alcove-gone.toml"), bulk.replace("alcove.safetensors", "gone.safetensors")).unwrap();
+    assert_refused(
+        &aureole(&["render", "--scene", &p("alcove-gone.toml"), "--out", &p("alcove-gone")]),
+        "gone.safetensors",
+    );
+    assert!(!tmp.path().join("alcove-gone").exists(), "a refused render writes nothing");
     assert_refused(
         &aureole(&["study", "e10", "--scenes-file", alcove.to_str().unwrap(), "--out", &p("alcove-e10")]),
         "its own receivers (36 of them)",

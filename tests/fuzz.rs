@@ -50,6 +50,40 @@ fn dataset_target(bytes: &[u8]) -> bool {
     RayDataset::from_bytes(Path::new("fuzz"), bytes, None).is_ok()
 }
 
+/// Points files (`datagen::pointsfile`): the hand-written point scene's receivers, with shared
+/// and with per-point normals and albedo.
+fn points_file_seeds() -> Vec<Vec<u8>> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/alcove.toml");
+    let scene = datagen::scenefile::load(&path).unwrap().scene;
+    let datagen::receivers::Receivers::Points(p) = &scene.receivers else { unreachable!() };
+    let shared = datagen::pointsfile::PointsData {
+        positions: p.positions.iter().map(|v| v.to_array()).collect(),
+        normals: vec![[0.0, 0.0, 1.0]; p.positions.len()],
+        albedo: scene.albedo.clone(),
+    };
+    let each = datagen::pointsfile::PointsData {
+        normals: p.normals.iter().map(|v| v.to_array()).collect(),
+        albedo: (0..p.positions.len()).map(|i| [0.5, i as f64 / 64.0, 0.25]).collect(),
+        ..shared.clone()
+    };
+    vec![datagen::pointsfile::encode(&shared), datagen::pointsfile::encode(&each)]
+}
+
+/// A points file decodes into rows of one length each, or is refused naming the file.
+fn points_file_target(bytes: &[u8]) -> bool {
+    match datagen::pointsfile::decode(Path::new("fuzz.safetensors"), bytes) {
+        Ok(d) => {
+            assert!(!d.positions.is_empty());
+            assert_eq!((d.normals.len(), d.albedo.len()), (d.positions.len(), d.positions.len()));
+            true
+        }
+        Err(e) => {
+            assert!(e.to_string().starts_with("fuzz.safetensors"), "{e}");
+            false
+        }
+    }
+}
+
 /// A scene with some fields replaced by hostile values: validation must refuse it or the
 /// oracle, the certificate ledger and its checks must all run on it without panicking.
 fn scene_trial(rng: &mut SceneRng) -> bool {
@@ -111,9 +145,9 @@ fn scene_campaign(executions: u64, tag: &str) -> Campaign {
 }
 
 /// One campaign over every target: `n` executions for (checkpoint, dataset, scene, scene
-/// file); `suffix` names the campaign, so the quick sample and the normal run mutate
-/// differently.
-fn fuzz_every_target(n: [u64; 4], suffix: &str) {
+/// file, points file); `suffix` names the campaign, so the quick sample and the normal run
+/// mutate differently.
+fn fuzz_every_target(n: [u64; 5], suffix: &str) {
     let c = campaign(&format!("checkpoint{suffix}"), &checkpoint_seeds(), n[0], checkpoint_target);
     report("checkpoint", &c);
     assert!(c.accepted >= 3, "the valid seeds load");
@@ -131,18 +165,21 @@ fn fuzz_every_target(n: [u64; 4], suffix: &str) {
     );
     report("scene-file", &c);
     assert!(c.accepted >= 1, "the exported scene loads");
+    let c = campaign(&format!("points-file{suffix}"), &points_file_seeds(), n[4], points_file_target);
+    report("points-file", &c);
+    assert!(c.accepted >= 2, "the valid seeds load");
 }
 
 /// The fast tier's sample (a few seconds).
 #[test]
 fn fuzz_loaders_and_scene_validation_quick() {
-    fuzz_every_target([2_000, 1_000, 1_000, 200], "-quick");
+    fuzz_every_target([2_000, 1_000, 1_000, 200, 1_000], "-quick");
 }
 
-/// The normal run: 83,000 executions, what fits the CI budget (the long run is below).
+/// The normal run: 103,000 executions, what fits the CI budget (the long run is below).
 #[test]
 fn slow_fuzz_loaders_and_scene_validation() {
-    fuzz_every_target([40_000, 20_000, 20_000, 3_000], "");
+    fuzz_every_target([40_000, 20_000, 20_000, 3_000, 20_000], "");
 }
 
 fn scene_file_seeds() -> Vec<Vec<u8>> {
@@ -175,7 +212,7 @@ fn scene_file_target(bytes: &[u8]) -> bool {
 }
 
 /// The long campaign: `cargo test --release --test fuzz -- --ignored --nocapture`
-/// (`AUREOLE_FUZZ_EXECUTIONS` per target, default 3.4e6: 1e7 in all).
+/// (`AUREOLE_FUZZ_EXECUTIONS` per target, default 3.4e6: 1.36e7 over its four targets).
 #[test]
 #[ignore]
 fn long_fuzz_campaign() {
@@ -184,7 +221,8 @@ fn long_fuzz_campaign() {
         let a = s.spawn(|| campaign("checkpoint-long", &checkpoint_seeds(), n, checkpoint_target));
         let b = s.spawn(|| campaign("dataset-long", &dataset_seeds(), n, dataset_target));
         let c = scene_campaign(n, "tests/fuzz/scene-long");
-        vec![("checkpoint", a.join().unwrap()), ("dataset", b.join().unwrap()), ("scene", c)]
+        let d = campaign("points-file-long", &points_file_seeds(), n, points_file_target);
+        vec![("checkpoint", a.join().unwrap()), ("dataset", b.join().unwrap()), ("scene", c), ("points file", d)]
     });
     for (name, c) in &runs {
         report(name, c);

@@ -15,7 +15,8 @@
 //! - Split scene-id ranges are disjoint by construction ([`SplitPlan::new`] refuses overlaps,
 //!   also with the study and reserved ranges).
 //! - Files are deterministic (same inputs, same bytes), written atomically, never replaced
-//!   without `overwrite`, and verified on load (checksum, metadata, dtypes, shapes, content).
+//!   without `overwrite`, and verified on load (checksum, metadata, dtypes, shapes, content;
+//!   a user's points file written by another tool may carry no checksum, [`pointsfile`]).
 //! - No network, no training: this crate depends on neither.
 //!
 //! ```
@@ -35,6 +36,7 @@ pub mod family;
 pub mod image;
 pub mod motion;
 pub mod oracle;
+pub mod pointsfile;
 pub mod quadratic;
 pub mod receivers;
 pub mod rng;

@@ -48,6 +48,11 @@ enum ReceiversEntry {
     },
     /// Receivers one by one: `points[i]` facing `normals` (one for all, or one each).
     Points { points: Vec<[f64; 3]>, normals: Normals, albedo: Albedo },
+    /// Receivers one by one from a safetensors file ([`crate::pointsfile`]: positions, normals
+    /// and albedo), `file` relative to the scene file's folder: scenes of up to
+    /// [`crate::receivers::MAX_RECEIVERS`] points, which inline TOML cannot hold under
+    /// [`MAX_SCENE_FILE_BYTES`].
+    PointsFile { file: String },
 }
 
 /// One normal for every point receiver, or one each.
@@ -292,6 +297,20 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneFile> {
             let g = Grid { rows, cols, x: (x[0], x[1]), y: (y[0], y[1]), z };
             g.check().map_err(|why| err(Some(rspan.clone()), "receivers", why))?;
             (Receivers::Grid(g), albedo)
+        }
+        ReceiversEntry::PointsFile { file } => {
+            let at = match Path::new(&file) {
+                f if f.is_absolute() => f.to_path_buf(),
+                f => path.parent().unwrap_or(Path::new("")).join(f),
+            };
+            let data = crate::pointsfile::load(&at)?;
+            let points = Points {
+                positions: data.positions.into_iter().map(DVec3::from_array).collect(),
+                normals: data.normals.into_iter().map(DVec3::from_array).collect(),
+            };
+            let r = Receivers::Points(std::sync::Arc::new(points));
+            r.check().map_err(|why| err(Some(rspan.clone()), "receivers", format!("{}: {why}", at.display())))?;
+            (r, Albedo::PerReceiver(data.albedo))
         }
         ReceiversEntry::Points { points, normals, albedo } => {
             let n = points.len();
@@ -627,6 +646,151 @@ mod tests {
             &["receivers.albedo", "one per receiver (36)"],
         );
         refused(&text.replacen("layout = \"points\"", "layout = \"mesh\"", 1), &["mesh"]);
+    }
+
+    /// The scene file `text` with its receivers table replaced by a points file named `file`.
+    fn pointing_to(text: &str, file: &str) -> String {
+        let mut doc: toml::Table = text.parse().unwrap();
+        let mut r = toml::Table::new();
+        r.insert("layout".into(), "points_file".into());
+        r.insert("file".into(), file.into());
+        doc.insert("receivers".into(), toml::Value::Table(r));
+        toml::to_string(&doc).unwrap()
+    }
+
+    /// A points file holds the scene the same points written inline do, bit for bit (F64, and
+    /// F32 widened exactly; shared and per-point rows; the path relative to the scene file's
+    /// folder or absolute), and a bad one is refused naming the file and the tensor.
+    #[test]
+    fn point_receivers_from_a_points_file_are_the_inline_scene_bit_for_bit() {
+        use crate::pointsfile::{PointsData, encode};
+        use crate::tensorfile::{Tensor, Values};
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/alcove.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let inline = load(&path).unwrap().scene;
+        let Receivers::Points(p) = &inline.receivers else { unreachable!() };
+        let dir = tempfile::tempdir().unwrap();
+        let data = PointsData {
+            positions: p.positions.iter().map(|v| v.to_array()).collect(),
+            normals: p.normals.iter().map(|v| v.to_array()).collect(),
+            albedo: inline.albedo.clone(),
+        };
+        std::fs::write(dir.path().join("alcove.safetensors"), encode(&data)).unwrap();
+        let scene_path = dir.path().join("alcove.toml");
+        let from_file = parse(&pointing_to(&text, "alcove.safetensors"), &scene_path).unwrap().scene;
+        assert_eq!(from_file, inline);
+        let absolute = dir.path().join("alcove.safetensors").display().to_string();
+        assert_eq!(parse(&pointing_to(&text, &absolute), Path::new("elsewhere/s.toml")).unwrap().scene, inline);
+        // Per-point albedo and normals (no shared row), and F32 values widened exactly.
+        let varied = PointsData {
+            albedo: (0..data.positions.len()).map(|i| [0.5, 0.25 + i as f64 / 256.0, 0.125]).collect(),
+            normals: (0..data.positions.len()).map(|i| [1.0, 0.0, 0.5 + i as f64]).collect(),
+            ..data.clone()
+        };
+        std::fs::write(dir.path().join("varied.safetensors"), encode(&varied)).unwrap();
+        let s = parse(&pointing_to(&text, "varied.safetensors"), &scene_path).unwrap().scene;
+        assert_eq!(s.albedo, varied.albedo);
+        let f32s = |rows: &[[f64; 3]]| rows.iter().flatten().map(|&x| x as f32).collect::<Vec<f32>>();
+        let (pos, nor, alb) = (f32s(&varied.positions), f32s(&varied.normals), f32s(&varied.albedo));
+        let n = varied.positions.len();
+        let t = |name, v: &'static [f32]| Tensor { name, shape: vec![v.len() / 3, 3], data: Values::F32(v) };
+        let leak = |v: Vec<f32>| -> &'static [f32] { Box::leak(v.into_boxed_slice()) };
+        let bytes = crate::tensorfile::encode(
+            &[t("positions", leak(pos)), t("normals", leak(nor)), t("albedo", leak(alb))],
+            &Default::default(),
+        );
+        std::fs::write(dir.path().join("f32.safetensors"), &bytes).unwrap();
+        assert_eq!(parse(&pointing_to(&text, "f32.safetensors"), &scene_path).unwrap().scene, s, "exact in f32");
+        // Refusals: each names the points file and what is wrong.
+        let write_bad = |name: &str, tensors: &[Tensor<'_>]| {
+            std::fs::write(dir.path().join(name), crate::tensorfile::encode(tensors, &Default::default())).unwrap();
+            parse(&pointing_to(&text, name), &scene_path).unwrap_err().to_string()
+        };
+        let flat = |rows: &[[f64; 3]]| rows.iter().flatten().copied().collect::<Vec<f64>>();
+        let (pos, alb) = (flat(&data.positions), flat(&data.albedo));
+        let f64t = |name, shape: Vec<usize>, v| Tensor { name, shape, data: Values::F64(v) };
+        let one = [0.0, 0.0, 1.0];
+        let cases: Vec<(&str, Vec<Tensor<'_>>, &[&str])> = vec![
+            ("missing.safetensors", vec![f64t("positions", vec![n, 3], &pos)], &["normals", "missing"]),
+            (
+                "extra.safetensors",
+                vec![
+                    f64t("positions", vec![n, 3], &pos),
+                    f64t("normals", vec![1, 3], &one),
+                    f64t("albedo", vec![n, 3], &alb),
+                    f64t("colour", vec![1, 3], &one),
+                ],
+                &["colour", "unknown tensor"],
+            ),
+            (
+                "shape.safetensors",
+                vec![
+                    f64t("positions", vec![n * 3], &pos),
+                    f64t("normals", vec![1, 3], &one),
+                    f64t("albedo", vec![n, 3], &alb),
+                ],
+                &["positions", "shape", "[N, 3]"],
+            ),
+            (
+                "rows.safetensors",
+                vec![
+                    f64t("positions", vec![n, 3], &pos),
+                    f64t("normals", vec![1, 3], &one),
+                    f64t("albedo", vec![2, 3], &alb[..6]),
+                ],
+                &["albedo", "2 rows for 36 positions"],
+            ),
+            (
+                "dtype.safetensors",
+                vec![
+                    f64t("positions", vec![n, 3], &pos),
+                    Tensor { name: "normals", shape: vec![1, 3], data: Values::U32(&[0, 0, 1]) },
+                    f64t("albedo", vec![n, 3], &alb),
+                ],
+                &["normals", "dtype U32"],
+            ),
+        ];
+        for (name, tensors, want) in &cases {
+            let e = write_bad(name, tensors);
+            assert!(e.contains(name), "{e:?} names the points file");
+            for w in *want {
+                assert!(e.contains(w), "{e:?} should contain {w:?}");
+            }
+        }
+        let mut nan = pos.clone();
+        nan[4] = f64::NAN;
+        let e = write_bad(
+            "nan.safetensors",
+            &[f64t("positions", vec![n, 3], &nan), f64t("normals", vec![1, 3], &one), f64t("albedo", vec![n, 3], &alb)],
+        );
+        assert!(e.contains("nan.safetensors") && e.contains("receiver 1") && e.contains("finite"), "{e}");
+        let mut bright = alb.clone();
+        bright[5] = 1.5;
+        let e = write_bad(
+            "bright.safetensors",
+            &[
+                f64t("positions", vec![n, 3], &pos),
+                f64t("normals", vec![1, 3], &one),
+                f64t("albedo", vec![n, 3], &bright),
+            ],
+        );
+        assert!(e.contains("receivers.albedo[1]") && e.contains("outside [0, 1]"), "{e}");
+        // A file changed after it was written (its recorded checksum no longer matches).
+        let mut tampered = encode(&data);
+        let last = tampered.len() - 1;
+        tampered[last] ^= 1;
+        std::fs::write(dir.path().join("tampered.safetensors"), tampered).unwrap();
+        let e = parse(&pointing_to(&text, "tampered.safetensors"), &scene_path).unwrap_err().to_string();
+        assert!(e.contains("tampered.safetensors") && e.contains("checksum"), "{e}");
+        // Not there, a folder, not safetensors at all.
+        let e = parse(&pointing_to(&text, "absent.safetensors"), &scene_path).unwrap_err().to_string();
+        assert!(e.contains("absent.safetensors"), "{e}");
+        std::fs::create_dir(dir.path().join("folder.safetensors")).unwrap();
+        let e = parse(&pointing_to(&text, "folder.safetensors"), &scene_path).unwrap_err().to_string();
+        assert!(e.contains("folder.safetensors") && e.contains("not a regular file"), "{e}");
+        std::fs::write(dir.path().join("junk.safetensors"), b"\xff\xff\xff\xff\xff\xff\xff\x7fjunk").unwrap();
+        let e = parse(&pointing_to(&text, "junk.safetensors"), &scene_path).unwrap_err().to_string();
+        assert!(e.contains("junk.safetensors"), "{e}");
     }
 
     #[test]
