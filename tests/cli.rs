@@ -761,7 +761,8 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
         let (a, b) = (tmp.path().join("alcove").join(f), tmp.path().join("alcove-bulk").join(f));
         assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap(), "{f}");
     }
-    std::fs::write(tmp.path().join("alcove-gone.toml"), bulk.replace("alcove.safetensors", "gone.safetensors")).unwrap();
+    std::fs::write(tmp.path().join("alcove-gone.toml"), bulk.replace("alcove.safetensors", "gone.safetensors"))
+        .unwrap();
     assert_refused(
         &aureole(&["render", "--scene", &p("alcove-gone.toml"), "--out", &p("alcove-gone")]),
         "gone.safetensors",

@@ -59,7 +59,8 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<PointsData> {
     // every entry's offsets.
     let (_, header) = SafeTensors::read_metadata(bytes).map_err(malformed)?;
     let described = header.tensors();
-    if let Some(name) = described.keys().find(|n| !TENSORS.contains(&n.as_str())) {
+    // (The first unknown name in sorted order, so the message does not depend on hashing.)
+    if let Some(name) = described.keys().filter(|n| !TENSORS.contains(&n.as_str())).min() {
         return Err(refuse(name, format!("unknown tensor: a points file holds exactly {}", TENSORS.join(", "))));
     }
     let st = SafeTensors::deserialize(bytes).map_err(malformed)?;

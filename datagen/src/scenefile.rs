@@ -171,6 +171,26 @@ pub fn export(scene: &Scene, family: &str) -> String {
 
 /// A scene and its schedule as a TOML document: `parse_file(export_file(f)) == f` bit for bit.
 pub fn export_file(file: &SceneFile, family: &str) -> String {
+    export_with(file, family, receivers_entry(&file.scene))
+}
+
+/// [`export_file`] of a scene with point receivers, its points written to a points file
+/// ([`crate::pointsfile`]) that the document names `points_file` (a path relative to the
+/// document's folder): the form for point sets too large for an inline document
+/// ([`MAX_SCENE_FILE_BYTES`]). Returns the document and the points file's bytes; the two
+/// load back as the same scene, bit for bit. `None` for a grid (it has no points to move).
+pub fn export_file_with_points(file: &SceneFile, family: &str, points_file: &str) -> Option<(String, Vec<u8>)> {
+    let Receivers::Points(p) = &file.scene.receivers else { return None };
+    let data = crate::pointsfile::PointsData {
+        positions: p.positions.iter().map(|v| v.to_array()).collect(),
+        normals: p.normals.iter().map(|v| v.to_array()).collect(),
+        albedo: file.scene.albedo.clone(),
+    };
+    let entry = ReceiversEntry::PointsFile { file: points_file.to_string() };
+    Some((export_with(file, family, entry), crate::pointsfile::encode(&data)))
+}
+
+fn export_with(file: &SceneFile, family: &str, receivers: ReceiversEntry) -> String {
     let (scene, schedule) = (&file.scene, file.schedule.as_ref());
     let v = |d: DVec3| [d.x, d.y, d.z];
     let keyframes = |k: usize| -> Vec<KeyframeEntry> {
@@ -208,7 +228,7 @@ pub fn export_file(file: &SceneFile, family: &str) -> String {
         version: SCENE_FILE_VERSION,
         family,
         id: scene.id,
-        receivers: receivers_entry(scene),
+        receivers,
         emitters: scene
             .emitters
             .iter()
@@ -681,6 +701,13 @@ mod tests {
         assert_eq!(from_file, inline);
         let absolute = dir.path().join("alcove.safetensors").display().to_string();
         assert_eq!(parse(&pointing_to(&text, &absolute), Path::new("elsewhere/s.toml")).unwrap().scene, inline);
+        // Exported with its points beside it: the same scene back, and a grid has none to move.
+        let whole = load(&path).unwrap();
+        let (doc, bytes) = export_file_with_points(&whole, "file", "out.points.safetensors").unwrap();
+        std::fs::write(dir.path().join("out.points.safetensors"), bytes).unwrap();
+        assert_eq!(parse(&doc, &dir.path().join("out.toml")).unwrap(), whole);
+        let grid = SceneFile { scene: Scene::generate(100), schedule: None };
+        assert!(export_file_with_points(&grid, "floor36", "x.safetensors").is_none());
         // Per-point albedo and normals (no shared row), and F32 values widened exactly.
         let varied = PointsData {
             albedo: (0..data.positions.len()).map(|i| [0.5, 0.25 + i as f64 / 256.0, 0.125]).collect(),

@@ -205,7 +205,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()> {
     // tempfile creates 0600 files; outputs are ordinary files (0644, less the umask).
     #[cfg(unix)]
     builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644));
-    let mut tmp = builder.tempfile_in(dir).map_err(io)?;
+    // (tempfile's own message names its random temporary file, which the user never asked for.)
+    let mut tmp = builder.tempfile_in(dir).map_err(|e| {
+        let why = match e.kind() {
+            std::io::ErrorKind::NotFound => format!("the folder {} does not exist", dir.display()),
+            std::io::ErrorKind::PermissionDenied => format!("no permission to write in {}", dir.display()),
+            kind => format!("cannot create a file in {}: {kind}", dir.display()),
+        };
+        io(std::io::Error::new(e.kind(), why))
+    })?;
     tmp.write_all(bytes).map_err(io)?;
     tmp.as_file().sync_all().map_err(io)?;
     if overwrite {

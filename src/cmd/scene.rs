@@ -23,7 +23,9 @@ pub struct Args {
     /// A scene file (TOML, docs/SCENES.md) instead of a generated scene.
     #[arg(long, conflicts_with_all = ["split", "ids"])]
     file: Option<PathBuf>,
-    /// Write the scene (--id or --file) as a scene file.
+    /// Write the scene (--id or --file) as a scene file. Point receivers too many for a scene
+    /// file (over 64 MiB inline) go to a points file beside it, `FILE` with the extension
+    /// `.points.safetensors`, which the scene file names.
     #[arg(long, value_name = "FILE")]
     export: Option<PathBuf>,
     /// Write every (receiver, emitter) term of the scene (--id or --file) as CSV: receiver,
@@ -109,7 +111,21 @@ fn finish(a: &Args, files: Vec<datagen::scenefile::SceneFile>) -> Result<()> {
     if let Some(path) = &a.export {
         let [file] = files.as_slice() else { bail!("--export writes one scene: give --id N or --file FILE") };
         let (scene, family) = (&file.scene, if a.file.is_some() { "file" } else { "floor36" });
-        write_atomic(path, datagen::scenefile::export_file(file, family).as_bytes(), a.force)?;
+        let inline = datagen::scenefile::export_file(file, family);
+        // Points too many for a document the loader reads go to a points file beside it,
+        // written first: the document that names it is the commit marker.
+        let bulk = inline.len() as u64 > datagen::scenefile::MAX_SCENE_FILE_BYTES;
+        let sidecar = path.with_extension("points.safetensors");
+        let name = sidecar.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let text = match bulk.then(|| datagen::scenefile::export_file_with_points(file, family, &name)).flatten() {
+            Some((doc, points)) => {
+                write_atomic(&sidecar, &points, a.force)?;
+                println!("wrote {} ({} point receivers)", sidecar.display(), scene.receivers.len());
+                doc
+            }
+            None => inline,
+        };
+        write_atomic(path, text.as_bytes(), a.force)?;
         println!(
             "wrote {} (scene {}, {} spheres, {} emitters)",
             path.display(),
