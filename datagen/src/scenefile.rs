@@ -330,6 +330,15 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneFile> {
             };
             let r = Receivers::Points(std::sync::Arc::new(points));
             r.check().map_err(|why| err(Some(rspan.clone()), "receivers", format!("{}: {why}", at.display())))?;
+            // The albedo check below names the scene file; a points file's row is named in it.
+            if let Some(i) = data.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
+                return Err(DatagenError::SceneFile {
+                    path: at,
+                    line: None,
+                    field: format!("albedo[{i}]"),
+                    why: format!("{:?} is outside [0, 1] or not a number", data.albedo[i]),
+                });
+            }
             (r, Albedo::PerReceiver(data.albedo))
         }
         ReceiversEntry::Points { points, normals, albedo } => {
@@ -801,7 +810,7 @@ mod tests {
                 f64t("albedo", vec![n, 3], &bright),
             ],
         );
-        assert!(e.contains("receivers.albedo[1]") && e.contains("outside [0, 1]"), "{e}");
+        assert!(e.contains("bright.safetensors: albedo[1]") && e.contains("outside [0, 1]"), "{e}");
         // A file changed after it was written (its recorded checksum no longer matches).
         let mut tampered = encode(&data);
         let last = tampered.len() - 1;
