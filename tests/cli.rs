@@ -744,12 +744,7 @@ fn your_own_scene_files_go_through_datagen_train_and_render() {
     // The same receivers from a points file beside the scene render the same bytes; a scene
     // naming a points file that is not there is refused naming it, with nothing written.
     let scene = datagen::scenefile::load(&alcove).unwrap().scene;
-    let datagen::receivers::Receivers::Points(pts) = &scene.receivers else { unreachable!() };
-    let data = datagen::pointsfile::PointsData {
-        positions: pts.positions.iter().map(|v| v.to_array()).collect(),
-        normals: pts.normals.iter().map(|v| v.to_array()).collect(),
-        albedo: scene.albedo.clone(),
-    };
+    let data = datagen::pointsfile::PointsData::of(&scene).expect("alcove.toml has point receivers");
     std::fs::write(tmp.path().join("alcove.safetensors"), datagen::pointsfile::encode(&data)).unwrap();
     let text = std::fs::read_to_string(&alcove).unwrap();
     let (head, tail) = (&text[..text.find("[receivers]").unwrap()], &text[text.find("[[emitters]]").unwrap()..]);

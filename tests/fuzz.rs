@@ -55,17 +55,11 @@ fn dataset_target(bytes: &[u8]) -> bool {
 fn points_file_seeds() -> Vec<Vec<u8>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/alcove.toml");
     let scene = datagen::scenefile::load(&path).unwrap().scene;
-    let datagen::receivers::Receivers::Points(p) = &scene.receivers else { unreachable!() };
-    let shared = datagen::pointsfile::PointsData {
-        positions: p.positions.iter().map(|v| v.to_array()).collect(),
-        normals: vec![[0.0, 0.0, 1.0]; p.positions.len()],
-        albedo: scene.albedo.clone(),
-    };
-    let each = datagen::pointsfile::PointsData {
-        normals: p.normals.iter().map(|v| v.to_array()).collect(),
-        albedo: (0..p.positions.len()).map(|i| [0.5, i as f64 / 64.0, 0.25]).collect(),
-        ..shared.clone()
-    };
+    let each = datagen::pointsfile::PointsData::of(&scene).expect("alcove.toml has point receivers");
+    let n = each.positions.len();
+    let shared = datagen::pointsfile::PointsData { normals: vec![[0.0, 0.0, 1.0]; n], ..each.clone() };
+    let each =
+        datagen::pointsfile::PointsData { albedo: (0..n).map(|i| [0.5, i as f64 / 64.0, 0.25]).collect(), ..each };
     vec![datagen::pointsfile::encode(&shared), datagen::pointsfile::encode(&each)]
 }
 

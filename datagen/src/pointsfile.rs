@@ -43,6 +43,18 @@ pub struct PointsData {
     pub albedo: Vec<[f64; 3]>,
 }
 
+impl PointsData {
+    /// A scene's point receivers as a points file holds them (`None` for a grid).
+    pub fn of(scene: &crate::Scene) -> Option<Self> {
+        let crate::scene::Receivers::Points(p) = &scene.receivers else { return None };
+        Some(PointsData {
+            positions: p.positions.iter().map(|v| v.to_array()).collect(),
+            normals: p.normals.iter().map(|v| v.to_array()).collect(),
+            albedo: scene.albedo.clone(),
+        })
+    }
+}
+
 /// Read and check a points file (shapes and dtypes; the values are checked by the scene file's
 /// parser, as inline points are).
 pub fn load(path: &Path) -> Result<PointsData> {

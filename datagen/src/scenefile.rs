@@ -180,12 +180,7 @@ pub fn export_file(file: &SceneFile, family: &str) -> String {
 /// ([`MAX_SCENE_FILE_BYTES`]). Returns the document and the points file's bytes; the two
 /// load back as the same scene, bit for bit. `None` for a grid (it has no points to move).
 pub fn export_file_with_points(file: &SceneFile, family: &str, points_file: &str) -> Option<(String, Vec<u8>)> {
-    let Receivers::Points(p) = &file.scene.receivers else { return None };
-    let data = crate::pointsfile::PointsData {
-        positions: p.positions.iter().map(|v| v.to_array()).collect(),
-        normals: p.normals.iter().map(|v| v.to_array()).collect(),
-        albedo: file.scene.albedo.clone(),
-    };
+    let data = crate::pointsfile::PointsData::of(&file.scene)?;
     let entry = ReceiversEntry::PointsFile { file: points_file.to_string() };
     Some((export_with(file, family, entry), crate::pointsfile::encode(&data)))
 }
@@ -274,6 +269,11 @@ fn receivers_entry(scene: &Scene) -> ReceiversEntry {
     }
 }
 
+/// The first albedo with a channel outside [0, 1] (or NaN).
+fn albedo_out_of_range(albedo: &[Rgb]) -> Option<usize> {
+    albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v)))
+}
+
 /// 1-based line of byte offset `at` in `text`.
 fn line_of(text: &str, at: usize) -> usize {
     text.as_bytes()[..at.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
@@ -331,7 +331,7 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneFile> {
             let r = Receivers::Points(std::sync::Arc::new(points));
             r.check().map_err(|why| err(Some(rspan.clone()), "receivers", format!("{}: {why}", at.display())))?;
             // The albedo check below names the scene file; a points file's row is named in it.
-            if let Some(i) = data.albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
+            if let Some(i) = albedo_out_of_range(&data.albedo) {
                 return Err(DatagenError::SceneFile {
                     path: at,
                     line: None,
@@ -372,7 +372,7 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneFile> {
             ));
         }
     };
-    if let Some(i) = albedo.iter().position(|a| a.iter().any(|&v| !(0.0..=1.0).contains(&v))) {
+    if let Some(i) = albedo_out_of_range(&albedo) {
         return Err(err(
             Some(rspan),
             &format!("receivers.albedo[{i}]"),
@@ -697,13 +697,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/alcove.toml");
         let text = std::fs::read_to_string(&path).unwrap();
         let inline = load(&path).unwrap().scene;
-        let Receivers::Points(p) = &inline.receivers else { unreachable!() };
         let dir = tempfile::tempdir().unwrap();
-        let data = PointsData {
-            positions: p.positions.iter().map(|v| v.to_array()).collect(),
-            normals: p.normals.iter().map(|v| v.to_array()).collect(),
-            albedo: inline.albedo.clone(),
-        };
+        let data = PointsData::of(&inline).expect("alcove.toml has point receivers");
         std::fs::write(dir.path().join("alcove.safetensors"), encode(&data)).unwrap();
         let scene_path = dir.path().join("alcove.toml");
         let from_file = parse(&pointing_to(&text, "alcove.safetensors"), &scene_path).unwrap().scene;
