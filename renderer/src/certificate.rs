@@ -109,7 +109,8 @@ pub enum GeometryError {
 /// geometry is identical to the previous one adds nothing), with the global path ledger at
 /// each entry and the per-sphere path ledgers at the current one (both rounded up as they are
 /// accumulated; a fact's expiry is fixed when it is recorded, so older per-sphere ledgers are
-/// never read), and the geometry snapshot at each entry.
+/// never read), and the geometry snapshot at each entry (or only the current one:
+/// [`Snapshots`]).
 ///
 /// An advance costs O(spheres): the snapshot rule's bounds from every entry to the current
 /// geometry (O(entries x spheres)) are computed on that rule's first check after the advance
@@ -120,8 +121,12 @@ pub struct Ledger {
     spheres: usize,
     /// `B` at each entry.
     global: Vec<f64>,
-    /// Geometry at each entry (entries x spheres).
+    /// Geometry at each kept entry, from entry `first_snapshot` on (kept entries x spheres):
+    /// every entry under [`Snapshots::Every`], only the current one under
+    /// [`Snapshots::CurrentOnly`].
     snapshots: Vec<Sphere>,
+    first_snapshot: usize,
+    history: Snapshots,
     /// The snapshot rule's bounds to the current geometry, once asked for since the last advance.
     since_snapshot: std::sync::OnceLock<SnapshotBounds>,
     /// Per current sphere: the largest coordinate magnitude of its centre (for the error bound).
@@ -137,12 +142,26 @@ pub struct Ledger {
     hierarchy: Option<std::sync::Arc<datagen::oracle::SphereBvh>>,
 }
 
-/// The snapshot rule's view of a ledger: per entry k and sphere s, `motion_bound(snapshot_k[s],
-/// current[s])`; per entry, the largest of those (what the rule charges the spheres a fact does
-/// not track) and whether its geometry is identical to the current one.
+/// Which geometry snapshots a [`Ledger`] keeps. Only [`Rule::Snapshot`] reads a past entry's
+/// geometry; the path rules read the ledgers alone. A long many-sphere animation checked by a
+/// path rule need not hold every frame's geometry (10,000 spheres x 1,000 frames is 320 MB).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Snapshots {
+    /// Every entry's geometry (the default): all three rules work.
+    Every,
+    /// The current geometry only. The snapshot rule then certifies only facts made at the
+    /// current entry (the geometry of an older one is gone, so nothing bounds its change);
+    /// the path rules are unaffected, bit for bit.
+    CurrentOnly,
+}
+
+/// The snapshot rule's view of a ledger: per kept entry k (from `first_snapshot`) and sphere s,
+/// `motion_bound(snapshot_k[s], current[s])`; per kept entry, the largest of those (what the
+/// rule charges the spheres a fact does not track) and whether its geometry is identical to
+/// the current one.
 #[derive(Clone, Debug)]
 struct SnapshotBounds {
-    /// entries x spheres.
+    /// kept entries x spheres.
     per_sphere: Vec<f64>,
     max: Vec<f64>,
     identical: Vec<bool>,
@@ -370,6 +389,8 @@ impl Ledger {
             spheres: n,
             global: vec![0.0],
             snapshots: spheres.to_vec(),
+            first_snapshot: 0,
+            history: Snapshots::Every,
             since_snapshot: std::sync::OnceLock::new(),
             center_extent: Vec::new(),
             global_now: 0.0,
@@ -387,6 +408,27 @@ impl Ledger {
     pub fn with_guard(mut self, guard: f64) -> Self {
         self.guard = if guard.is_finite() && guard > 0.0 { guard } else { 0.0 };
         self
+    }
+
+    /// Keep `history`'s snapshots from now on ([`Snapshots::CurrentOnly`] drops the older
+    /// ones at once). A ledger is checked under one rule for its life: choose before the first
+    /// advance, or the snapshot rule loses the entries dropped here.
+    pub fn keeping(mut self, history: Snapshots) -> Self {
+        self.history = history;
+        if history == Snapshots::CurrentOnly {
+            self.drop_history();
+        }
+        self
+    }
+
+    /// Under [`Snapshots::CurrentOnly`], forget every geometry but the current one.
+    fn drop_history(&mut self) {
+        let now = self.entries() - 1;
+        if self.first_snapshot < now {
+            self.snapshots.drain(..(now - self.first_snapshot) * self.spheres);
+            self.first_snapshot = now;
+            self.since_snapshot = std::sync::OnceLock::new();
+        }
     }
 
     fn refresh(&mut self) {
@@ -431,6 +473,9 @@ impl Ledger {
         self.path_now = paths;
         self.global.push(global);
         self.snapshots.extend_from_slice(spheres);
+        if self.history == Snapshots::CurrentOnly {
+            self.drop_history();
+        }
         self.refresh();
         Ok(true)
     }
@@ -446,7 +491,7 @@ impl Ledger {
                 max: Vec::with_capacity(self.entries()),
                 identical: Vec::with_capacity(self.entries()),
             };
-            for e in 0..self.entries() {
+            for e in self.first_snapshot..self.entries() {
                 let snapshot = self.snapshot(e);
                 let start = bounds.per_sphere.len();
                 bounds.per_sphere.extend(snapshot.iter().zip(now).map(|(a, b)| motion_bound(a, b)));
@@ -460,8 +505,10 @@ impl Ledger {
     fn entries(&self) -> usize {
         self.global.len()
     }
+    /// The geometry at kept entry `e` (`e >= first_snapshot`).
     fn snapshot(&self, e: usize) -> &[Sphere] {
-        &self.snapshots[e * self.spheres..(e + 1) * self.spheres]
+        let k = e - self.first_snapshot;
+        &self.snapshots[k * self.spheres..(k + 1) * self.spheres]
     }
 
     pub fn global(&self) -> f64 {
@@ -724,17 +771,19 @@ impl Ledger {
     /// path, bounds the change (C3 needs only the two geometries); the untracked spheres of a
     /// clear fact are charged the largest such distance.
     pub fn snapshot_valid(&self, visible: bool, clearance: f64, m: &SphereMargins, geometry: u32, eta: f64) -> bool {
-        let (k, n) = (geometry as usize, self.spheres);
+        let (entry, n) = (geometry as usize, self.spheres);
         let used = n.min(TRACKED);
         if !eta_in_domain(eta)
             || clearance.is_nan()
-            || k >= self.entries()
+            || entry >= self.entries()
+            || entry < self.first_snapshot // its geometry was not kept: nothing bounds the change
             || m.margin[..used].iter().any(|x| x.is_nan())
             || m.rest.is_nan()
         {
             return false; // broken geometry is never certified
         }
         let bounds = self.snapshot_bounds();
+        let k = entry - self.first_snapshot;
         if eta == 0.0 && bounds.identical[k] {
             return true;
         }
@@ -916,6 +965,55 @@ mod tests {
             if t == 4 {
                 assert!(bounds.identical[0] && bounds.identical[4] && !bounds.identical[3]);
             }
+        }
+    }
+
+    /// A ledger that keeps only the current geometry holds one frame's spheres however long it
+    /// runs, and certifies the same facts under the path rules, bit for bit; under the snapshot
+    /// rule it certifies only facts of the current entry (whose geometry it has), each of
+    /// which the full ledger certifies too: never more. Motion that returns to an old geometry
+    /// is where the two differ (the full ledger restores those facts).
+    #[test]
+    fn a_ledger_keeping_only_the_current_geometry_checks_the_path_rules_unchanged() {
+        let mut rng = SceneRng::new("tests/certificate/current-only", Stream::Motion);
+        for n in [3, TRACKED + 3] {
+            let start = random_spheres(&mut rng, n);
+            let mut every = Ledger::new(&start).unwrap().with_guard(FLOOR36_GUARD);
+            let mut current = every.clone().keeping(Snapshots::CurrentOnly);
+            let (mut geometry, mut facts) = (start.clone(), Vec::new());
+            let mut restored = 0;
+            for t in 0..12 {
+                if t > 0 {
+                    geometry = if t == 8 {
+                        start.clone()
+                    } else {
+                        geometry
+                            .iter()
+                            .map(|s| Sphere { center: s.center + DVec3::X * rng.range(-2e-3, 2e-3), ..*s })
+                            .collect()
+                    };
+                    assert_eq!(every.advance(&geometry).unwrap(), current.advance(&geometry).unwrap());
+                }
+                assert_eq!(current.snapshots.len(), n, "frame {t}: one geometry kept");
+                for k in 0..60 {
+                    let (p, l) = random_segment(&mut rng, &geometry, k % 3 == 0);
+                    let (a, b) = (every.record(p, l), current.record(p, l));
+                    assert_eq!(bits(&a), bits(&b), "frame {t}, segment {k}: the same fact");
+                    facts.push(a);
+                }
+                for (i, f) in facts.iter().enumerate() {
+                    for eta in [0.0, 1e-4] {
+                        for rule in [Rule::GlobalLedger, Rule::PerSphere] {
+                            assert_eq!(every.valid(f, eta, rule), current.valid(f, eta, rule), "frame {t}, fact {i}");
+                        }
+                        let (full, kept) = (every.valid(f, eta, Rule::Snapshot), current.valid(f, eta, Rule::Snapshot));
+                        assert!(!kept || full, "frame {t}, fact {i}: never more than the full ledger");
+                        assert_eq!(kept, full && f.geometry == current.geometry(), "frame {t}, fact {i}");
+                        restored += (full && !kept) as usize;
+                    }
+                }
+            }
+            assert!(restored > 0, "{n} spheres: returning motion restores old facts in the full ledger");
         }
     }
 }

@@ -36,10 +36,11 @@ use crate::study::{FrameInput, FrameTruth, MethodState, Sampling, Unoccluded, Vi
 
 /// Most frames one render may ask for (as many as a schedule may announce).
 pub const MAX_FRAMES: usize = datagen::announced::MAX_FRAMES;
-/// Prior rows a render keeps for reuse by every method (2^25 terms: 384 MiB of probability
-/// and residual scale). A moving scene needs one set per frame; past this they are evaluated
-/// again for each method instead of held.
-const PRIOR_CACHE_TERMS: usize = 1 << 25;
+/// Bytes a render of several methods may hold for reuse by all of them: each epoch's prior
+/// rows and audit truths ([`reuse_bytes`]). A moving scene needs one set per frame; past this
+/// (or with one method, which never comes back to an epoch) they are computed again for each
+/// method instead of held.
+const REUSE_CACHE_BYTES: usize = 384 << 20;
 /// Most physical queries per receiver and frame one render may ask for. A frame holds its
 /// uniforms for every receiver at once (8 bytes per ray: 16 MiB for 2,048 receivers at this
 /// cap), and 1,024 rays per receiver is far past where a floor36 receiver's 36-term sum needs sampling.
@@ -220,6 +221,29 @@ fn frame_scene(scene: &Scene, schedule: &Announced, t: usize) -> FrameScene {
     FrameScene { spheres: schedule.spheres_at(&scene.spheres, t), shown: schedule.shown(&scene.receivers, t) }
 }
 
+/// What holding every epoch's prior rows and audit truths costs: per term, the prior's
+/// probability and residual scale (12 B) and a visibility in each of the two truth tables;
+/// per table, a copy of the geometry, lights and receivers it was computed for (which is what
+/// grows with a many-sphere scene's frames).
+fn reuse_bytes(plan: &Plan, scene: &Scene) -> usize {
+    let tables = 2usize;
+    let geometry =
+        scene.spheres.len() * std::mem::size_of::<Sphere>() + scene.emitters.len() * std::mem::size_of::<glam::DVec3>();
+    let emitters = scene.emitters.len();
+    plan.epoch_terms.iter().fold(0usize, |sum, &terms| {
+        let receivers = terms.checked_div(emitters).unwrap_or(0);
+        let epoch = terms * (std::mem::size_of::<f32>() + std::mem::size_of::<f64>() + tables)
+            + tables * (geometry + receivers * std::mem::size_of::<usize>());
+        sum.saturating_add(epoch)
+    })
+}
+
+/// Whether a render holds every epoch's prior rows and truths (else only the current
+/// epoch's): when a later method reads them and they fit in [`REUSE_CACHE_BYTES`].
+fn keeps_every_epoch(methods: usize, plan: &Plan, scene: &Scene) -> bool {
+    methods > 1 && reuse_bytes(plan, scene) <= REUSE_CACHE_BYTES
+}
+
 fn plan(scene: &Scene, schedule: &Announced, n: usize) -> Plan {
     let mut out = Plan { frames: Vec::with_capacity(n), epochs: Vec::with_capacity(n), epoch_terms: Vec::new() };
     let mut prev: Option<FrameScene> = None;
@@ -259,8 +283,7 @@ pub fn render(
     let still = Announced::still(cfg.frames);
     let schedule = cfg.schedule.as_deref().unwrap_or(&still);
     let plan = plan(scene, schedule, cfg.frames);
-    // Prior rows per epoch: all of them held when they fit, else only the current one.
-    let keep_all = plan.epoch_terms.iter().sum::<usize>() <= PRIOR_CACHE_TERMS;
+    let keep_all = keeps_every_epoch(cfg.methods.len(), &plan, scene);
     let mut priors: Vec<Option<Arc<ViewPrior>>> = vec![None; plan.epoch_terms.len()];
     let mut prior_seconds = 0.0;
     let unoccluded = Unoccluded::of(scene);
@@ -410,6 +433,31 @@ mod tests {
         assert_eq!(p.frames.iter().map(|f| f.phase).collect::<Vec<_>>(), [Cold, Moving, Moving, Warm, Warm]);
         assert_eq!(p.epochs, [0, 1, 2, 3, 3]);
         assert_eq!(p.epoch_terms[3], 16 * 36);
+    }
+
+    /// A render holds every epoch's priors and truths only for a later method, and only while
+    /// they fit, counting the geometry copy each truth table keeps: a long moving scene of many
+    /// spheres holds one epoch at a time (it held ~0.3 MB a frame per table at 10,000 spheres).
+    #[test]
+    fn every_epoch_is_held_only_for_a_later_method_and_only_while_it_fits() {
+        let scene = Scene::generate(100);
+        let frames = |epochs: usize, receivers: usize| Plan {
+            frames: Vec::new(),
+            epochs: (0..epochs).collect(),
+            epoch_terms: vec![receivers * scene.emitters.len(); epochs],
+        };
+        let short = frames(3, 2048);
+        assert!(keeps_every_epoch(2, &short, &scene));
+        assert!(!keeps_every_epoch(1, &short, &scene), "one method never comes back to an epoch");
+        let terms = REUSE_CACHE_BYTES / 14;
+        assert!(!keeps_every_epoch(2, &frames(1, terms / 36 + 1), &scene), "a frame past the cache");
+        let mut many = scene.clone();
+        many.spheres = vec![scene.spheres[0]; 10_000];
+        let per_epoch_geometry = 2 * 10_000 * std::mem::size_of::<Sphere>();
+        let long = frames(REUSE_CACHE_BYTES / per_epoch_geometry + 1, 16);
+        assert!(keeps_every_epoch(2, &long, &scene), "three spheres: every frame fits");
+        assert!(!keeps_every_epoch(2, &long, &many), "10,000 spheres: the geometry copies do not");
+        assert!(reuse_bytes(&long, &many) > long.epoch_terms.len() * per_epoch_geometry);
     }
 
     #[test]

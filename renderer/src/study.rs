@@ -18,7 +18,7 @@ use rayon::prelude::*;
 
 use crate::Rgb;
 use crate::audit;
-use crate::certificate::Ledger;
+use crate::certificate::{Ledger, Rule, Snapshots};
 use crate::elimination::{Certified, Draws, RiskKind, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, PendingFacts, ScreenHistory, TermKey, WorldMemory, key};
@@ -450,7 +450,15 @@ impl MethodState {
                     if spec.counterfactual_control() { FactStore::with_margins(rule) } else { FactStore::new(rule) };
                 store.sized_for(scene.emitters.len())
             },
-            ledger: Ledger::new(&scene.spheres)?.with_guard(crate::certificate::FLOOR36_GUARD),
+            // Only the snapshot rule reads past geometry; every other method keeps the current
+            // one (a long many-sphere render would otherwise hold every frame's spheres).
+            ledger: Ledger::new(&scene.spheres)?.with_guard(crate::certificate::FLOOR36_GUARD).keeping(
+                if m.spec().support() == Some(Support::Certificates(Rule::Snapshot)) {
+                    Snapshots::Every
+                } else {
+                    Snapshots::CurrentOnly
+                },
+            ),
         })
     }
 }
