@@ -132,8 +132,16 @@ impl Segment {
     /// and the result is then the oracle's, bit for bit, exact sign included.
     #[inline]
     pub fn clearance_from_min(&self, min: f64, spheres: &[Sphere]) -> f64 {
-        let r_sum = spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs());
-        self.settle(min, r_sum, spheres)
+        self.settle(min, radius_sum(spheres), spheres)
+    }
+
+    /// [`Segment::clearance_from_min`] for a caller that keeps `radius_sum(spheres)` for its
+    /// geometry ([`radius_sum`], exactly: a smaller sum could skip the exact-sign step), so a
+    /// query against many spheres does not walk them all again for it.
+    #[inline]
+    pub fn clearance_from_min_summed(&self, min: f64, radius_sum: f64, spheres: &[Sphere]) -> f64 {
+        debug_assert_eq!(radius_sum.to_bits(), self::radius_sum(spheres).to_bits(), "the spheres' own radius sum");
+        self.settle(min, radius_sum, spheres)
     }
 
     /// The exact-sign step: a minimum within the near-tangency trigger is recomputed with
@@ -183,6 +191,13 @@ fn exact_sign(p: DVec3, l: DVec3, d: f64, s: &Sphere) -> f64 {
         false if d <= 0.0 => f64::MIN_POSITIVE,
         _ => d,
     }
+}
+
+/// The sum of `spheres`' radius magnitudes, in slice order: a bound on the largest radius for
+/// the near-tangency trigger of [`Segment::clearance`] (which sums them as it goes).
+#[inline]
+pub fn radius_sum(spheres: &[Sphere]) -> f64 {
+    spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs())
 }
 
 /// The largest coordinate magnitude geometry may have for [`clearance_error_bound`] to hold:

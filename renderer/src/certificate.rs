@@ -131,6 +131,13 @@ pub struct Ledger {
     since_snapshot: std::sync::OnceLock<SnapshotBounds>,
     /// Per current sphere: the largest coordinate magnitude of its centre (for the error bound).
     center_extent: Vec<f64>,
+    /// The current spheres' [`datagen::oracle::radius_sum`] (the oracle's near-tangency
+    /// trigger), so a fact's clearance does not walk every sphere again for it.
+    radius_sum: f64,
+    /// The current spheres' largest centre extent and radius: the error bound of any of them
+    /// is at most the bound of these two (see [`Ledger::uniform_bound`]).
+    extent_max: f64,
+    radius_max: f64,
     /// The current entry's ledgers, read by every check: `B`, and each sphere's path length.
     global_now: f64,
     path_now: Vec<f64>,
@@ -344,15 +351,45 @@ pub fn motion_bound(a: &Sphere, b: &Sphere) -> f64 {
 
 /// A certified margin: `d` moved toward zero by `bound`, rounded toward zero; 0 when the bound
 /// covers it, NaN for NaN.
-#[inline]
+///
+/// Written without branches on the data (a fact's spheres are clear or blocked at random, so a
+/// branch per sign was mispredicted about once a query): `x↓` of a positive finite `x` is the
+/// f64 one below it, `bits - 1`. Where `|d| = 0` or `x <= 0` the margin is 0 whatever those bit
+/// patterns give, so they need no care. `bound` must be `>= 0` (an error bound). The same bits
+/// as the plain form (`(|d|.next_down() - bound).next_down()`, `tests::certified_margins_are_the_plain_forms_bits`).
+#[inline(always)]
 fn certified_margin(d: f64, bound: f64) -> f64 {
-    let m = (d.abs().next_down() - bound).next_down();
-    if d.is_nan() {
-        f64::NAN
-    } else if m > 0.0 {
-        m.copysign(d)
-    } else {
-        0.0
+    let below = |x: f64| f64::from_bits(x.to_bits().wrapping_sub(1));
+    let a = f64::from_bits(d.abs().to_bits().saturating_sub(1)); // |d|↓, with 0↓ read as 0
+    let x = a - bound;
+    let m = below(x);
+    let certified = if x > 0.0 && m > 0.0 { m.copysign(d) } else { 0.0 };
+    if d.is_nan() { f64::NAN } else { certified }
+}
+
+/// A scan's running global-rule quantities over every sphere: the oracle's minimum (NaN
+/// propagating, one distance per sphere, not two), the smallest certified margin, the deepest
+/// certified witness (the global rule's margin) and whether any margin is NaN (broken input).
+struct GlobalScan {
+    min: f64,
+    smallest: f64,
+    deepest: f64,
+    nan: bool,
+}
+
+impl GlobalScan {
+    fn new() -> Self {
+        GlobalScan { min: f64::INFINITY, smallest: f64::INFINITY, deepest: 0.0, nan: false }
+    }
+    /// Take one sphere's `(d, m)`; returns `m`.
+    #[inline(always)]
+    fn sphere(&mut self, (d, m): (f64, f64)) -> f64 {
+        self.min = if d < self.min || d.is_nan() { d } else { self.min };
+        self.nan |= m.is_nan();
+        self.smallest = self.smallest.min(m);
+        // (A select, not a branch: the sign is the data's.)
+        self.deepest = self.deepest.max(if m < 0.0 { -m } else { 0.0 });
+        m
     }
 }
 
@@ -393,6 +430,9 @@ impl Ledger {
             history: Snapshots::Every,
             since_snapshot: std::sync::OnceLock::new(),
             center_extent: Vec::new(),
+            radius_sum: 0.0,
+            extent_max: 0.0,
+            radius_max: 0.0,
             global_now: 0.0,
             path_now: vec![0.0; n],
             guard: 0.0,
@@ -436,6 +476,9 @@ impl Ledger {
         self.global_now = self.global[now];
         self.since_snapshot = std::sync::OnceLock::new();
         self.center_extent = self.current().iter().map(|s| max_abs(s.center)).collect();
+        self.radius_sum = datagen::oracle::radius_sum(self.current());
+        self.extent_max = self.center_extent.iter().fold(0.0f64, |a, &e| a.max(e));
+        self.radius_max = self.current().iter().fold(0.0f64, |a, s| a.max(s.radius.abs()));
         // Checked geometry always indexes; were it refused, the scan would serve instead.
         self.hierarchy = (self.spheres >= HIERARCHY_SPHERES)
             .then(|| datagen::oracle::SphereBvh::build(self.current()).ok().map(std::sync::Arc::new))
@@ -561,6 +604,7 @@ impl Ledger {
         let seg = Segment::new(p, l);
         let (extent, r_max) = h.extent();
         let b_max = clearance_error_bound(endpoints.max(extent), r_max).max(self.guard);
+        let uniform = self.uniform_bound(endpoints);
         let mut min = f64::INFINITY;
         // The TRACKED + 1 smallest (margin, index), sorted by (total order, index).
         let mut best = [(f64::INFINITY, u32::MAX); TRACKED + 1];
@@ -570,8 +614,12 @@ impl Ledger {
         h.for_each_within(&seg, endpoints, f64::INFINITY, |id, d| {
             nan |= d.is_nan();
             min = min.min(d);
-            let bound =
-                clearance_error_bound(endpoints.max(self.center_extent[id]), current[id].radius).max(self.guard);
+            let bound = match uniform {
+                Some(b) => b,
+                None => {
+                    clearance_error_bound(endpoints.max(self.center_extent[id]), current[id].radius).max(self.guard)
+                }
+            };
             let m = certified_margin(d, bound);
             nan |= m.is_nan();
             let entry = (m, id as u32);
@@ -613,17 +661,10 @@ impl Ledger {
         let mut rest = f64::INFINITY;
         // Over every sphere: the oracle's minimum (one distance per sphere, not two), the
         // smallest margin and the deepest witness (the global rule's margin), broken input.
-        let (mut min, mut smallest, mut deepest, mut nan) = (f64::INFINITY, f64::INFINITY, 0.0f64, false);
+        let at = (&seg, endpoints, in_domain, self.uniform_bound(endpoints));
+        let mut acc = GlobalScan::new();
         for (id, (s, &extent)) in self.current().iter().zip(&self.center_extent).enumerate() {
-            let d = seg.distance(s.center) - s.radius;
-            min = if d < min || d.is_nan() { d } else { min };
-            let bound = clearance_error_bound(endpoints.max(extent), s.radius).max(self.guard);
-            let m = if in_domain { certified_margin(d, bound) } else { f64::NAN };
-            nan |= m.is_nan();
-            smallest = smallest.min(m);
-            if m < 0.0 {
-                deepest = deepest.max(-m);
-            }
+            let m = acc.sphere(self.sphere_margin(at, s, extent));
             if fields == FactFields::GlobalLedger {
                 continue;
             }
@@ -648,10 +689,58 @@ impl Ledger {
             }
             (margins[slot], spheres[slot]) = (m, id);
         }
+        let GlobalScan { min, smallest, deepest, nan } = acc;
         match fields {
             FactFields::All => self.fact(&seg, min, smallest, deepest, nan, spheres, margins, rest),
             FactFields::GlobalLedger => self.global_fact(&seg, min, smallest, deepest, nan),
         }
+    }
+
+    /// What a global-ledger store keeps of the fact of `p → l`: `LedgerFact::from(&self.
+    /// record_fields(p, l, FactFields::GlobalLedger))`, bit for bit, without building the
+    /// fact (136 bytes) around it. Every certified-elimination query pays this.
+    pub fn record_ledger(&self, p: DVec3, l: DVec3) -> LedgerFact {
+        let endpoints = max_abs(p).max(max_abs(l));
+        let in_domain = endpoints <= MAX_MAGNITUDE;
+        if self.hierarchy.is_some() && in_domain {
+            return LedgerFact::from(&self.record_fields(p, l, FactFields::GlobalLedger));
+        }
+        let seg = Segment::new(p, l);
+        let at = (&seg, endpoints, in_domain, self.uniform_bound(endpoints));
+        let mut acc = GlobalScan::new();
+        for (s, &extent) in self.current().iter().zip(&self.center_extent) {
+            acc.sphere(self.sphere_margin(at, s, extent));
+        }
+        let (visible, _, expiry) = self.global_parts(&seg, acc.min, acc.smallest, acc.deepest, acc.nan);
+        LedgerFact { visible, geometry: self.geometry(), expiry }
+    }
+
+    /// The error bound every sphere gets for a segment whose endpoints' largest coordinate
+    /// magnitude is `endpoints`, when the policy guard covers them all: a sphere's bound is
+    /// `max(E(max(endpoints, extent_s), r_s), guard)`, and `E` is monotone in both arguments
+    /// (each rounding is), so if `E` of the largest extent and radius is at most the guard,
+    /// every sphere's bound is exactly the guard (the studies' floor36 case: `1.7e-13` against
+    /// `8e-9`). `None` when some sphere's own bound may exceed it.
+    #[inline(always)]
+    fn uniform_bound(&self, endpoints: f64) -> Option<f64> {
+        (clearance_error_bound(endpoints.max(self.extent_max), self.radius_max) <= self.guard).then_some(self.guard)
+    }
+
+    /// One sphere's computed clearance `d` and certified margin (NaN outside the domain), with
+    /// the segment's [`Ledger::uniform_bound`] if it has one.
+    #[inline(always)]
+    fn sphere_margin(
+        &self,
+        (seg, endpoints, in_domain, uniform): (&Segment, f64, bool, Option<f64>),
+        s: &Sphere,
+        extent: f64,
+    ) -> (f64, f64) {
+        let d = seg.distance(s.center) - s.radius;
+        let bound = match uniform {
+            Some(b) => b,
+            None => clearance_error_bound(endpoints.max(extent), s.radius).max(self.guard),
+        };
+        (d, if in_domain { certified_margin(d, bound) } else { f64::NAN })
     }
 
     /// The fact of a traced segment from its sphere minimum and margins (both record paths).
@@ -701,21 +790,28 @@ impl Ledger {
     /// smallest margin and the deepest witness over every sphere.
     #[inline]
     fn global_fact(&self, seg: &Segment, min: f64, smallest: f64, deepest: f64, nan: bool) -> Fact {
-        let clearance = seg.clearance_from_min(min, self.current());
-        let visible = datagen::oracle::visible_from_clearance(clearance);
-        let broken = clearance.is_nan() || nan;
-        // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
-        // its deepest certified witness (0 when none is certified).
-        let margin = if visible { smallest } else { deepest };
-        let ledger = self.global[self.entries() - 1];
+        let (visible, clearance, expiry) = self.global_parts(seg, min, smallest, deepest, nan);
         Fact {
             visible,
             clearance,
             margins: SphereMargins::UNKNOWN,
             geometry: self.geometry(),
-            expiry: if broken { f64::NAN } else { (ledger + margin).next_down() },
+            expiry,
             sphere_expiry: SphereExpiries::UNKNOWN,
         }
+    }
+
+    /// Visibility, clearance and global-ledger expiry from the sphere minimum, the smallest
+    /// margin and the deepest witness over every sphere.
+    #[inline(always)]
+    fn global_parts(&self, seg: &Segment, min: f64, smallest: f64, deepest: f64, nan: bool) -> (bool, f64, f64) {
+        let clearance = seg.clearance_from_min_summed(min, self.radius_sum, self.current());
+        let visible = datagen::oracle::visible_from_clearance(clearance);
+        let broken = clearance.is_nan() || nan;
+        // The fact's margin: a clear segment is as safe as its closest sphere; a blocked one as
+        // its deepest certified witness (0 when none is certified).
+        let margin = if visible { smallest } else { deepest };
+        (visible, clearance, if broken { f64::NAN } else { (self.global_now + margin).next_down() })
     }
 
     /// Is `fact` still the true answer for its segment moved by at most `eta` (0 for the same
@@ -876,6 +972,13 @@ mod tests {
                     let (all, global) = (ledger.record(p, l), ledger.record_fields(p, l, FactFields::GlobalLedger));
                     let bits = |f: &Fact| (f.visible, f.clearance.to_bits(), f.geometry, f.expiry.to_bits());
                     assert_eq!(bits(&all), bits(&global), "{n} spheres, step {step}, segment {k}");
+                    let stored = ledger.record_ledger(p, l);
+                    let lbits = |f: LedgerFact| (f.visible, f.geometry, f.expiry.to_bits());
+                    assert_eq!(
+                        lbits(stored),
+                        lbits(LedgerFact::from(&global)),
+                        "{n} spheres, step {step}, segment {k}"
+                    );
                     assert_eq!(format!("{:?}", global.margins), format!("{:?}", SphereMargins::UNKNOWN));
                     assert_eq!(format!("{:?}", global.sphere_expiry), format!("{:?}", SphereExpiries::UNKNOWN));
                     facts.push((all, global));
@@ -891,6 +994,23 @@ mod tests {
                     }
                 }
                 assert!(certified > 0, "{n} spheres, step {step}: some fact certified");
+            }
+            // Endpoints outside the domain, non-finite or degenerate: the same (never valid) facts.
+            let c = spheres[0].center;
+            for (p, l) in [
+                (DVec3::new(f64::NAN, 0.0, 0.0), c),
+                (DVec3::splat(f64::INFINITY), c),
+                (DVec3::new(1e200, 0.0, 0.0), c),
+                (c, c),
+                (DVec3::ZERO, DVec3::new(0.0, 0.0, 1e-170)),
+            ] {
+                let (global, stored) =
+                    (ledger.record_fields(p, l, FactFields::GlobalLedger), ledger.record_ledger(p, l));
+                assert_eq!(
+                    (stored.visible, stored.geometry, stored.expiry.to_bits()),
+                    (global.visible, global.geometry, global.expiry.to_bits()),
+                    "{n} spheres, {p} -> {l}"
+                );
             }
         }
     }
@@ -1015,5 +1135,93 @@ mod tests {
             }
             assert!(restored > 0, "{n} spheres: returning motion restores old facts in the full ledger");
         }
+    }
+
+    /// The branch-free certified margin is the plain form's, bit for bit: special values
+    /// (zeros, subnormals, the smallest normal, infinities, NaN) crossed with bounds from 0 to
+    /// past the value, and random magnitudes at every scale.
+    #[test]
+    fn certified_margins_are_the_plain_forms_bits() {
+        let plain = |d: f64, bound: f64| {
+            let m = (d.abs().next_down() - bound).next_down();
+            if d.is_nan() {
+                f64::NAN
+            } else if m > 0.0 {
+                m.copysign(d)
+            } else {
+                0.0
+            }
+        };
+        let tiny = f64::from_bits(1);
+        let mut values = vec![0.0, tiny, 2.0 * tiny, f64::MIN_POSITIVE, 1e-300, 1.7e-13, 8e-9, 1.0, 1e300, f64::MAX];
+        values.extend([f64::INFINITY, f64::NAN]);
+        let mut rng = SceneRng::new("tests/certificate/margins", Stream::Motion);
+        for _ in 0..20_000 {
+            values.push(10f64.powf(rng.range(-320.0, 308.0)));
+        }
+        let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
+        let mut bounds = vec![
+            0.0,
+            tiny,
+            f64::MIN_POSITIVE,
+            f64::from_bits((1023u64 - 500) << 52),
+            1.7e-13,
+            FLOOR36_GUARD,
+            1.0,
+            1e300,
+        ];
+        for _ in 0..50 {
+            bounds.push(10f64.powf(rng.range(-300.0, 300.0)));
+        }
+        let mut checked = 0;
+        for &d in &signed {
+            for &b in &bounds {
+                let (want, got) = (plain(d, b), certified_margin(d, b));
+                assert!(
+                    want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()),
+                    "d {d:e}, bound {b:e}: {want:e} != {got:e}"
+                );
+                // The value itself and the bound equal to it (margin 0 exactly at the edge).
+                let (want, got) = (plain(d, d.abs()), certified_margin(d, d.abs()));
+                assert!(want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()), "d {d:e} at its own bound");
+                checked += 1;
+            }
+        }
+        assert!(checked > 1_000_000);
+    }
+
+    /// Where a segment has a uniform bound, it is every sphere's own bound, bit for bit: scenes
+    /// from 1e-6 to 1e6 in size and up to 1e8 sizes from the origin, guards from 0 to past every
+    /// rigorous bound; both outcomes are seen.
+    #[test]
+    fn a_uniform_bound_is_every_spheres_own_bound() {
+        let mut rng = SceneRng::new("tests/certificate/uniform-bound", Stream::Motion);
+        let mut seen = [0usize; 2];
+        for trial in 0..4_000 {
+            let size = 10f64.powf(rng.range(-6.0, 6.0));
+            let offset = DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0))
+                * size
+                * 10f64.powf(rng.range(-2.0, 8.0));
+            let spheres: Vec<Sphere> = random_spheres(&mut rng, 1 + trial % 9)
+                .into_iter()
+                .map(|s| Sphere { center: s.center * size + offset, radius: s.radius * size })
+                .collect();
+            let (p, l) = random_segment(&mut rng, &spheres, false);
+            let (p, l) = (p * size + offset, l * size + offset);
+            let endpoints = max_abs(p).max(max_abs(l));
+            let rigorous = clearance_error_bound(endpoints.max(max_abs(offset) + 5.0 * size), size);
+            let guard = [0.0, rigorous * rng.range(0.5, 2.0), 1e-9 * size, 1e-3 * size][trial % 4];
+            let ledger = Ledger::new(&spheres).unwrap().with_guard(guard);
+            let Some(b) = ledger.uniform_bound(endpoints) else {
+                seen[0] += 1;
+                continue;
+            };
+            seen[1] += 1;
+            for (s, &extent) in spheres.iter().zip(&ledger.center_extent) {
+                let own = clearance_error_bound(endpoints.max(extent), s.radius).max(guard);
+                assert_eq!(own.to_bits(), b.to_bits(), "trial {trial}: size {size:e}, guard {guard:e}");
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 500), "both outcomes: {seen:?}");
     }
 }

@@ -20,6 +20,51 @@ use rustc_hash::FxHashMap as HashMap;
 
 use crate::certificate::{Fact, FactFields, FactSlot, Ledger, LedgerFact, Rule, SphereExpiries, SphereMargins};
 
+/// One block's global-ledger check: its hot fields and the ledger side, the same for every term.
+struct GlobalCheck<'a> {
+    flags: &'a [u8],
+    expiry: &'a [f64],
+    geometry: &'a [u32],
+    /// `(B_t + 0)↑`, what a fact's expiry must exceed.
+    bound: f64,
+    /// The current ledger entry (a fact made at it is reused even with zero margin).
+    now: u32,
+}
+
+/// [`FactBlock::certify_into`]'s check of every stored term into `dst` (`dst.len()` terms), as
+/// vector lanes where the CPU has AVX2 (the answers are comparisons: the same on every
+/// kernel). Returns whether a failing term has an older fact.
+fn global_check(c: GlobalCheck<'_>, dst: &mut [Option<bool>]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if datagen::simd::Kernel::detect() != datagen::simd::Kernel::Portable {
+        // SAFETY: `Kernel::detect` found AVX2 (or AVX-512, which implies it).
+        return unsafe { global_check_avx2(c, dst) };
+    }
+    global_check_lanes(c, dst)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn global_check_avx2(c: GlobalCheck<'_>, dst: &mut [Option<bool>]) -> bool {
+    global_check_lanes(c, dst)
+}
+
+/// The check, written once and inlined into each kernel: branch-free per term, a select into
+/// place, the "has an older fact" flags or-ed as bytes (the shape the compiler vectorises).
+#[inline(always)]
+fn global_check_lanes(c: GlobalCheck<'_>, dst: &mut [Option<bool>]) -> bool {
+    let n = dst.len();
+    let (flags, expiry, geometry) = (&c.flags[..n], &c.expiry[..n], &c.geometry[..n]);
+    let mut older = 0u8;
+    for j in 0..n {
+        let (f, e, g) = (flags[j], expiry[j], geometry[j]);
+        let ok = (f & PRESENT != 0) & ((c.bound < e) | ((g == c.now) & !e.is_nan()));
+        dst[j] = if ok { Some(f & VISIBLE != 0) } else { None };
+        older |= if ok { 0 } else { f };
+    }
+    older & HAS_PREVIOUS != 0
+}
+
 /// Key of a term: its receiver and emitter (any counts up to `u32::MAX` each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct TermKey {
@@ -592,15 +637,8 @@ impl FactBlock {
         let base = out.len();
         out.resize(base + emitters, None);
         let dst = &mut out[base..base + stored];
-        let (flags, expiry, geometry) =
-            (&self.hot.flags()[..stored], &self.hot.expiry()[..stored], &self.hot.geometry()[..stored]);
-        let mut older = false;
-        for j in 0..stored {
-            let (f, e, g) = (flags[j], expiry[j], geometry[j]);
-            let ok = (f & PRESENT != 0) & ((bound < e) | ((g == now) & !e.is_nan()));
-            dst[j] = if ok { Some(f & VISIBLE != 0) } else { None };
-            older |= !ok & (f & HAS_PREVIOUS != 0);
-        }
+        let (flags, expiry, geometry) = (self.hot.flags(), self.hot.expiry(), self.hot.geometry());
+        let older = global_check(GlobalCheck { flags, expiry, geometry, bound, now }, dst);
         if older {
             for j in 0..stored {
                 if dst[j].is_none() && flags[j] & HAS_PREVIOUS != 0 {
@@ -796,8 +834,8 @@ impl PendingFacts {
     pub fn record(&mut self, ledger: &Ledger, k: TermKey, p: glam::DVec3, l: glam::DVec3) -> bool {
         match &mut self.0 {
             Pending::Ledger(v) => {
-                let f = ledger.record_fields(p, l, FactFields::GlobalLedger);
-                v.push((k, LedgerFact::from(&f)));
+                let f = ledger.record_ledger(p, l);
+                v.push((k, f));
                 f.visible
             }
             Pending::Full(v) => {
@@ -1184,6 +1222,49 @@ mod tests {
                     assert_eq!(facts(serial, i), facts(cut, i), "{rule:?}, receiver {i}");
                     assert_eq!(facts(serial, i), facts(tiled, i), "{rule:?}, receiver {i}");
                 }
+            }
+        }
+    }
+
+    /// The global-ledger block check gives the same answers on every kernel this CPU has, and
+    /// the per-term rule's: random flags (absent, visible, with an older fact), expiries
+    /// around the bound (NaN and infinities included) and facts at and before the current
+    /// entry, blocks of 0 to 70 terms.
+    #[test]
+    fn the_block_check_is_the_same_on_every_kernel() {
+        let mut rng = datagen::rng::SceneRng::new("tests/memory/block-check", datagen::rng::Stream::Labels);
+        let (bound, now) = (0.25f64, 7u32);
+        for trial in 0..2_000 {
+            let n = trial % 71;
+            let flags: Vec<u8> = (0..n).map(|_| rng.below(8) as u8).collect();
+            let expiry: Vec<f64> = (0..n)
+                .map(|_| match rng.below(6) {
+                    0 => f64::NAN,
+                    1 => f64::INFINITY,
+                    2 => bound,
+                    3 => bound.next_up(),
+                    _ => rng.range(0.0, 0.5),
+                })
+                .collect();
+            let geometry: Vec<u32> = (0..n).map(|_| now - rng.below(2) as u32).collect();
+            let check = || GlobalCheck { flags: &flags, expiry: &expiry, geometry: &geometry, bound, now };
+            let mut want = vec![None; n];
+            let mut older = false;
+            for j in 0..n {
+                let (f, e, g) = (flags[j], expiry[j], geometry[j]);
+                let ok = f & PRESENT != 0 && (bound < e || (g == now && !e.is_nan()));
+                want[j] = ok.then_some(f & VISIBLE != 0);
+                older |= !ok && f & HAS_PREVIOUS != 0;
+            }
+            let mut got = vec![Some(true); n];
+            assert_eq!(global_check_lanes(check(), &mut got), older, "trial {trial}");
+            assert_eq!(got, want, "trial {trial}, portable");
+            #[cfg(target_arch = "x86_64")]
+            if datagen::simd::Kernel::detect() != datagen::simd::Kernel::Portable {
+                let mut got = vec![None; n];
+                // SAFETY: the CPU has AVX2 (checked above).
+                assert_eq!(unsafe { global_check_avx2(check(), &mut got) }, older, "trial {trial}");
+                assert_eq!(got, want, "trial {trial}, AVX2");
             }
         }
     }

@@ -132,8 +132,7 @@ impl SegmentBatch {
     #[inline(always)]
     fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64], check: NearCheck) {
         // The radius part of the trigger, summed in the scalar path's order.
-        let r_sum = spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs());
-        let slack = NEAR_REL * r_sum;
+        let slack = NEAR_REL * super::radius_sum(spheres);
         let mut start = 0;
         while start < self.len() {
             let end = (start + BLOCK).min(self.len());

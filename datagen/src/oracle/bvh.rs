@@ -96,7 +96,7 @@ impl SphereBvh {
             order: idx.iter().map(|&i| spheres[i]).collect(),
             order_index: idx.iter().map(|&i| i as u32).collect(),
             spheres: spheres.to_vec(),
-            r_sum: spheres.iter().fold(0.0f64, |a, s| a + s.radius.abs()),
+            r_sum: super::radius_sum(spheres),
             extent: spheres.iter().fold(0.0f64, |a, s| a.max(max_abs(s.center))),
             r_max: spheres.iter().fold(0.0f64, |a, s| a.max(s.radius)),
         })
