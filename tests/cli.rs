@@ -833,3 +833,53 @@ fn render_a_scene_with_announced_motion_and_views() {
     );
     assert!(!tmp.path().join("moving-e10").exists(), "a refused study writes nothing");
 }
+
+/// `scene --export` of a scene whose point receivers would pass the scene file's cap inline
+/// writes them to a points file beside the document (first, so the document that names it is
+/// the commit marker), the document loads back as the same scene, re-exporting the export gives
+/// the same bytes, and an existing output is refused without `--force`.
+#[test]
+fn an_export_too_large_to_write_inline_moves_its_points_beside_the_document() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |name: &str| tmp.path().join(name).to_str().unwrap().to_owned();
+    // 700,000 receivers on the floor with unround coordinates and albedos: ~110 bytes a point
+    // inline, past the 64 MiB cap; the points file (F64, one shared normal) is 34 MB.
+    let n = 700_000usize;
+    let positions: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let (r, c) = ((k / 1000) as f64, (k % 1000) as f64);
+            [-2.0 + 4.0 * (r + 0.318) / 700.0, -4.0 + 8.0 * (c + 0.577) / 1000.0, 0.0]
+        })
+        .collect();
+    let albedo =
+        (0..n).map(|k| [0.1, 0.2, 0.3].map(|a| a + 0.6 * ((k as f64 + a) * 0.618_033_988_749_895).fract())).collect();
+    let data = datagen::pointsfile::PointsData { positions, normals: vec![[0.0, 0.0, 1.0]], albedo };
+    std::fs::write(tmp.path().join("floor.safetensors"), datagen::pointsfile::encode(&data)).unwrap();
+    let terrain = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/terrain.toml")).unwrap();
+    std::fs::write(tmp.path().join("floor.toml"), terrain.replace("\"terrain.safetensors\"", "\"floor.safetensors\""))
+        .unwrap();
+    let o = aureole(&["scene", "--file", &p("floor.toml"), "--export", &p("copy.toml")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("copy.points.safetensors (700000 point receivers)"), "{out}");
+    let doc = std::fs::read_to_string(tmp.path().join("copy.toml")).unwrap();
+    assert!(
+        doc.len() < 1 << 20 && doc.contains("file = \"copy.points.safetensors\""),
+        "{}",
+        &doc[..doc.len().min(600)]
+    );
+    let (a, b) = (
+        datagen::scenefile::load(&tmp.path().join("floor.toml")).unwrap().scene,
+        datagen::scenefile::load(&tmp.path().join("copy.toml")).unwrap().scene,
+    );
+    assert_eq!(a.receivers.len(), n);
+    assert_eq!(format!("{:?}", a.receivers), format!("{:?}", b.receivers), "the same receivers");
+    assert_eq!((a.albedo, a.emitters, a.spheres), (b.albedo, b.emitters, b.spheres));
+    // Re-exporting the export gives identical bytes; an existing output needs --force.
+    let o = aureole(&["scene", "--file", &p("copy.toml"), "--export", &p("again.toml")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| std::fs::read(tmp.path().join(f)).unwrap();
+    assert_eq!(read("copy.points.safetensors"), read("again.points.safetensors"));
+    assert_eq!(String::from_utf8(read("again.toml")).unwrap(), doc.replace("copy.points", "again.points"));
+    assert_refused(&aureole(&["scene", "--file", &p("copy.toml"), "--export", &p("again.toml")]), "already exists");
+}
