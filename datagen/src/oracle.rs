@@ -127,17 +127,12 @@ impl Segment {
     }
 
     /// [`Segment::clearance`] for a caller that has already computed every sphere's
-    /// `distance(c) - r` (e.g. to keep per-sphere margins): `min` must be their minimum in
-    /// `spheres` order with a NaN propagating (`if d < min || d.is_nan() { d } else { min }`),
-    /// and the result is then the oracle's, bit for bit, exact sign included.
-    #[inline]
-    pub fn clearance_from_min(&self, min: f64, spheres: &[Sphere]) -> f64 {
-        self.settle(min, radius_sum(spheres), spheres)
-    }
-
-    /// [`Segment::clearance_from_min`] for a caller that keeps `radius_sum(spheres)` for its
-    /// geometry ([`radius_sum`], exactly: a smaller sum could skip the exact-sign step), so a
-    /// query against many spheres does not walk them all again for it.
+    /// `distance(c) - r` (e.g. to keep per-sphere margins) and keeps `radius_sum(spheres)` for
+    /// its geometry (so a query against many spheres does not walk them all again for it):
+    /// `min` must be their minimum in `spheres` order with a NaN propagating (`if d < min ||
+    /// d.is_nan() { d } else { min }`) and `radius_sum` exactly [`radius_sum`] (a smaller sum
+    /// could skip the exact-sign step); the result is then the oracle's, bit for bit, exact
+    /// sign included.
     #[inline]
     pub fn clearance_from_min_summed(&self, min: f64, radius_sum: f64, spheres: &[Sphere]) -> f64 {
         debug_assert_eq!(radius_sum.to_bits(), self::radius_sum(spheres).to_bits(), "the spheres' own radius sum");
