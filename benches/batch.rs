@@ -6,7 +6,8 @@
 //! timed region), so every iteration does the same work. Criterion reports the median; a
 //! second pass of 2,000 timed batches per method prints median and p99, and the E10 pass
 //! repeats at budgets 1, 2, 4, 8 for the matched-time comparison.
-//! Run with `taskset -c 1 cargo bench --bench batch`.
+//! Run with `taskset -c 1 cargo bench --bench batch`. `BATCH_ROUNDS=K` sets the second pass's
+//! rounds (default 2,000): an instruction count under callgrind needs only a few.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use renderer::methods::Method;
@@ -73,7 +74,11 @@ fn bench(c: &mut Criterion) {
     g.finish();
     // Percentiles, interleaved: one batch of every method in turn, 2,000 rounds, so machine
     // drift (this is a shared VM) hits all methods alike and their ratios stay comparable.
-    println!("\nper-batch percentiles over 2,000 interleaved rounds (one core):");
+    let rounds: usize = match std::env::var("BATCH_ROUNDS") {
+        Ok(v) => v.parse().ok().filter(|&k| k > 0).expect("BATCH_ROUNDS is a positive whole number"),
+        Err(_) => 2000,
+    };
+    println!("\nper-batch percentiles over {rounds} interleaved rounds (one core):");
     let groups: Vec<(Schedule, usize)> = vec![
         (Schedule::UnannouncedChange, 2),
         (Schedule::AnnouncedMotion, 1),
@@ -101,8 +106,8 @@ fn bench(c: &mut Criterion) {
                 )
             })
             .collect();
-        let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(2000); warmed.len()];
-        for _ in 0..2000 {
+        let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds); warmed.len()];
+        for _ in 0..rounds {
             for (k, (_, b)) in warmed.iter().enumerate() {
                 let mut st = b.state();
                 let t0 = Instant::now();

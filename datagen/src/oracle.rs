@@ -203,7 +203,10 @@ pub const MAX_MAGNITUDE: f64 = f64::from_bits((1023u64 + 500) << 52);
 #[inline]
 pub fn max_abs(v: DVec3) -> f64 {
     let a = v.abs();
-    if v.is_nan() { f64::NAN } else { a.x.max(a.y).max(a.z) }
+    // Past the NaN test a plain comparison is `f64::max` (no NaN to ignore; the magnitudes
+    // are never -0) in one instruction instead of its NaN-handling sequence.
+    let larger = |x: f64, y: f64| if x > y { x } else { y };
+    if v.is_nan() { f64::NAN } else { larger(larger(a.x, a.y), a.z) }
 }
 
 /// Relative coefficient of [`clearance_error_bound`]: `2^-46 = 128 u` (the derivation needs `66.5 u`).

@@ -699,6 +699,7 @@ impl Ledger {
     /// What a global-ledger store keeps of the fact of `p → l`: `LedgerFact::from(&self.
     /// record_fields(p, l, FactFields::GlobalLedger))`, bit for bit, without building the
     /// fact (136 bytes) around it. Every certified-elimination query pays this.
+    #[inline(always)]
     pub fn record_ledger(&self, p: DVec3, l: DVec3) -> LedgerFact {
         let endpoints = max_abs(p).max(max_abs(l));
         let in_domain = endpoints <= MAX_MAGNITUDE;

@@ -48,6 +48,13 @@ pub struct Eliminated {
     pub exact: bool,
 }
 
+/// Can a term with unoccluded contribution `b` contribute at all? An uncertified term that
+/// can is in the support of the draws ([`Certified::unresolved`]).
+#[inline(always)]
+pub fn contributes(b: Rgb) -> bool {
+    b.iter().any(|&x| x != 0.0)
+}
+
 fn add(a: &mut Rgb, b: Rgb, w: f64) {
     (0..3).for_each(|c| a[c] += w * b[c]);
 }
@@ -70,7 +77,7 @@ impl Certified<'_> {
         let mut end = 0;
         for j in 0..terms {
             open[end] = j;
-            end += (self.known[j].is_none() & self.b[j].iter().any(|&x| x != 0.0)) as usize;
+            end += (self.known[j].is_none() & contributes(self.b[j])) as usize;
         }
         open.truncate(end);
     }
@@ -91,6 +98,7 @@ impl Certified<'_> {
     }
 
     /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
+    #[inline(always)]
     fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
         let mut y = [0.0; 3];
         for ((b, k), vhat) in self.b.iter().zip(known).zip(self.vhat.iter()) {
@@ -100,6 +108,7 @@ impl Certified<'_> {
     }
 
     /// The term `u` selects under the proposal restricted to `open` (inverse CDF), and its mass.
+    #[inline(always)]
     fn pick(&self, open: &[usize], u: f64) -> (usize, f64) {
         let total: f64 = open.iter().map(|&j| self.weights[j]).sum();
         // Compare unnormalised partial sums with u * total: one multiply instead of a
@@ -147,6 +156,22 @@ impl Certified<'_> {
         traced: &mut Vec<(usize, bool)>,
     ) -> (Rgb, bool) {
         self.unresolved_into(open);
+        self.draw_over(draws, us, oracle, open, traced)
+    }
+
+    /// [`Certified::draw_into`] for a caller that has already filled `open` with
+    /// [`Certified::unresolved`] (a frame's batch finds those terms in the pass that builds the
+    /// proposal weights, instead of reading every term's `known` and `b` once more).
+    #[inline(always)]
+    pub fn draw_over(
+        &self,
+        draws: Draws,
+        us: &[f64],
+        oracle: &mut impl PhysicalQueries,
+        open: &mut Vec<usize>,
+        traced: &mut Vec<(usize, bool)>,
+    ) -> (Rgb, bool) {
+        debug_assert_eq!(*open, self.unresolved(), "open is the unresolved set, in order");
         match draws {
             Draws::Iid => self.iid_over(open, us, oracle, traced),
             Draws::Sequential => self.sequential_over(open, us, oracle, traced),
@@ -154,6 +179,7 @@ impl Certified<'_> {
     }
 
     /// C1 over the unresolved terms `open`.
+    #[inline(always)]
     fn iid_over(
         &self,
         open: &[usize],
@@ -183,6 +209,7 @@ impl Certified<'_> {
     }
 
     /// C2 over the unresolved terms `open` (each traced term leaves it).
+    #[inline(always)]
     fn sequential_over(
         &self,
         open: &mut Vec<usize>,

@@ -88,6 +88,7 @@ impl<'a> Frozen<'a> {
     /// three vectors each was a large part of what kept a large frame's tiles from scaling
     /// across cores). `self` is consumed: the old problem, and any batch still to be corrected
     /// by it, are gone.
+    #[inline(always)]
     pub fn refreeze<'b>(
         self,
         b: impl Into<Cow<'b, [Rgb]>>,
@@ -99,6 +100,7 @@ impl<'a> Frozen<'a> {
     }
 
     /// [`Frozen::new`] in the given buffers (their contents are discarded).
+    #[inline(always)]
     fn refill(
         b: Cow<'a, [Rgb]>,
         vhat: &[f64],
@@ -122,6 +124,7 @@ impl<'a> Frozen<'a> {
 
     /// The checks and the proposal of [`Frozen::with_control`], written into `q` and `cdf`
     /// (empty, with whatever capacity the caller has).
+    #[inline(always)]
     fn build(
         b: Cow<'a, [Rgb]>,
         h: Vec<Rgb>,
@@ -194,6 +197,7 @@ impl<'a> Frozen<'a> {
 
     /// Draw one term per uniform and query its exact visibility (iid draws from the frozen q).
     /// A dark receiver (no proposal mass: no term can contribute) draws nothing.
+    #[inline(always)]
     pub fn sample(&self, uniforms: &[f64], oracle: &mut impl PhysicalQueries) -> Batch {
         if self.cdf.last().is_none_or(|&c| c == 0.0) {
             return Batch { draws: Vec::new() };
@@ -210,6 +214,7 @@ impl<'a> Frozen<'a> {
 
     /// R1: `H + mean_k (f_J - h_J) / q_J`, with `f_J = b_J v_J` from the batch's fresh queries.
     /// With an empty batch this is the plug-in `H`.
+    #[inline(always)]
     pub fn correct(&self, batch: &Batch) -> Rgb {
         let mut y = self.sum_h;
         let n = batch.draws.len() as f64;

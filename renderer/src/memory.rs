@@ -830,7 +830,7 @@ enum Pending {
 impl PendingFacts {
     /// Trace the segment `p -> l` through `ledger` and keep its fact for term `k`; returns the
     /// traced visibility.
-    #[inline]
+    #[inline(always)]
     pub fn record(&mut self, ledger: &Ledger, k: TermKey, p: glam::DVec3, l: glam::DVec3) -> bool {
         match &mut self.0 {
             Pending::Ledger(v) => {

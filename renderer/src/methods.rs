@@ -396,6 +396,7 @@ pub struct OnlineState<'a> {
 /// unresolved terms take the guess; the runner builds them with the certificates.)
 ///
 /// Written into `out` (cleared first), so a frame's tiles reuse one vector for every receiver.
+#[inline(always)]
 pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out: &mut Vec<f64>) {
     let block = s.memory.receiver(receiver);
     let control = |j: usize| {
@@ -421,6 +422,7 @@ pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out:
 /// keeps positive mass. (The shaped proposal depends on the certificates of the frame: the
 /// runner builds it with them, from [`shaped_weight`].)
 /// Written into `out` (cleared first), as [`control_into`].
+#[inline(always)]
 pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>, out: &mut Vec<f64>) {
     out.clear();
     out.extend(b.iter().map(|&c| luminance(c)));

@@ -19,15 +19,16 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::audit;
 use crate::certificate::{Ledger, Rule, Snapshots};
-use crate::elimination::{Certified, Draws, RiskKind, risk};
+use crate::elimination::{Certified, Draws, RiskKind, contributes, risk};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, PendingFacts, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{
-    ControlSource, Memory, Method, OnlineState, Support, control_into, proposal_into, residual_scale,
+    ControlSource, Memory, Method, MethodSpec, OnlineState, Support, control_into, proposal_into, residual_scale,
 };
 use crate::schedule::{
     Frame, KnownMotion, Phase, announced_motion_schedule, hidden_change, relight, unannounced_change_schedule, viewport,
 };
+use datagen::simd::Kernel;
 
 /// Which camera schedule and scene changes a study runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -80,7 +81,7 @@ impl<'a> Visibility<'a> {
             .flatten();
         Visibility { scene, hierarchy }
     }
-    #[inline]
+    #[inline(always)]
     fn visible(&self, i: usize, j: usize) -> bool {
         match &self.hierarchy {
             Some(h) => datagen::oracle::visible_from_clearance(
@@ -173,15 +174,20 @@ struct FactOracle<'a> {
     ledger: &'a Ledger,
     scene: &'a Scene,
     receiver: usize,
+    /// The receiver's position, found at its first query (a grid cell's centre costs two
+    /// divisions, and a receiver queries up to its budget of times).
+    position: Option<glam::DVec3>,
     /// New facts of the frame (only what the store keeps), committed after every estimate
     /// exists.
     pending: &'a mut PendingFacts,
 }
 
 impl PhysicalQueries for FactOracle<'_> {
+    #[inline(always)]
     fn query(&mut self, j: usize) -> bool {
-        let (p, l) = (self.scene.receiver(self.receiver), self.scene.emitters[j].position);
-        self.pending.record(self.ledger, key(self.receiver, j), p, l)
+        let (scene, i) = (self.scene, self.receiver);
+        let p = *self.position.get_or_insert_with(|| scene.receiver(i));
+        self.pending.record(self.ledger, key(i, j), p, scene.emitters[j].position)
     }
 }
 
@@ -507,6 +513,9 @@ pub(crate) struct Unoccluded {
     albedo: Vec<Rgb>,
     /// `b[i * emitters + j]`.
     b: Vec<Rgb>,
+    /// `contributes(b)` of each term, in the same order: a certified batch reads it for every
+    /// term of every frame to find the draws' support (a byte where `b` is 24).
+    lit: Vec<bool>,
 }
 
 impl Unoccluded {
@@ -518,7 +527,8 @@ impl Unoccluded {
         for i in 0..scene.receivers.len() {
             b.extend((0..emitters).map(|j| scene.unoccluded(i, j)));
         }
-        Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b }
+        let lit = b.iter().map(|&b| contributes(b)).collect();
+        Unoccluded { emitters: scene.emitters.clone(), albedo: scene.albedo.clone(), b, lit }
     }
     /// Recompute if the scene's lighting (emitters or albedo) is not the one tabulated.
     fn refresh(&mut self, scene: &Scene) {
@@ -530,6 +540,11 @@ impl Unoccluded {
     pub(crate) fn row(&self, i: usize) -> &[Rgb] {
         let n = self.emitters.len();
         &self.b[i * n..(i + 1) * n]
+    }
+    /// Which of receiver `i`'s terms can contribute ([`contributes`] of its row).
+    fn lit_row(&self, i: usize) -> &[bool] {
+        let n = self.emitters.len();
+        &self.lit[i * n..(i + 1) * n]
     }
 }
 
@@ -601,20 +616,52 @@ fn run_one(
 /// (the studies are parallel over scenes already).
 const BATCH_TILE: usize = 4096;
 
-/// A frame's online pass over receiver slots `0..slots`: `tile` renders a range of slots,
-/// reading only state frozen for the frame, and returns what it made. Tiles run in parallel
-/// (when there is more than one) and come back in slot order, so the frame's estimates and the
-/// facts or observations it commits are the same, in the same order, for any thread count.
-/// (A large cold frame's facts are hundreds of megabytes: they stay in their tiles rather than
-/// being copied into one vector, which cost a second at a million receivers.)
-fn over_tiles<T: Send>(slots: usize, tile: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
+/// A frame's online pass over receiver slots `0..slots`: `batch.tile` renders a range of
+/// slots, reading only state frozen for the frame, and returns what it made. Tiles run in
+/// parallel (when there is more than one) and come back in slot order, so the frame's estimates
+/// and the facts or observations it commits are the same, in the same order, for any thread
+/// count. (A large cold frame's facts are hundreds of megabytes: they stay in their tiles rather
+/// than being copied into one vector, which cost a second at a million receivers.)
+/// `kernel` is the instruction set the tiles are compiled for ([`run_tile`]).
+fn over_tiles<B: TileBatch>(slots: usize, batch: &B, kernel: Kernel) -> Vec<B::Tile> {
     if slots <= BATCH_TILE {
-        return vec![tile(0..slots)];
+        return vec![run_tile(batch, 0..slots, kernel)];
     }
     (0..slots.div_ceil(BATCH_TILE))
         .into_par_iter()
-        .map(|t| tile(t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots)))
+        .map(|t| run_tile(batch, t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots), kernel))
         .collect()
+}
+
+/// A frame's online batch, one tile of receiver slots at a time ([`over_tiles`]).
+trait TileBatch: Sync {
+    type Tile: Send;
+    /// Render `slots`. Implementations are `#[inline(always)]`, so [`run_tile`] compiles them
+    /// into its AVX2 kernel.
+    fn tile(&self, slots: Range<usize>) -> Self::Tile;
+}
+
+/// One tile, compiled for AVX2 when `kernel` is AVX2 or more and the CPU has it (see
+/// [`tile_avx2`]), portable otherwise.
+#[inline(always)]
+fn run_tile<B: TileBatch>(batch: &B, slots: Range<usize>, kernel: Kernel) -> B::Tile {
+    #[cfg(target_arch = "x86_64")]
+    if kernel.or_portable() != Kernel::Portable {
+        // SAFETY: `or_portable` keeps a kernel only where the CPU runs it, and AVX-512 implies AVX2.
+        return unsafe { tile_avx2(batch, slots) };
+    }
+    batch.tile(slots)
+}
+
+/// [`TileBatch::tile`] and what it inlines, encoded for AVX2: three-operand instructions and
+/// wider vectors where the compiler finds them. The results are the portable build's, bit for
+/// bit: Rust never fuses `a * b + c` into one rounding and keeps every operation's order, so
+/// only the encoding changes (the study records are the same on either path:
+/// `tests/renderer.rs`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tile_avx2<B: TileBatch>(batch: &B, slots: Range<usize>) -> B::Tile {
+    batch.tile(slots)
 }
 
 /// Every slot of a frame's tiles, in slot order, as (tile, slot within it): how the audit walks
@@ -651,9 +698,20 @@ fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
 }
 
 pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
+    render_frame_on(input, m, state, audit_on, Kernel::detect())
+}
+
+/// [`render_frame`] with its tiles compiled for `kernel` (the same bits on every kernel).
+fn render_frame_on(
+    input: &FrameInput<'_>,
+    m: Method,
+    state: &mut MethodState,
+    audit_on: bool,
+    kernel: Kernel,
+) -> Rendered {
     match m.spec().memory {
-        Memory::Facts(support) => certified_frame(input, m, support, state, audit_on),
-        Memory::None | Memory::Screen | Memory::World { .. } => memory_frame(input, m, state, audit_on),
+        Memory::Facts(support) => certified_frame(input, m, support, state, audit_on, kernel),
+        Memory::None | Memory::Screen | Memory::World { .. } => memory_frame(input, m, state, audit_on, kernel),
     }
 }
 
@@ -701,17 +759,24 @@ impl Tally {
     }
 }
 
-/// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
-fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
-    let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
-    let (receivers, spec) = (input.receivers, m.spec());
-    let t0 = Instant::now();
-    let engine = Visibility::of(scene);
-    let us_all = uniforms(input, receivers.len());
-    let state_now: &MethodState = state;
-    let emitters = scene.emitters.len();
-    let tile = |slots: Range<usize>| {
-        let state = state_now;
+/// What a memory method's tiles share: the frame's input, the method, the state frozen for the
+/// frame and the frame's oracle.
+struct MemoryBatch<'a, 'f> {
+    input: &'f FrameInput<'a>,
+    spec: MethodSpec,
+    state: &'f MethodState,
+    engine: &'f Visibility<'f>,
+    emitters: usize,
+    n: usize,
+    us_all: &'f [f64],
+}
+
+impl TileBatch for MemoryBatch<'_, '_> {
+    type Tile = MemoryTile;
+    #[inline(always)]
+    fn tile(&self, slots: Range<usize>) -> MemoryTile {
+        let MemoryBatch { input, spec, state, engine, emitters, n, us_all } = *self;
+        let receivers = input.receivers;
         let mut t = MemoryTile::with_capacity(slots.len(), emitters, n);
         // One control, proposal and frozen problem, refilled for every receiver.
         let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
@@ -743,8 +808,26 @@ fn memory_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audi
             scratch = Some(frozen);
         }
         t
-    };
-    let mut tiles = over_tiles(receivers.len(), tile);
+    }
+}
+
+/// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
+fn memory_frame(
+    input: &FrameInput<'_>,
+    m: Method,
+    state: &mut MethodState,
+    audit_on: bool,
+    kernel: Kernel,
+) -> Rendered {
+    let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
+    let (receivers, spec) = (input.receivers, m.spec());
+    let t0 = Instant::now();
+    let engine = Visibility::of(scene);
+    let us_all = uniforms(input, receivers.len());
+    let state_now: &MethodState = state;
+    let emitters = scene.emitters.len();
+    let batch = MemoryBatch { input, spec, state: state_now, engine: &engine, emitters, n, us_all: &us_all };
+    let mut tiles = over_tiles(receivers.len(), &batch, kernel);
     let queries = tiles.iter().map(|t| t.queries).sum();
     let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
@@ -895,6 +978,95 @@ impl CertifiedTile {
     }
 }
 
+/// What a certified frame's tiles share: the frame's input, the method and the state frozen for
+/// the frame.
+struct CertifiedBatch<'a, 'f> {
+    input: &'f FrameInput<'a>,
+    support: Support,
+    state: &'f MethodState,
+    emitters: usize,
+    n: usize,
+    const_shape: &'f [f64],
+    cf_view: Option<&'f PriorView<'f>>,
+    unoccluded: &'a Unoccluded,
+    constant: bool,
+    draws: Draws,
+    us_all: &'f [f64],
+}
+
+impl TileBatch for CertifiedBatch<'_, '_> {
+    type Tile = CertifiedTile;
+    #[inline(always)]
+    fn tile(&self, slots: Range<usize>) -> CertifiedTile {
+        let CertifiedBatch {
+            input,
+            support,
+            state,
+            emitters,
+            n,
+            const_shape,
+            cf_view,
+            unoccluded,
+            constant,
+            draws,
+            us_all,
+        } = *self;
+        let (scene, receivers) = (input.scene, input.receivers);
+        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, state.facts.pending(slots.len() * n));
+        let mut open = Vec::with_capacity(emitters);
+        for slot in slots {
+            let i = receivers[slot];
+            let b: &[Rgb] = unoccluded.row(i);
+            let base = t.problems.known.len();
+            match (state.facts.receiver(i), support) {
+                (None, _) => t.problems.known.resize(base + emitters, None),
+                (Some(block), Support::Certificates(rule)) => {
+                    block.certify_into(&state.ledger, rule, emitters, &mut t.problems.known)
+                }
+                (Some(block), Support::Reset | Support::Unsafe) => {
+                    t.problems.known.extend((0..emitters).map(|j| block.newest_visible(j)))
+                }
+            }
+            let shape: &[f64] = if constant {
+                t.problems.vhat.resize(base + emitters, input.p_const);
+                &const_shape
+            } else {
+                t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
+                input.prior.shape(slot)
+            };
+            debug_assert_eq!(t.problems.vhat.len(), base + emitters, "one prior row entry per emitter");
+            // Certified terms leave the sampling problem: their weight is never read. The same
+            // pass finds the draws' support (`Certified::unresolved`, branch-free compaction).
+            let known = &t.problems.known[base..];
+            t.problems.weights.extend(known.iter().zip(b).zip(shape).map(|((&k, &b), &shape)| {
+                let w = luminance(b) * shape;
+                if k.is_none() { w } else { 0.0 }
+            }));
+            open.clear();
+            open.resize(emitters, 0);
+            let mut end = 0;
+            for (j, (&k, &lit)) in known.iter().zip(unoccluded.lit_row(i)).enumerate() {
+                open[end] = j;
+                end += (k.is_none() & lit) as usize;
+            }
+            open.truncate(end);
+            debug_assert_eq!(t.problems.weights.len(), base + emitters, "one weight per emitter");
+            if let Some(view) = &cf_view {
+                let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
+                counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
+            }
+            let c = t.problems.problem(t.estimates.len(), b);
+            let mut oracle =
+                FactOracle { ledger: &state.ledger, scene, receiver: i, position: None, pending: &mut t.pending };
+            let us = &us_all[slot * n..(slot + 1) * n];
+            let (estimate, _) = c.draw_over(draws, us, &mut oracle, &mut open, &mut t.traced);
+            t.estimates.push(estimate);
+            t.traced_end.push(t.traced.len());
+        }
+        t
+    }
+}
+
 /// E10's certified methods: facts valid under the method's support rule are exact and leave
 /// the sampling problem; the rest is sampled (C1 iid or C2 sequential) with the prior control.
 fn certified_frame<'a>(
@@ -903,6 +1075,7 @@ fn certified_frame<'a>(
     support: Support,
     state: &mut MethodState,
     audit_on: bool,
+    kernel: Kernel,
 ) -> Rendered {
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
     let (receivers, spec) = (input.receivers, m.spec());
@@ -922,50 +1095,20 @@ fn certified_frame<'a>(
     let unoccluded: &'a Unoccluded = input.unoccluded;
     let constant = spec.control == ControlSource::Constant;
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
-    let tile = |slots: Range<usize>| {
-        let state = state_now;
-        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, state.facts.pending(slots.len() * n));
-        let mut open = Vec::with_capacity(emitters);
-        for slot in slots {
-            let i = receivers[slot];
-            let b: &'a [Rgb] = unoccluded.row(i);
-            let base = t.problems.known.len();
-            match (state.facts.receiver(i), support) {
-                (None, _) => t.problems.known.resize(base + emitters, None),
-                (Some(block), Support::Certificates(rule)) => {
-                    block.certify_into(&state.ledger, rule, emitters, &mut t.problems.known)
-                }
-                (Some(block), Support::Reset | Support::Unsafe) => {
-                    t.problems.known.extend((0..emitters).map(|j| block.newest_visible(j)))
-                }
-            }
-            let shape: &[f64] = if constant {
-                t.problems.vhat.resize(base + emitters, input.p_const);
-                &const_shape
-            } else {
-                t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
-                input.prior.shape(slot)
-            };
-            debug_assert_eq!(t.problems.vhat.len(), base + emitters, "one prior row entry per emitter");
-            // Certified terms leave the sampling problem: their weight is never read.
-            let known = &t.problems.known[base..];
-            t.problems
-                .weights
-                .extend((0..emitters).map(|j| if known[j].is_some() { 0.0 } else { luminance(b[j]) * shape[j] }));
-            if let Some(view) = &cf_view {
-                let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
-                counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
-            }
-            let c = t.problems.problem(t.estimates.len(), b);
-            let mut oracle = FactOracle { ledger: &state.ledger, scene, receiver: i, pending: &mut t.pending };
-            let us = &us_all[slot * n..(slot + 1) * n];
-            let (estimate, _) = c.draw_into(draws, us, &mut oracle, &mut open, &mut t.traced);
-            t.estimates.push(estimate);
-            t.traced_end.push(t.traced.len());
-        }
-        t
+    let batch = CertifiedBatch {
+        input,
+        support,
+        state: state_now,
+        emitters,
+        n,
+        const_shape: &const_shape,
+        cf_view: cf_view.as_ref(),
+        unoccluded,
+        constant,
+        draws,
+        us_all: &us_all,
     };
-    let mut tiles = over_tiles(receivers.len(), tile);
+    let mut tiles = over_tiles(receivers.len(), &batch, kernel);
     let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
     // Tiles in slot order: the same store as one commit of every fact in order.
     state.facts.commit_pending(tiles.iter_mut().map(|t| std::mem::take(&mut t.pending)).collect());
@@ -1187,6 +1330,53 @@ impl BatchBench {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A frame renders to the same bits whichever kernel its tiles are compiled for: every E8
+    /// and E10 method's frame (record, estimates, exact references, and the state it leaves),
+    /// portable against AVX2 where this CPU has it. (Where it does not, only one kernel runs
+    /// and the test checks nothing beyond that frame rendering.)
+    #[test]
+    fn a_frame_is_the_same_bits_on_every_kernel() {
+        let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+        let cf = std::sync::Arc::new(
+            infer::Checkpoint::load(&root.join("checkpoints/heads/counterfactual.safetensors")).unwrap(),
+        );
+        let p_const: f64 = prior.metadata()["train_mean_visibility"].parse().unwrap();
+        let mut cases: Vec<(Method, Schedule, usize, u32)> =
+            Method::E8.iter().map(|&m| (m, Schedule::UnannouncedChange, 28, 100)).collect();
+        cases.extend(Method::E10.iter().map(|&m| (m, Schedule::AnnouncedMotion, 44, 400)));
+        let kernels = Kernel::available();
+        for (m, schedule, frame, scene) in cases {
+            let b = BatchBench::warmed(m, schedule, frame, 2, &prior, p_const, scene, Some(cf.clone()));
+            let sampling = b.cfg.sampling();
+            let truth = FrameTruth::default();
+            let input = FrameInput {
+                sampling: &sampling,
+                scene: &b.scene,
+                receivers: &b.receivers,
+                unoccluded: &b.unoccluded,
+                frame: &b.frame,
+                prior: &b.prior,
+                p_const: b.p_const,
+                replicate: 0,
+                truth: &truth,
+            };
+            let on = |kernel: Kernel| {
+                let mut state = b.state.clone();
+                let out = render_frame_on(&input, m, &mut state, true, kernel);
+                let bits: Vec<u64> =
+                    out.shown.iter().flat_map(|(e, r)| e.iter().chain(r).map(|x| x.to_bits())).collect();
+                let next = render_frame_on(&input, m, &mut state, true, Kernel::Portable);
+                (format!("{:?}", out.record), bits, format!("{:?}", next.record))
+            };
+            let portable = on(Kernel::Portable);
+            assert!(portable.0.contains("queries"), "{m:?}: a record");
+            for &k in &kernels[1..] {
+                assert_eq!(on(k), portable, "{m:?} on {k:?}");
+            }
+        }
+    }
 
     /// A frame's shared truth is the oracles' answers for the input it is asked about: the
     /// first input's table is kept, and an input with other spheres, lights or receivers gets
