@@ -140,28 +140,17 @@ impl Certified<'_> {
     /// The receiver's batch, one uniform per draw.
     pub fn draw(&self, draws: Draws, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
         let mut traced = Vec::with_capacity(us.len());
-        let (estimate, exact) = self.draw_into(draws, us, oracle, &mut Vec::new(), &mut traced);
+        let mut open = Vec::new();
+        self.unresolved_into(&mut open);
+        let (estimate, exact) = self.draw_over(draws, us, oracle, &mut open, &mut traced);
         Eliminated { estimate, traced, exact }
     }
 
     /// [`Certified::draw`] with the caller's buffers (a frame's batch reuses them for every
-    /// receiver instead of allocating per receiver): `open` is scratch, the traced terms are
+    /// receiver instead of allocating per receiver): `open` must hold [`Certified::unresolved`]
+    /// (the batch finds those terms in the pass that builds the proposal weights, instead of
+    /// reading every term's `known` and `b` once more) and is used up; the traced terms are
     /// appended to `traced`. Returns the estimate and whether it is exact.
-    pub fn draw_into(
-        &self,
-        draws: Draws,
-        us: &[f64],
-        oracle: &mut impl PhysicalQueries,
-        open: &mut Vec<usize>,
-        traced: &mut Vec<(usize, bool)>,
-    ) -> (Rgb, bool) {
-        self.unresolved_into(open);
-        self.draw_over(draws, us, oracle, open, traced)
-    }
-
-    /// [`Certified::draw_into`] for a caller that has already filled `open` with
-    /// [`Certified::unresolved`] (a frame's batch finds those terms in the pass that builds the
-    /// proposal weights, instead of reading every term's `known` and `b` once more).
     #[inline(always)]
     pub fn draw_over(
         &self,

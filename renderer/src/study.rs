@@ -759,23 +759,29 @@ impl Tally {
     }
 }
 
-/// What a memory method's tiles share: the frame's input, the method, the state frozen for the
-/// frame and the frame's oracle.
-struct MemoryBatch<'a, 'f> {
+/// What every tile of a frame shares, whatever the method: the frame's input, the state frozen
+/// for the frame, its emitters and budget, and its common random numbers.
+#[derive(Clone, Copy)]
+struct FrameShared<'a, 'f> {
     input: &'f FrameInput<'a>,
-    spec: MethodSpec,
     state: &'f MethodState,
-    engine: &'f Visibility<'f>,
     emitters: usize,
     n: usize,
     us_all: &'f [f64],
+}
+
+/// What a memory method's tiles share: the frame's, the method and the frame's oracle.
+struct MemoryBatch<'a, 'f> {
+    frame: FrameShared<'a, 'f>,
+    spec: MethodSpec,
+    engine: &'f Visibility<'f>,
 }
 
 impl TileBatch for MemoryBatch<'_, '_> {
     type Tile = MemoryTile;
     #[inline(always)]
     fn tile(&self, slots: Range<usize>) -> MemoryTile {
-        let MemoryBatch { input, spec, state, engine, emitters, n, us_all } = *self;
+        let MemoryBatch { frame: FrameShared { input, state, emitters, n, us_all }, spec, engine } = *self;
         let receivers = input.receivers;
         let mut t = MemoryTile::with_capacity(slots.len(), emitters, n);
         // One control, proposal and frozen problem, refilled for every receiver.
@@ -826,7 +832,8 @@ fn memory_frame(
     let us_all = uniforms(input, receivers.len());
     let state_now: &MethodState = state;
     let emitters = scene.emitters.len();
-    let batch = MemoryBatch { input, spec, state: state_now, engine: &engine, emitters, n, us_all: &us_all };
+    let frame = FrameShared { input, state: state_now, emitters, n, us_all: &us_all };
+    let batch = MemoryBatch { frame, spec, engine: &engine };
     let mut tiles = over_tiles(receivers.len(), &batch, kernel);
     let queries = tiles.iter().map(|t| t.queries).sum();
     let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
@@ -978,20 +985,16 @@ impl CertifiedTile {
     }
 }
 
-/// What a certified frame's tiles share: the frame's input, the method and the state frozen for
-/// the frame.
+/// What a certified frame's tiles share: the frame's, and the method's support rule, control
+/// and draws.
 struct CertifiedBatch<'a, 'f> {
-    input: &'f FrameInput<'a>,
+    frame: FrameShared<'a, 'f>,
     support: Support,
-    state: &'f MethodState,
-    emitters: usize,
-    n: usize,
     const_shape: &'f [f64],
     cf_view: Option<&'f PriorView<'f>>,
     unoccluded: &'a Unoccluded,
     constant: bool,
     draws: Draws,
-    us_all: &'f [f64],
 }
 
 impl TileBatch for CertifiedBatch<'_, '_> {
@@ -999,17 +1002,13 @@ impl TileBatch for CertifiedBatch<'_, '_> {
     #[inline(always)]
     fn tile(&self, slots: Range<usize>) -> CertifiedTile {
         let CertifiedBatch {
-            input,
+            frame: FrameShared { input, state, emitters, n, us_all },
             support,
-            state,
-            emitters,
-            n,
             const_shape,
             cf_view,
             unoccluded,
             constant,
             draws,
-            us_all,
         } = *self;
         let (scene, receivers) = (input.scene, input.receivers);
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, state.facts.pending(slots.len() * n));
@@ -1096,17 +1095,13 @@ fn certified_frame<'a>(
     let constant = spec.control == ControlSource::Constant;
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
     let batch = CertifiedBatch {
-        input,
+        frame: FrameShared { input, state: state_now, emitters, n, us_all: &us_all },
         support,
-        state: state_now,
-        emitters,
-        n,
         const_shape: &const_shape,
         cf_view: cf_view.as_ref(),
         unoccluded,
         constant,
         draws,
-        us_all: &us_all,
     };
     let mut tiles = over_tiles(receivers.len(), &batch, kernel);
     let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;

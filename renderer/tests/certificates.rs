@@ -673,9 +673,10 @@ fn block_certificate_checks_equal_the_per_term_checks() {
     }
 }
 
-/// The frame's batch runs every receiver through `Certified::draw_into` with buffers
-/// reused from the receiver before: a dirty open set and a traced list that already holds
-/// another receiver's terms must give exactly what the allocating forms give, appended.
+/// The frame's batch runs every receiver through `Certified::draw_over` with buffers reused
+/// from the receiver before: the open set refilled with the unresolved terms and a traced list
+/// that already holds another receiver's terms must give exactly what the allocating forms
+/// give, appended.
 #[test]
 fn batch_forms_with_reused_buffers_equal_the_allocating_forms() {
     let mut rng = SceneRng::new("tests/certificates/into", Stream::Labels);
@@ -691,7 +692,9 @@ fn batch_forms_with_reused_buffers_equal_the_allocating_forms() {
                 c.iid(&us, &mut Truth(&truth, 0))
             };
             let start = traced.len();
-            let (estimate, exact) = c.draw_into(draws, &us, &mut Truth(&truth, 0), &mut open, &mut traced);
+            open.clear();
+            open.extend(c.unresolved());
+            let (estimate, exact) = c.draw_over(draws, &us, &mut Truth(&truth, 0), &mut open, &mut traced);
             assert_eq!((estimate, exact), (fresh.estimate, fresh.exact), "trial {trial}, {draws:?}");
             assert_eq!(&traced[start..], &fresh.traced[..], "trial {trial}, {draws:?}");
         }
