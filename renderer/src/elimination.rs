@@ -55,6 +55,22 @@ pub fn contributes(b: Rgb) -> bool {
     b.iter().any(|&x| x != 0.0)
 }
 
+/// The terms that are uncertified (`known`) and can contribute (`lit`, one per term), in order,
+/// into `open` (cleared first): the support of the draws, [`Certified::unresolved`].
+#[inline(always)]
+pub fn unresolved_terms(known: &[Option<bool>], lit: impl Iterator<Item = bool>, open: &mut Vec<usize>) {
+    // Branch-free compaction: every index is written, and the end advances past the
+    // unresolved ones only (a filtered `extend` pushed one by one).
+    open.clear();
+    open.resize(known.len(), 0);
+    let mut end = 0;
+    for (j, (&k, lit)) in known.iter().zip(lit).enumerate() {
+        open[end] = j;
+        end += (k.is_none() & lit) as usize;
+    }
+    open.truncate(end);
+}
+
 fn add(a: &mut Rgb, b: Rgb, w: f64) {
     (0..3).for_each(|c| a[c] += w * b[c]);
 }
@@ -69,17 +85,7 @@ impl Certified<'_> {
 
     /// [`Certified::unresolved`] into a reused buffer (cleared first).
     fn unresolved_into(&self, open: &mut Vec<usize>) {
-        // Branch-free compaction: every index is written, and the end advances past the
-        // unresolved ones only (a filtered `extend` pushed one by one).
-        let terms = self.b.len();
-        open.clear();
-        open.resize(terms, 0);
-        let mut end = 0;
-        for j in 0..terms {
-            open[end] = j;
-            end += (self.known[j].is_none() & contributes(self.b[j])) as usize;
-        }
-        open.truncate(end);
+        unresolved_terms(&self.known, self.b.iter().map(|&b| contributes(b)), open);
     }
 
     /// C5: deterministic enclosure of the true radiance from the certified facts alone.

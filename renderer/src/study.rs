@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use crate::Rgb;
 use crate::audit;
 use crate::certificate::{Ledger, Rule, Snapshots};
-use crate::elimination::{Certified, Draws, RiskKind, contributes, risk};
+use crate::elimination::{Certified, Draws, RiskKind, contributes, risk, unresolved_terms};
 use crate::estimator::{Frozen, PhysicalQueries};
 use crate::memory::{FactStore, PendingFacts, ScreenHistory, TermKey, WorldMemory, key};
 use crate::methods::{
@@ -1034,21 +1034,14 @@ impl TileBatch for CertifiedBatch<'_, '_> {
                 input.prior.shape(slot)
             };
             debug_assert_eq!(t.problems.vhat.len(), base + emitters, "one prior row entry per emitter");
-            // Certified terms leave the sampling problem: their weight is never read. The same
-            // pass finds the draws' support (`Certified::unresolved`, branch-free compaction).
+            // Certified terms leave the sampling problem: their weight is never read. The draws'
+            // support reads the contributes table, not `b` again.
             let known = &t.problems.known[base..];
             t.problems.weights.extend(known.iter().zip(b).zip(shape).map(|((&k, &b), &shape)| {
                 let w = luminance(b) * shape;
                 if k.is_none() { w } else { 0.0 }
             }));
-            open.clear();
-            open.resize(emitters, 0);
-            let mut end = 0;
-            for (j, (&k, &lit)) in known.iter().zip(unoccluded.lit_row(i)).enumerate() {
-                open[end] = j;
-                end += (k.is_none() & lit) as usize;
-            }
-            open.truncate(end);
+            unresolved_terms(known, unoccluded.lit_row(i).iter().copied(), &mut open);
             debug_assert_eq!(t.problems.weights.len(), base + emitters, "one weight per emitter");
             if let Some(view) = &cf_view {
                 let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
