@@ -146,8 +146,7 @@ impl Certified<'_> {
     /// The receiver's batch, one uniform per draw.
     pub fn draw(&self, draws: Draws, us: &[f64], oracle: &mut impl PhysicalQueries) -> Eliminated {
         let mut traced = Vec::with_capacity(us.len());
-        let mut open = Vec::new();
-        self.unresolved_into(&mut open);
+        let mut open = self.unresolved();
         let (estimate, exact) = self.draw_over(draws, us, oracle, &mut open, &mut traced);
         Eliminated { estimate, traced, exact }
     }
