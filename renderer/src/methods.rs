@@ -9,7 +9,7 @@ use datagen::scene::luminance;
 
 use crate::Rgb;
 use crate::certificate::Rule;
-use crate::memory::{Record, ScreenHistory, WorldMemory, key};
+use crate::memory::{ScreenHistory, WorldMemory, key};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -398,24 +398,45 @@ pub struct OnlineState<'a> {
 /// Written into `out` (cleared first), so a frame's tiles reuse one vector for every receiver.
 #[inline(always)]
 pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out: &mut Vec<f64>) {
-    let block = s.memory.receiver(receiver);
-    let control = |j: usize| {
-        let remembered = match spec.memory {
-            Memory::Screen => s.screen.get(key(receiver, j)),
-            Memory::World { .. } => block.and_then(|b| b.get(j).copied().flatten()).map(Record::visible),
-            Memory::None | Memory::Facts(_) => None,
-        };
-        // A method's spec never holds the future heads (MethodSpec::check).
-        let guess = match spec.control {
-            ControlSource::Zero => 0.0,
-            ControlSource::Constant => s.p_const,
-            ControlSource::Prior(()) | ControlSource::Counterfactual(()) => s.prior[j] as f64,
-            ControlSource::Student(()) | ControlSource::Teacher(()) => s.prior[j] as f64,
-        };
-        remembered.map_or(guess, |v| v as u8 as f64)
-    };
+    // Plain loops with the spec's choices taken once: written as one `extend` over a closure
+    // that matched both per term, this ran out of line (an uninlined `Map::fold`) even inside
+    // the AVX2 tile. The values are the same: each term's memory value where it has one, else
+    // its guess.
+    let n = s.prior.len();
     out.clear();
-    out.extend((0..s.prior.len()).map(control));
+    // A method's spec never holds the future heads (MethodSpec::check).
+    match spec.control {
+        ControlSource::Zero => out.resize(n, 0.0),
+        ControlSource::Constant => out.resize(n, s.p_const),
+        ControlSource::Prior(())
+        | ControlSource::Counterfactual(())
+        | ControlSource::Student(())
+        | ControlSource::Teacher(()) => {
+            out.resize(n, 0.0);
+            for (o, &p) in out.iter_mut().zip(s.prior) {
+                *o = p as f64;
+            }
+        }
+    }
+    match spec.memory {
+        Memory::Screen => {
+            for (j, o) in out.iter_mut().enumerate() {
+                if let Some(v) = s.screen.get(key(receiver, j)) {
+                    *o = v as u8 as f64;
+                }
+            }
+        }
+        Memory::World { .. } => {
+            // A block shorter than the scene's emitters: its missing terms were never observed.
+            let block = s.memory.receiver(receiver).unwrap_or(&[]);
+            for (o, r) in out.iter_mut().zip(block) {
+                if let Some(r) = r {
+                    *o = r.visible() as u8 as f64;
+                }
+            }
+        }
+        Memory::None | Memory::Facts(_) => {}
+    }
 }
 
 /// Unnormalised proposal weights of one receiver of a memory method. Every term with `b != 0`
@@ -424,18 +445,27 @@ pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out:
 /// Written into `out` (cleared first), as [`control_into`].
 #[inline(always)]
 pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>, out: &mut Vec<f64>) {
+    // Plain loops, as in [`control_into`].
     out.clear();
-    out.extend(b.iter().map(|&c| luminance(c)));
+    out.resize(b.len(), 0.0);
+    for (w, &c) in out.iter_mut().zip(b) {
+        *w = luminance(c);
+    }
     let base = out;
     match spec.proposal {
         Proposal::Active => {
-            let block = s.memory.receiver(receiver);
-            let trusted =
-                |j: usize| block.and_then(|b| b.get(j).copied().flatten()).is_some_and(|r| s.memory.is_trusted(&r));
+            let block = s.memory.receiver(receiver).unwrap_or(&[]);
+            let trusted = |j: usize| block.get(j).copied().flatten().is_some_and(|r| s.memory.is_trusted(&r));
             // The untrusted terms' weights, summed in term order (the same sum as of a vector
-            // with the trusted ones zeroed), then written over `base` in place.
-            let open_sum: f64 = (0..base.len()).map(|j| if trusted(j) { 0.0 } else { base[j] }).sum();
-            let base_sum: f64 = base.iter().sum();
+            // with the trusted ones zeroed), then written over `base` in place. Both sums are
+            // only compared with zero and divide only when positive, so the sign of a zero
+            // start cannot matter.
+            let mut open_sum = 0.0;
+            let mut base_sum = 0.0;
+            for (j, &w) in base.iter().enumerate() {
+                open_sum += if trusted(j) { 0.0 } else { w };
+                base_sum += w;
+            }
             if base_sum == 0.0 {
                 return; // a dark receiver: nothing to draw (the estimator draws nothing)
             }
