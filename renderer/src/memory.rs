@@ -205,22 +205,28 @@ impl<B> Receivers<B> {
     {
         /// Below this many items the parallel bookkeeping costs more than it saves.
         const PARALLEL_ITEMS: usize = 1 << 13;
-        // Each tile's runs: (receiver, its items within the tile).
-        let runs: Vec<Vec<(u32, std::ops::Range<usize>)>> = tiles
-            .iter()
-            .map(|tile| {
-                let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
-                for (at, (k, _)) in tile.iter().enumerate() {
-                    match runs.last_mut() {
-                        Some((r, range)) if *r == k.receiver => range.end = at + 1,
-                        _ => runs.push((k.receiver, at..at + 1)),
-                    }
+        use rayon::prelude::*;
+        // Each tile's runs: (receiver, its items within the tile). Found in parallel for a
+        // large frame: this pass over every item (a cold frame's 2.4 million at 65,536
+        // receivers) and the slot pass below took 2.4-3.8 ms of that frame's commit, serially,
+        // in front of the parallel apply (temporary timers, docs/BENCHMARKS.md).
+        let tile_runs = |tile: &Vec<(TermKey, T)>| {
+            let mut runs: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
+            for (at, (k, _)) in tile.iter().enumerate() {
+                match runs.last_mut() {
+                    Some((r, range)) if *r == k.receiver => range.end = at + 1,
+                    _ => runs.push((k.receiver, at..at + 1)),
                 }
-                runs
-            })
-            .collect();
-        let receivers = || runs.iter().flatten().map(|(r, _)| *r);
+            }
+            runs
+        };
         let items: usize = tiles.iter().map(Vec::len).sum();
+        let runs: Vec<Vec<(u32, std::ops::Range<usize>)>> = if tiles.len() >= 2 && items >= PARALLEL_ITEMS {
+            tiles.par_iter().map(tile_runs).collect()
+        } else {
+            tiles.iter().map(tile_runs).collect()
+        };
+        let receivers = || runs.iter().flatten().map(|(r, _)| *r);
         let ascending = receivers().zip(receivers().skip(1)).all(|(a, b)| a < b);
         let first = runs.iter().find_map(|r| r.first()).map(|(r, _)| *r);
         let last = runs.iter().rev().find_map(|r| r.last()).map(|(r, _)| *r);
@@ -259,7 +265,6 @@ impl<B> Receivers<B> {
                 .collect();
             work.push((tile, slotted));
         }
-        use rayon::prelude::*;
         let added: usize = work
             .into_par_iter()
             .map(|(tile, slotted)| {
