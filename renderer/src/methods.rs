@@ -446,37 +446,51 @@ pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out:
 #[inline(always)]
 pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineState<'_>, out: &mut Vec<f64>) {
     // Plain loops, as in [`control_into`].
-    out.clear();
-    out.resize(b.len(), 0.0);
-    for (w, &c) in out.iter_mut().zip(b) {
-        *w = luminance(c);
-    }
-    let base = out;
+    let luminances = |out: &mut Vec<f64>| {
+        out.clear();
+        out.resize(b.len(), 0.0);
+        for (w, &c) in out.iter_mut().zip(b) {
+            *w = luminance(c);
+        }
+    };
     match spec.proposal {
         Proposal::Active => {
             let block = s.memory.receiver(receiver).unwrap_or(&[]);
             let trusted = |j: usize| block.get(j).copied().flatten().is_some_and(|r| s.memory.is_trusted(&r));
-            // The untrusted terms' weights, summed in term order (the same sum as of a vector
-            // with the trusted ones zeroed), then written over `base` in place. Both sums are
-            // only compared with zero and divide only when positive, so the sign of a zero
-            // start cannot matter.
+            // One pass: each term's luminance goes into `out` with the trusted ones zeroed (the
+            // open weights), and both sums are taken in term order. Both are only compared
+            // with zero and divide only when positive, so the sign of a zero start cannot
+            // matter. The scaling pass after it then needs no trust test (that test and its
+            // branch there were ~2% of the guard's batch), and the rare cases that need the unzeroed luminances
+            // (a dark receiver, nothing open) recompute them: the same values as scaling
+            // one vector of luminances with the trusted terms zeroed when any mass is open.
+            out.clear();
+            out.resize(b.len(), 0.0);
             let mut open_sum = 0.0;
             let mut base_sum = 0.0;
-            for (j, &w) in base.iter().enumerate() {
-                open_sum += if trusted(j) { 0.0 } else { w };
-                base_sum += w;
+            for (j, (w, &c)) in out.iter_mut().zip(b).enumerate() {
+                let lum = luminance(c);
+                let open = if trusted(j) { 0.0 } else { lum };
+                open_sum += open;
+                base_sum += lum;
+                *w = open;
             }
             if base_sum == 0.0 {
+                luminances(out);
                 return; // a dark receiver: nothing to draw (the estimator draws nothing)
             }
-            let terms = base.len() as f64;
-            let (open, vsum) = if open_sum > 0.0 { (true, open_sum) } else { (false, base_sum) };
-            for (j, w) in base.iter_mut().enumerate() {
-                let v = if open && trusted(j) { 0.0 } else { *w };
-                *w = 0.9 * v / vsum + 0.1 / terms;
+            let vsum = if open_sum > 0.0 {
+                open_sum
+            } else {
+                luminances(out);
+                base_sum
+            };
+            let terms = out.len() as f64;
+            for w in out.iter_mut() {
+                *w = 0.9 * *w / vsum + 0.1 / terms;
             }
         }
-        Proposal::Luminance | Proposal::Shaped => {}
+        Proposal::Luminance | Proposal::Shaped => luminances(out),
     }
 }
 
