@@ -461,9 +461,10 @@ pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineSta
             // open weights), and both sums are taken in term order. Both are only compared
             // with zero and divide only when positive, so the sign of a zero start cannot
             // matter. The scaling pass after it then needs no trust test (that test and its
-            // branch there were ~2% of the guard's batch), and the rare cases that need the unzeroed luminances
-            // (a dark receiver, nothing open) recompute them: the same values as scaling
-            // one vector of luminances with the trusted terms zeroed when any mass is open.
+            // branch there were ~2% of the guard's batch), and the rare cases that need the
+            // unzeroed luminances (a dark receiver, nothing open) recompute them: the same
+            // values as scaling one vector of luminances with the trusted terms zeroed when
+            // any mass is open (`tests::control_and_proposal_loops_equal_their_definitions`).
             out.clear();
             out.resize(b.len(), 0.0);
             let mut open_sum = 0.0;
@@ -596,5 +597,84 @@ mod tests {
             assert_eq!(Method::parse(m.name()), Some(m));
             assert_eq!(serde_json::to_value(m).unwrap(), m.name());
         }
+    }
+
+    /// The plain loops of `control_into` and `proposal_into` against the definitions they
+    /// replaced (a closure per term; the luminances, then the trusted terms zeroed and scaled),
+    /// bit for bit, for every method, on receivers with trusted, distrusted and missing
+    /// records, one whose every term is trusted (nothing open) and a dark one.
+    #[test]
+    fn control_and_proposal_loops_equal_their_definitions() {
+        use super::{ControlSource, Memory, OnlineState, Proposal, control_into, proposal_into};
+        use crate::Rgb;
+        use crate::memory::{ScreenHistory, WorldMemory, key};
+        use datagen::scene::luminance;
+
+        let emitters = 6;
+        let mut memory = WorldMemory::sized_for(emitters);
+        // Receiver 0: two records distrusted by a revocation, then one trusted; receiver 1:
+        // every term trusted; receiver 2: nothing; receiver 3: dark, one trusted record.
+        memory.commit_all(vec![vec![(key(0, 0), true), (key(0, 2), false)]]);
+        memory.revoke();
+        let mut fresh = vec![(key(0, 3), true), (key(3, 1), true)];
+        fresh.extend((0..emitters).map(|j| (key(1, j), j % 2 == 0)));
+        memory.commit_all(vec![fresh]);
+        let mut screen = ScreenHistory::default();
+        screen.record(key(0, 1), true);
+        screen.record(key(2, 4), false);
+        screen.end_frame();
+        let prior: Vec<f32> = (0..emitters).map(|j| 0.1 + 0.13 * j as f32).collect();
+        let s = OnlineState { memory: &memory, screen: &screen, prior: &prior, p_const: 0.37 };
+        let lit: Vec<Rgb> = (0..emitters).map(|j| [0.3 + j as f64, 0.0, 0.7 / (1 + j) as f64]).collect();
+        let mut partly_dark = lit.clone();
+        partly_dark[2] = [0.0; 3];
+        let rows: [(usize, Vec<Rgb>); 4] =
+            [(0, partly_dark), (1, lit.clone()), (2, lit.clone()), (3, vec![[0.0; 3]; emitters])];
+
+        let trusted = |receiver: usize, j: usize| {
+            memory.receiver(receiver).and_then(|b| b.get(j).copied().flatten()).is_some_and(|r| memory.is_trusted(&r))
+        };
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (mut control, mut proposal) = (Vec::new(), Vec::new());
+        for m in Method::ALL {
+            let spec = m.spec();
+            for (receiver, b) in &rows {
+                let receiver = *receiver;
+                let expected_control: Vec<f64> = (0..emitters)
+                    .map(|j| {
+                        let remembered = match spec.memory {
+                            Memory::Screen => screen.get(key(receiver, j)),
+                            Memory::World { .. } => memory.get(key(receiver, j)).map(|r| r.visible()),
+                            Memory::None | Memory::Facts(_) => None,
+                        };
+                        let guess = match spec.control {
+                            ControlSource::Zero => 0.0,
+                            ControlSource::Constant => 0.37,
+                            _ => prior[j] as f64,
+                        };
+                        remembered.map_or(guess, |v| v as u8 as f64)
+                    })
+                    .collect();
+                let mut expected_proposal: Vec<f64> = b.iter().map(|&c| luminance(c)).collect();
+                if spec.proposal == Proposal::Active {
+                    let open_sum: f64 =
+                        (0..emitters).map(|j| if trusted(receiver, j) { 0.0 } else { expected_proposal[j] }).sum();
+                    let base_sum: f64 = expected_proposal.iter().sum();
+                    if base_sum != 0.0 {
+                        let (open, vsum) = if open_sum > 0.0 { (true, open_sum) } else { (false, base_sum) };
+                        for (j, w) in expected_proposal.iter_mut().enumerate() {
+                            let v = if open && trusted(receiver, j) { 0.0 } else { *w };
+                            *w = 0.9 * v / vsum + 0.1 / emitters as f64;
+                        }
+                    }
+                }
+                control_into(spec, receiver, &s, &mut control);
+                proposal_into(spec, receiver, b, &s, &mut proposal);
+                assert_eq!(bits(&control), bits(&expected_control), "{} control, receiver {receiver}", m.name());
+                assert_eq!(bits(&proposal), bits(&expected_proposal), "{} proposal, receiver {receiver}", m.name());
+            }
+        }
+        // The cases the test means to reach: something open, nothing open, a dark receiver.
+        assert!(trusted(0, 3) && !trusted(0, 0) && (0..emitters).all(|j| trusted(1, j)) && trusted(3, 1));
     }
 }
