@@ -106,7 +106,7 @@ impl SegmentBatch {
             Kernel::Avx512 => unsafe { self.run_avx512::<EXACT>(spheres, out) },
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2 => unsafe { self.run_avx2::<EXACT>(spheres, out) },
-            _ => self.run::<EXACT>(spheres, out, NearCheck::GroupMinimum),
+            _ => self.run::<EXACT>(spheres, out),
         }
     }
 
@@ -118,19 +118,19 @@ impl SegmentBatch {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn run_avx512<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
-        self.run::<EXACT>(spheres, out, NearCheck::Fused)
+        self.run::<EXACT>(spheres, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
-        self.run::<EXACT>(spheres, out, NearCheck::GroupMinimum)
+        self.run::<EXACT>(spheres, out)
     }
 
     /// The kernel, written once; inlined into each `target_feature` wrapper, which is what lets
     /// the compiler vectorise it for that instruction set.
     #[inline(always)]
-    fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64], check: NearCheck) {
+    fn run<const EXACT: bool>(&self, spheres: &[Sphere], out: &mut [f64]) {
         // The radius part of the trigger, summed in the scalar path's order.
         let slack = NEAR_REL * super::radius_sum(spheres);
         let mut start = 0;
@@ -143,7 +143,6 @@ impl SegmentBatch {
                 &self.inv_len2[start..end],
                 self.near_max[start / BLOCK],
                 slack,
-                check,
                 spheres,
                 acc,
             );
@@ -161,21 +160,14 @@ impl SegmentBatch {
     }
 }
 
-/// How a block finds its near-tangent lanes (both give the same answer; which is cheaper
-/// depends on the instruction set, measured in docs/BENCHMARKS.md).
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum NearCheck {
-    /// A compare per lane fused into the last sphere's pass: free with AVX-512's mask
-    /// registers, about 9% with AVX2 (measured; its 16 registers seem to spill).
-    Fused,
-    /// After the spheres' passes, the smallest `|clearance|` of each of eight lane groups
-    /// (abs and min per lane, one comparison per block).
-    GroupMinimum,
-}
-
 /// The f64 clearance of one block of segments: per sphere, one pass over the lanes, the scalar
 /// path's operations in its order. Returns whether any lane's clearance is under the
-/// near-tangency trigger `near_zero + slack`, found as `check` says.
+/// near-tangency trigger `near_zero + slack`, found after the spheres' passes as the smallest
+/// `|clearance|` of each of eight lane groups (abs and min per lane, one comparison per
+/// block). A compare per lane fused into the last sphere's pass measured cheaper only with
+/// AVX-512 on an Intel Xeon (~0% against ~2.7%) and dearer everywhere else: ~9% with AVX2
+/// there, 5-7% with AVX-512 on an AMD EPYC (Zen 4), where this pass costs ~2%
+/// (docs/BENCHMARKS.md).
 #[inline(always)]
 // Indexing eight parallel arrays by lane is the shape the compiler vectorises.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
@@ -185,7 +177,6 @@ fn block<const EXACT: bool>(
     inv_len2: &[f64],
     near_max: f64,
     slack: f64,
-    check: NearCheck,
     spheres: &[Sphere],
     acc: &mut [f64],
 ) -> bool {
@@ -215,19 +206,16 @@ fn block<const EXACT: bool>(
             acc[i] = if d < a || d.is_nan() { d } else { a };
         }
     }
+    // The last sphere's pass apart from the others: the same operations, and measured
+    // faster so (AVX2 1.06 -> 1.02 against the unrefined kernel, docs/BENCHMARKS.md), which
+    // says more about code layout than about arithmetic.
     let (cx, cy, cz, r) = (last.center.x, last.center.y, last.center.z, last.radius);
-    let fused = EXACT && check == NearCheck::Fused;
-    let mut any = 0i64;
     for i in 0..n {
         let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
-        let m = if d < a || d.is_nan() { d } else { a };
-        acc[i] = m;
-        if fused {
-            any |= -((m.abs() <= trigger) as i64);
-        }
+        acc[i] = if d < a || d.is_nan() { d } else { a };
     }
-    if !EXACT || fused {
-        return any != 0;
+    if !EXACT {
+        return false;
     }
     let mut low = [f64::INFINITY; 8];
     let groups = acc.chunks_exact(8);
