@@ -2,7 +2,9 @@
 //!
 //! **Invariants**
 //! - A control and a proposal are frozen ([`estimator::Frozen`]) before the draws they correct;
-//!   nothing refits on its own batch, and memory is committed only after the estimate.
+//!   nothing refits on its own batch, and memory is committed only after the estimates that
+//!   could read it (a certified tile stores a receiver's facts in that receiver's own block
+//!   once its estimate exists: [`memory::FactStore::split_for_tiles`]).
 //! - The estimator reads only physical answers it paid a query for ([`estimator::PhysicalQueries`]);
 //!   exact references and risks live on the audit path ([`audit`]), never online.
 //! - Every term that can contribute has proposal mass, so the corrected linear output is

@@ -766,10 +766,7 @@ impl FactStore {
     }
     /// An empty buffer for a frame's (or a tile's) new facts, holding what this store keeps.
     pub fn pending(&self, capacity: usize) -> PendingFacts {
-        PendingFacts(match self.fields() {
-            FactFields::GlobalLedger => Pending::Ledger(Vec::with_capacity(capacity)),
-            FactFields::All => Pending::Full(Vec::with_capacity(capacity)),
-        })
+        PendingFacts::of(self.fields(), capacity)
     }
     /// Record a frame's new facts, given as its tiles' buffers in order ([`FactStore::pending`]
     /// of this store): the same store as [`FactStore::commit`] of each fact in order.
@@ -797,6 +794,46 @@ impl FactStore {
             .collect();
         self.commit_all(full);
     }
+    /// The store split for a frame's tiles, `tiles` being consecutive ranges of slots of
+    /// `receivers` covering them in order: each tile gets its receivers' blocks as its own
+    /// ([`TileFacts::commit`] then stores a receiver's new facts as soon as it is done, while
+    /// its block is still in cache), when the frame's receivers ascend (so they are distinct and
+    /// each block belongs to one tile) and are all in the dense table. Any other frame gets the
+    /// store to read, and its facts wait in the tiles' buffers for
+    /// [`FactStore::commit_pending`]. Either way the store ends as one commit of every fact in
+    /// order; [`FactStore::count_committed`] adds what the tiles stored.
+    ///
+    /// Why (measured on the 65,536-receiver grid, docs/BENCHMARKS.md): a separate commit after
+    /// the tiles read every block a second time, from memory, and was the part of a warm frame
+    /// that scaled worst on two cores.
+    pub fn split_for_tiles(&mut self, receivers: &[usize], tiles: &[std::ops::Range<usize>]) -> Vec<TileFacts<'_>> {
+        let (rule, margins, hint, fields) = (self.rule, self.margins, self.emitters, self.fields());
+        let ascending = receivers.windows(2).all(|w| w[0] < w[1]);
+        let top = receivers.last().map_or(0, |&r| r + 1);
+        if !ascending || top > DENSE_RECEIVERS || receivers.is_empty() {
+            let store: &FactStore = self;
+            return tiles.iter().map(|_| TileFacts::Shared(store)).collect();
+        }
+        if self.terms.dense.len() < top {
+            self.terms.dense.resize_with(top, || None);
+        }
+        let mut rest: &mut [Option<FactBlock>] = &mut self.terms.dense[..top];
+        let mut offset = 0;
+        let mut views = Vec::with_capacity(tiles.len());
+        for range in tiles {
+            let (first, last) = (receivers[range.start], receivers[range.end - 1]);
+            let (_, tail) = std::mem::take(&mut rest).split_at_mut(first - offset);
+            let (blocks, tail) = tail.split_at_mut(last + 1 - first);
+            rest = tail;
+            offset = last + 1;
+            views.push(TileFacts::Own(OwnBlocks { blocks, first, rule, margins, hint, fields, added: 0 }));
+        }
+        views
+    }
+    /// Count the terms that [`TileFacts::commit`] added (their tiles' [`TileFacts::added`]).
+    pub fn count_committed(&mut self, added: usize) {
+        self.terms.len += added;
+    }
     /// Terms stored.
     pub fn len(&self) -> usize {
         self.terms.len
@@ -810,6 +847,79 @@ impl FactStore {
     }
     pub fn clear(&mut self) {
         self.terms.clear();
+    }
+}
+
+/// One tile's access to a [`FactStore`] during a frame ([`FactStore::split_for_tiles`]).
+pub enum TileFacts<'a> {
+    /// The blocks of the tile's receivers, its own: new facts are stored per receiver.
+    Own(OwnBlocks<'a>),
+    /// The whole store, to read: new facts wait in the tile's buffer.
+    Shared(&'a FactStore),
+}
+
+/// The blocks of receivers `first..first + blocks.len()`, with what a block is made and grown by.
+pub struct OwnBlocks<'a> {
+    blocks: &'a mut [Option<FactBlock>],
+    first: usize,
+    rule: Option<Rule>,
+    margins: bool,
+    hint: usize,
+    fields: FactFields,
+    added: usize,
+}
+
+impl TileFacts<'_> {
+    /// The block of receiver `i` (one of the tile's).
+    #[inline]
+    pub fn receiver(&self, i: usize) -> Option<&FactBlock> {
+        match self {
+            TileFacts::Own(o) => o.blocks.get(i.wrapping_sub(o.first)).and_then(Option::as_ref),
+            TileFacts::Shared(store) => store.receiver(i),
+        }
+    }
+    /// An empty buffer for new facts of the kind the store keeps, for `capacity` of them.
+    pub fn pending(&self, capacity: usize) -> PendingFacts {
+        match self {
+            TileFacts::Own(o) => PendingFacts::of(o.fields, capacity),
+            TileFacts::Shared(store) => store.pending(capacity),
+        }
+    }
+    /// Store the new facts of one receiver, all of `pending` (which is left empty), in order:
+    /// what [`FactStore::commit_pending`] would do with them. A shared store keeps them
+    /// waiting for it instead.
+    #[inline]
+    pub fn commit(&mut self, pending: &mut PendingFacts) {
+        let TileFacts::Own(o) = self else { return };
+        let first_key = match &pending.0 {
+            Pending::Ledger(v) => v.first().map(|(k, _)| *k),
+            Pending::Full(v) => v.first().map(|(k, _)| *k),
+        };
+        let Some(k0) = first_key else { return };
+        let (rule, margins, hint) = (o.rule, o.margins, o.hint);
+        let slot = &mut o.blocks[k0.receiver as usize - o.first];
+        let block = slot.get_or_insert_with(|| FactBlock::empty(rule, margins));
+        // Made room for once, for the highest emitter (as a frame's commit does).
+        let added = match &mut pending.0 {
+            Pending::Ledger(v) => {
+                debug_assert!(v.iter().all(|(k, _)| k.receiver == k0.receiver), "one receiver's facts");
+                block.grow(v.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0), hint);
+                v.drain(..).filter(|&(k, f)| block.commit_ledger(k.emitter as usize, f, hint)).count()
+            }
+            Pending::Full(v) => {
+                debug_assert!(v.iter().all(|(k, _)| k.receiver == k0.receiver), "one receiver's facts");
+                block.grow(v.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0), hint);
+                v.drain(..).filter(|&(k, f)| block.commit(k.emitter as usize, f, hint)).count()
+            }
+        };
+        o.added += added;
+    }
+    /// Terms this tile's commits added.
+    pub fn added(&self) -> usize {
+        match self {
+            TileFacts::Own(o) => o.added,
+            TileFacts::Shared(_) => 0,
+        }
     }
 }
 
@@ -833,6 +943,12 @@ enum Pending {
 }
 
 impl PendingFacts {
+    fn of(fields: FactFields, capacity: usize) -> Self {
+        PendingFacts(match fields {
+            FactFields::GlobalLedger => Pending::Ledger(Vec::with_capacity(capacity)),
+            FactFields::All => Pending::Full(Vec::with_capacity(capacity)),
+        })
+    }
     /// Trace the segment `p -> l` through `ledger` and keep its fact for term `k`; returns the
     /// traced visibility.
     #[inline(always)]
@@ -1079,6 +1195,77 @@ mod tests {
                         let (a, b) =
                             (whole.receiver(i).and_then(|b| b.slot(j)), pending.receiver(i).and_then(|b| b.slot(j)));
                         assert_eq!(format!("{a:?}"), format!("{b:?}"), "store {kind}, step {step}, term ({i}, {j})");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Tiles that own their receivers' blocks and store each receiver's facts as it is done
+    /// ([`FactStore::split_for_tiles`]) leave the store that one commit of the frame's buffers
+    /// leaves, for every kind of store, over two frames (new blocks, then grown ones): with
+    /// ascending receivers (owned blocks, gaps between the tiles' receivers), and with
+    /// receivers out of order or past the dense table (the store shared, facts left waiting).
+    #[test]
+    fn tiles_owning_their_blocks_commit_as_the_frame_does() {
+        let scene = datagen::Scene::generate(100);
+        let stores: [fn() -> FactStore; 5] = [
+            || FactStore::new(Some(Rule::GlobalLedger)).sized_for(36),
+            || FactStore::new(Some(Rule::PerSphere)),
+            || FactStore::new(Some(Rule::Snapshot)),
+            || FactStore::new(None),
+            || FactStore::with_margins(Some(Rule::GlobalLedger)),
+        ];
+        let ascending: Vec<usize> = (0..2048).filter(|i| i % 3 != 1).collect();
+        let reversed: Vec<usize> = ascending.iter().rev().copied().collect();
+        let mut sparse = ascending.clone();
+        sparse.push(DENSE_RECEIVERS + 5);
+        for (frame, owned) in [(&ascending, true), (&reversed, false), (&sparse, false)] {
+            let n = frame.len();
+            let ranges = [0..400, 400..401, 401..n];
+            for (kind, make) in stores.iter().enumerate() {
+                let mut ledger = Ledger::new(&scene.spheres).unwrap();
+                let (mut whole, mut tiled) = (make(), make());
+                let mut spheres = scene.spheres.clone();
+                for step in 0..2 {
+                    if step == 1 {
+                        spheres[0].center.y += 0.05;
+                        ledger.advance(&spheres).unwrap();
+                    }
+                    let terms = |i: usize| [(i + step) % 36, (7 * i + 3 * step) % 36];
+                    let mut buffers = Vec::new();
+                    let mut views = tiled.split_for_tiles(frame, &ranges);
+                    assert_eq!(views.iter().all(|v| matches!(v, TileFacts::Own(_))), owned);
+                    let mut added = 0;
+                    for (view, range) in views.iter_mut().zip(&ranges) {
+                        let (mut mine, mut theirs) = (view.pending(2 * range.len()), whole.pending(2 * range.len()));
+                        for &i in &frame[range.clone()] {
+                            for j in terms(i) {
+                                let (p, l) = (scene.receiver(i % 2048), scene.emitters[j].position);
+                                mine.record(&ledger, key(i, j), p, l);
+                                theirs.record(&ledger, key(i, j), p, l);
+                            }
+                            view.commit(&mut mine);
+                            assert_eq!(mine.len() == 0, owned, "an owned block takes its facts at once");
+                        }
+                        added += view.added();
+                        buffers.push((mine, theirs));
+                    }
+                    drop(views);
+                    let (mine, theirs): (Vec<_>, Vec<_>) = buffers.into_iter().unzip();
+                    tiled.count_committed(added);
+                    tiled.commit_pending(mine);
+                    whole.commit_pending(theirs);
+                    let at = format!("frame {n} owned {owned}, store {kind}, step {step}");
+                    // The same blocks, byte for byte (the receiver table may differ in
+                    // capacity: a frame split for tiles sizes it exactly, not by doubling).
+                    let blocks = |s: &FactStore| s.heap_bytes() - vec_bytes(&s.terms.dense);
+                    assert_eq!((whole.len(), blocks(&whole)), (tiled.len(), blocks(&tiled)), "{at}");
+                    for &i in frame.iter().step_by(7) {
+                        for j in 0..36 {
+                            let slot = |s: &FactStore| format!("{:?}", s.receiver(i).and_then(|b| b.slot(j)));
+                            assert_eq!(slot(&whole), slot(&tiled), "{at}, term ({i}, {j})");
+                        }
                     }
                 }
             }

@@ -21,7 +21,7 @@ use crate::audit;
 use crate::certificate::{Ledger, Rule, Snapshots};
 use crate::elimination::{Certified, Draws, RiskKind, contributes, risk, unresolved_terms};
 use crate::estimator::{Frozen, PhysicalQueries};
-use crate::memory::{FactStore, PendingFacts, ScreenHistory, TermKey, WorldMemory, key};
+use crate::memory::{FactBlock, FactStore, PendingFacts, ScreenHistory, TermKey, TileFacts, WorldMemory, key};
 use crate::methods::{
     ControlSource, Memory, Method, MethodSpec, OnlineState, Support, control_into, proposal_into, residual_scale,
 };
@@ -623,34 +623,47 @@ const BATCH_TILE: usize = 4096;
 /// count. (A large cold frame's facts are hundreds of megabytes: they stay in their tiles rather
 /// than being copied into one vector, which cost a second at a million receivers.)
 /// `kernel` is the instruction set the tiles are compiled for ([`run_tile`]).
-fn over_tiles<B: TileBatch>(slots: usize, batch: &B, kernel: Kernel) -> Vec<B::Tile> {
-    if slots <= BATCH_TILE {
-        return vec![run_tile(batch, 0..slots, kernel)];
+/// Each tile gets its own `contexts` entry (what only it may change; [`tile_ranges`] gives the
+/// tiles, one context each).
+fn over_tiles<B: TileBatch>(slots: usize, batch: &B, contexts: Vec<B::Context>, kernel: Kernel) -> Vec<B::Tile> {
+    let ranges = tile_ranges(slots);
+    assert_eq!(ranges.len(), contexts.len(), "one context per tile");
+    if ranges.len() == 1 {
+        let (range, context) = ranges.into_iter().zip(contexts).next().expect("one tile");
+        return vec![run_tile(batch, range, context, kernel)];
     }
-    (0..slots.div_ceil(BATCH_TILE))
-        .into_par_iter()
-        .map(|t| run_tile(batch, t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots), kernel))
-        .collect()
+    ranges.into_par_iter().zip(contexts).map(|(range, context)| run_tile(batch, range, context, kernel)).collect()
+}
+
+/// The tiles of a frame of `slots` receiver slots, in order: one for a frame of at most
+/// [`BATCH_TILE`] (even an empty one), else consecutive ranges of that many.
+fn tile_ranges(slots: usize) -> Vec<Range<usize>> {
+    if slots <= BATCH_TILE {
+        return vec![0..slots];
+    }
+    (0..slots.div_ceil(BATCH_TILE)).map(|t| t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots)).collect()
 }
 
 /// A frame's online batch, one tile of receiver slots at a time ([`over_tiles`]).
 trait TileBatch: Sync {
     type Tile: Send;
+    /// What one tile may change besides what it returns (its receivers' fact blocks).
+    type Context: Send;
     /// Render `slots`. Implementations are `#[inline(always)]`, so [`run_tile`] compiles them
     /// into its AVX2 kernel.
-    fn tile(&self, slots: Range<usize>) -> Self::Tile;
+    fn tile(&self, slots: Range<usize>, context: Self::Context) -> Self::Tile;
 }
 
 /// One tile, compiled for AVX2 when `kernel` is AVX2 or more and the CPU has it (see
 /// [`tile_avx2`]), portable otherwise.
 #[inline(always)]
-fn run_tile<B: TileBatch>(batch: &B, slots: Range<usize>, kernel: Kernel) -> B::Tile {
+fn run_tile<B: TileBatch>(batch: &B, slots: Range<usize>, context: B::Context, kernel: Kernel) -> B::Tile {
     #[cfg(target_arch = "x86_64")]
     if kernel.or_portable() != Kernel::Portable {
         // SAFETY: `or_portable` keeps a kernel only where the CPU runs it, and AVX-512 implies AVX2.
-        return unsafe { tile_avx2(batch, slots) };
+        return unsafe { tile_avx2(batch, slots, context) };
     }
-    batch.tile(slots)
+    batch.tile(slots, context)
 }
 
 /// [`TileBatch::tile`] and what it inlines, encoded for AVX2: three-operand instructions and
@@ -660,8 +673,8 @@ fn run_tile<B: TileBatch>(batch: &B, slots: Range<usize>, kernel: Kernel) -> B::
 /// `tests/renderer.rs`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn tile_avx2<B: TileBatch>(batch: &B, slots: Range<usize>) -> B::Tile {
-    batch.tile(slots)
+unsafe fn tile_avx2<B: TileBatch>(batch: &B, slots: Range<usize>, context: B::Context) -> B::Tile {
+    batch.tile(slots, context)
 }
 
 /// Every slot of a frame's tiles, in slot order, as (tile, slot within it): how the audit walks
@@ -779,8 +792,9 @@ struct MemoryBatch<'a, 'f> {
 
 impl TileBatch for MemoryBatch<'_, '_> {
     type Tile = MemoryTile;
+    type Context = ();
     #[inline(always)]
-    fn tile(&self, slots: Range<usize>) -> MemoryTile {
+    fn tile(&self, slots: Range<usize>, (): ()) -> MemoryTile {
         let MemoryBatch { frame: FrameShared { input, state, emitters, n, us_all }, spec, engine } = *self;
         let receivers = input.receivers;
         let mut t = MemoryTile::with_capacity(slots.len(), emitters, n);
@@ -834,7 +848,7 @@ fn memory_frame(
     let emitters = scene.emitters.len();
     let frame = FrameShared { input, state: state_now, emitters, n, us_all: &us_all };
     let batch = MemoryBatch { frame, spec, engine: &engine };
-    let mut tiles = over_tiles(receivers.len(), &batch, kernel);
+    let mut tiles = over_tiles(receivers.len(), &batch, vec![(); tile_ranges(receivers.len()).len()], kernel);
     let queries = tiles.iter().map(|t| t.queries).sum();
     let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
@@ -959,7 +973,12 @@ struct CertifiedTile {
     /// Terms traced, every slot's in order; slot `k`'s end at `traced_end[k]`.
     traced: Vec<(usize, bool)>,
     traced_end: Vec<usize>,
+    /// New facts not yet stored (those of a tile that does not own its receivers' blocks).
     pending: PendingFacts,
+    /// Physical queries made.
+    queries: usize,
+    /// Terms the tile's own commits added to the store.
+    added: usize,
 }
 
 impl CertifiedTile {
@@ -976,6 +995,8 @@ impl CertifiedTile {
             traced: Vec::with_capacity(slots * budget),
             traced_end: Vec::with_capacity(slots),
             pending,
+            queries: 0,
+            added: 0,
         }
     }
     /// The terms slot `k` traced, in order.
@@ -985,10 +1006,15 @@ impl CertifiedTile {
     }
 }
 
-/// What a certified frame's tiles share: the frame's, and the method's support rule, control
-/// and draws.
+/// What a certified frame's tiles share: the frame's input, ledger, emitters, budget and
+/// common random numbers, and the method's support rule, control and draws. (Not
+/// [`FrameShared`]: the fact store is not shared; each tile gets its part of it.)
 struct CertifiedBatch<'a, 'f> {
-    frame: FrameShared<'a, 'f>,
+    input: &'f FrameInput<'a>,
+    ledger: &'f Ledger,
+    emitters: usize,
+    n: usize,
+    us_all: &'f [f64],
     support: Support,
     const_shape: &'f [f64],
     cf_view: Option<&'f PriorView<'f>>,
@@ -997,12 +1023,17 @@ struct CertifiedBatch<'a, 'f> {
     draws: Draws,
 }
 
-impl TileBatch for CertifiedBatch<'_, '_> {
+impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
     type Tile = CertifiedTile;
+    type Context = TileFacts<'f>;
     #[inline(always)]
-    fn tile(&self, slots: Range<usize>) -> CertifiedTile {
+    fn tile(&self, slots: Range<usize>, mut facts: TileFacts<'f>) -> CertifiedTile {
         let CertifiedBatch {
-            frame: FrameShared { input, state, emitters, n, us_all },
+            input,
+            ledger,
+            emitters,
+            n,
+            us_all,
             support,
             const_shape,
             cf_view,
@@ -1011,16 +1042,19 @@ impl TileBatch for CertifiedBatch<'_, '_> {
             draws,
         } = *self;
         let (scene, receivers) = (input.scene, input.receivers);
-        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, state.facts.pending(slots.len() * n));
+        // A tile that owns its receivers' blocks stores each receiver's facts when it is done:
+        // its buffer holds one receiver's.
+        let pending = if matches!(facts, TileFacts::Own(_)) { n } else { slots.len() * n };
+        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, facts.pending(pending));
         let mut open = Vec::with_capacity(emitters);
         for slot in slots {
             let i = receivers[slot];
             let b: &[Rgb] = unoccluded.row(i);
             let base = t.problems.known.len();
-            match (state.facts.receiver(i), support) {
+            match (facts.receiver(i), support) {
                 (None, _) => t.problems.known.resize(base + emitters, None),
                 (Some(block), Support::Certificates(rule)) => {
-                    block.certify_into(&state.ledger, rule, emitters, &mut t.problems.known)
+                    block.certify_into(ledger, rule, emitters, &mut t.problems.known)
                 }
                 (Some(block), Support::Reset | Support::Unsafe) => {
                     t.problems.known.extend((0..emitters).map(|j| block.newest_visible(j)))
@@ -1045,16 +1079,29 @@ impl TileBatch for CertifiedBatch<'_, '_> {
             debug_assert_eq!(t.problems.weights.len(), base + emitters, "one weight per emitter");
             if let Some(view) = &cf_view {
                 let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
-                counterfactual_controls(input, state, view, i, &t.problems.known[base..], b, vhat, weights);
+                counterfactual_controls(
+                    input,
+                    ledger,
+                    facts.receiver(i),
+                    view,
+                    i,
+                    &t.problems.known[base..],
+                    b,
+                    vhat,
+                    weights,
+                );
             }
             let c = t.problems.problem(t.estimates.len(), b);
-            let mut oracle =
-                FactOracle { ledger: &state.ledger, scene, receiver: i, position: None, pending: &mut t.pending };
+            let before = t.pending.len();
+            let mut oracle = FactOracle { ledger, scene, receiver: i, position: None, pending: &mut t.pending };
             let us = &us_all[slot * n..(slot + 1) * n];
             let (estimate, _) = c.draw_over(draws, us, &mut oracle, &mut open, &mut t.traced);
             t.estimates.push(estimate);
             t.traced_end.push(t.traced.len());
+            t.queries += t.pending.len() - before;
+            facts.commit(&mut t.pending);
         }
+        t.added = facts.added();
         t
     }
 }
@@ -1080,15 +1127,22 @@ fn certified_frame<'a>(
     let us_all = uniforms(input, receivers.len());
     let emitters = scene.emitters.len();
     let const_shape = vec![residual_scale(input.p_const); emitters];
-    let state_now: &MethodState = state;
     // The counterfactual head's features see the nearest spheres: one view per frame.
     let cf_view = (spec.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
     // The problems borrow `b` from the frame's table (they live until the audit).
     let unoccluded: &'a Unoccluded = input.unoccluded;
     let constant = spec.control == ControlSource::Constant;
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
+    // Each tile reads the ledger and its own part of the fact store, and stores its receivers'
+    // new facts as it goes where it owns their blocks.
+    let MethodState { facts, ledger, .. } = &mut *state;
+    let views = facts.split_for_tiles(receivers, &tile_ranges(receivers.len()));
     let batch = CertifiedBatch {
-        frame: FrameShared { input, state: state_now, emitters, n, us_all: &us_all },
+        input,
+        ledger,
+        emitters,
+        n,
+        us_all: &us_all,
         support,
         const_shape: &const_shape,
         cf_view: cf_view.as_ref(),
@@ -1096,9 +1150,11 @@ fn certified_frame<'a>(
         constant,
         draws,
     };
-    let mut tiles = over_tiles(receivers.len(), &batch, kernel);
-    let queries = tiles.iter().map(|t| t.pending.len()).sum::<usize>() as u64;
-    // Tiles in slot order: the same store as one commit of every fact in order.
+    let mut tiles = over_tiles(receivers.len(), &batch, views, kernel);
+    let queries = tiles.iter().map(|t| t.queries).sum::<usize>() as u64;
+    state.facts.count_committed(tiles.iter().map(|t| t.added).sum());
+    // What waits in the tiles' buffers, tiles in slot order: the same store as one commit of
+    // every fact in order.
     state.facts.commit_pending(tiles.iter_mut().map(|t| std::mem::take(&mut t.pending)).collect());
     let online_seconds = t0.elapsed().as_secs_f64();
 
@@ -1155,7 +1211,8 @@ fn certified_frame<'a>(
 #[allow(clippy::too_many_arguments)]
 fn counterfactual_controls(
     input: &FrameInput<'_>,
-    state: &MethodState,
+    ledger: &Ledger,
+    block: Option<&FactBlock>,
     view: &PriorView<'_>,
     i: usize,
     known: &[Option<bool>],
@@ -1163,7 +1220,7 @@ fn counterfactual_controls(
     vhat: &mut [f64],
     weights: &mut [f64],
 ) {
-    let (Some(cf), Some(block)) = (input.sampling.counterfactual, state.facts.receiver(i)) else { return };
+    let (Some(cf), Some(block)) = (input.sampling.counterfactual, block) else { return };
     let mut terms = Vec::new();
     let mut feats = Vec::new();
     for j in (0..known.len()).filter(|&j| known[j].is_none()) {
@@ -1172,7 +1229,7 @@ fn counterfactual_controls(
                 visible: v,
                 clearance,
                 displacement: 0.0,
-                motion: state.ledger.global() - state.ledger.global_at(geometry),
+                motion: ledger.global() - ledger.global_at(geometry),
             };
             terms.push(j);
             let l = input.scene.emitters[j].position;
