@@ -1151,19 +1151,27 @@ mod tests {
         assert!(parallel.heap_bytes() < 1 << 22, "{} heap bytes", parallel.heap_bytes());
     }
 
+    /// One empty store of each kind: the global-ledger store (sized for floor36's emitters),
+    /// the per-sphere and snapshot rules', the rule-less one and the global ledger's with
+    /// margins kept. The first and the rule-less one keep a fact's global-ledger fields only,
+    /// the others whole facts.
+    fn every_kind_of_store() -> [fn() -> FactStore; 5] {
+        [
+            || FactStore::new(Some(Rule::GlobalLedger)).sized_for(36),
+            || FactStore::new(Some(Rule::PerSphere)),
+            || FactStore::new(Some(Rule::Snapshot)),
+            || FactStore::new(None),
+            || FactStore::with_margins(Some(Rule::GlobalLedger)),
+        ]
+    }
+
     /// A frame's facts kept in a store's own pending buffers (ledger facts for a global-ledger
     /// store, whole facts otherwise) and committed by tile give the store that committing
     /// every whole fact in order gives, for every kind of store, over two geometries.
     #[test]
     fn pending_facts_commit_as_the_whole_facts_do() {
         let scene = datagen::Scene::generate(100);
-        let stores: [fn() -> FactStore; 5] = [
-            || FactStore::new(Some(Rule::GlobalLedger)).sized_for(36),
-            || FactStore::new(Some(Rule::PerSphere)),
-            || FactStore::new(Some(Rule::Snapshot)),
-            || FactStore::new(None),
-            || FactStore::with_margins(Some(Rule::GlobalLedger)),
-        ];
+        let stores = every_kind_of_store();
         for (kind, make) in stores.iter().enumerate() {
             let mut ledger = Ledger::new(&scene.spheres).unwrap();
             let (mut whole, mut pending) = (make(), make());
@@ -1209,13 +1217,7 @@ mod tests {
     #[test]
     fn tiles_owning_their_blocks_commit_as_the_frame_does() {
         let scene = datagen::Scene::generate(100);
-        let stores: [fn() -> FactStore; 5] = [
-            || FactStore::new(Some(Rule::GlobalLedger)).sized_for(36),
-            || FactStore::new(Some(Rule::PerSphere)),
-            || FactStore::new(Some(Rule::Snapshot)),
-            || FactStore::new(None),
-            || FactStore::with_margins(Some(Rule::GlobalLedger)),
-        ];
+        let stores = every_kind_of_store();
         let ascending: Vec<usize> = (0..2048).filter(|i| i % 3 != 1).collect();
         let reversed: Vec<usize> = ascending.iter().rev().copied().collect();
         let mut sparse = ascending.clone();

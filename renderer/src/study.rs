@@ -639,7 +639,7 @@ fn over_tiles<B: TileBatch>(slots: usize, batch: &B, contexts: Vec<B::Context>, 
 /// [`BATCH_TILE`] (even an empty one), else consecutive ranges of that many.
 fn tile_ranges(slots: usize) -> Vec<Range<usize>> {
     if slots <= BATCH_TILE {
-        return vec![0..slots];
+        return std::iter::once(0..slots).collect();
     }
     (0..slots.div_ceil(BATCH_TILE)).map(|t| t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots)).collect()
 }
