@@ -617,14 +617,14 @@ fn run_one(
 const BATCH_TILE: usize = 4096;
 
 /// A frame's online pass over receiver slots `0..slots`: `batch.tile` renders a range of
-/// slots, reading only state frozen for the frame, and returns what it made. Tiles run in
-/// parallel (when there is more than one) and come back in slot order, so the frame's estimates
-/// and the facts or observations it commits are the same, in the same order, for any thread
-/// count. (A large cold frame's facts are hundreds of megabytes: they stay in their tiles rather
-/// than being copied into one vector, which cost a second at a million receivers.)
-/// `kernel` is the instruction set the tiles are compiled for ([`run_tile`]).
-/// Each tile gets its own `contexts` entry (what only it may change; [`tile_ranges`] gives the
-/// tiles, one context each).
+/// slots, reading state frozen for the frame and changing only its own entry of `contexts`
+/// (one per tile of [`tile_ranges`]: a certified tile's receivers' fact blocks), and returns
+/// what it made. Tiles run in parallel (when there is more than one) and come back in slot
+/// order, so the frame's estimates and the facts or observations it commits are the same, in
+/// the same order, for any thread count. (A large cold frame's facts are hundreds of megabytes:
+/// what waits for a commit stays in its tile rather than being copied into one vector, which
+/// cost a second at a million receivers.) `kernel` is the instruction set the tiles are
+/// compiled for ([`run_tile`]).
 fn over_tiles<B: TileBatch>(slots: usize, batch: &B, contexts: Vec<B::Context>, kernel: Kernel) -> Vec<B::Tile> {
     let ranges = tile_ranges(slots);
     assert_eq!(ranges.len(), contexts.len(), "one context per tile");
