@@ -869,6 +869,24 @@ pub struct OwnBlocks<'a> {
     added: usize,
 }
 
+impl OwnBlocks<'_> {
+    /// Store `run`, one receiver's new facts in order, into that receiver's block (made room
+    /// for once, for the highest emitter, as a frame's commit does), leaving `run` empty;
+    /// returns the terms added.
+    fn commit_run<T>(
+        &mut self,
+        run: &mut Vec<(TermKey, T)>,
+        apply: impl Fn(&mut FactBlock, usize, T) -> bool,
+    ) -> usize {
+        let Some(receiver) = run.first().map(|(k, _)| k.receiver as usize) else { return 0 };
+        debug_assert!(run.iter().all(|(k, _)| k.receiver as usize == receiver), "one receiver's facts");
+        let (rule, margins, hint) = (self.rule, self.margins, self.hint);
+        let block = self.blocks[receiver - self.first].get_or_insert_with(|| FactBlock::empty(rule, margins));
+        block.grow(run.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0), hint);
+        run.drain(..).map(|(k, f)| apply(block, k.emitter as usize, f) as usize).sum()
+    }
+}
+
 impl TileFacts<'_> {
     /// The block of receiver `i` (one of the tile's).
     #[inline]
@@ -891,28 +909,11 @@ impl TileFacts<'_> {
     #[inline]
     pub fn commit(&mut self, pending: &mut PendingFacts) {
         let TileFacts::Own(o) = self else { return };
-        let first_key = match &pending.0 {
-            Pending::Ledger(v) => v.first().map(|(k, _)| *k),
-            Pending::Full(v) => v.first().map(|(k, _)| *k),
+        let hint = o.hint;
+        o.added += match &mut pending.0 {
+            Pending::Ledger(v) => o.commit_run(v, |block, j, f| block.commit_ledger(j, f, hint)),
+            Pending::Full(v) => o.commit_run(v, |block, j, f| block.commit(j, f, hint)),
         };
-        let Some(k0) = first_key else { return };
-        let (rule, margins, hint) = (o.rule, o.margins, o.hint);
-        let slot = &mut o.blocks[k0.receiver as usize - o.first];
-        let block = slot.get_or_insert_with(|| FactBlock::empty(rule, margins));
-        // Made room for once, for the highest emitter (as a frame's commit does).
-        let added = match &mut pending.0 {
-            Pending::Ledger(v) => {
-                debug_assert!(v.iter().all(|(k, _)| k.receiver == k0.receiver), "one receiver's facts");
-                block.grow(v.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0), hint);
-                v.drain(..).filter(|&(k, f)| block.commit_ledger(k.emitter as usize, f, hint)).count()
-            }
-            Pending::Full(v) => {
-                debug_assert!(v.iter().all(|(k, _)| k.receiver == k0.receiver), "one receiver's facts");
-                block.grow(v.iter().map(|(k, _)| k.emitter as usize).max().unwrap_or(0), hint);
-                v.drain(..).filter(|&(k, f)| block.commit(k.emitter as usize, f, hint)).count()
-            }
-        };
-        o.added += added;
     }
     /// Terms this tile's commits added.
     pub fn added(&self) -> usize {
