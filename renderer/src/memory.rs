@@ -810,7 +810,13 @@ impl FactStore {
         let (rule, margins, hint, fields) = (self.rule, self.margins, self.emitters, self.fields());
         let ascending = receivers.windows(2).all(|w| w[0] < w[1]);
         let top = receivers.last().map_or(0, |&r| r + 1);
-        if !ascending || top > DENSE_RECEIVERS || receivers.is_empty() {
+        // Tiles that are not non-empty consecutive ranges from 0 to `receivers.len()` share the
+        // store too (no caller makes them; a split of them could not be disjoint).
+        let tiled = tiles.first().map(|r| r.start) == Some(0)
+            && tiles.last().map(|r| r.end) == Some(receivers.len())
+            && tiles.windows(2).all(|w| w[0].end == w[1].start)
+            && tiles.iter().all(|r| !r.is_empty());
+        if !ascending || !tiled || top > DENSE_RECEIVERS || receivers.is_empty() {
             let store: &FactStore = self;
             return tiles.iter().map(|_| TileFacts::Shared(store)).collect();
         }
@@ -1223,6 +1229,10 @@ mod tests {
         let reversed: Vec<usize> = ascending.iter().rev().copied().collect();
         let mut sparse = ascending.clone();
         sparse.push(DENSE_RECEIVERS + 5);
+        let odd = [0..10, 5..ascending.len()];
+        assert!(
+            FactStore::default().split_for_tiles(&ascending, &odd).iter().all(|v| matches!(v, TileFacts::Shared(_)))
+        );
         for (frame, owned) in [(&ascending, true), (&reversed, false), (&sparse, false)] {
             let n = frame.len();
             let ranges = [0..400, 400..401, 401..n];
