@@ -77,7 +77,12 @@ fn interleaved(segs: &[(glam::DVec3, glam::DVec3)], batch: &SegmentBatch, sphere
         black_box(f(&mut out));
         t.elapsed().as_secs_f64()
     };
-    println!("\nexact signs' cost, {ROUNDS} interleaved rounds (one core): exact / unrefined");
+    let tests = (segs.len() * spheres.len()) as f64;
+    println!(
+        "\nexact signs' cost, {ROUNDS} interleaved rounds (one core): exact / unrefined ({} segments x {} spheres a pass)",
+        segs.len(),
+        spheres.len()
+    );
     // One timed pass: fills the buffer it is given, returns the visible count.
     type Pass<'a> = Box<dyn FnMut(&mut [f64]) -> usize + 'a>;
     let mut sides: Vec<(String, Pass, Pass)> = vec![(
@@ -114,11 +119,13 @@ fn interleaved(segs: &[(glam::DVec3, glam::DVec3)], batch: &SegmentBatch, sphere
             b.push(tb);
             ratio.push(ta / tb);
         }
+        let exact = median(&mut a);
         println!(
-            "  {name:<24} exact {:>8.1} us   unrefined {:>8.1} us   ratio (median of rounds) {:.3}",
-            median(&mut a) * 1e6,
+            "  {name:<24} exact {:>8.1} us   unrefined {:>8.1} us   ratio (median of rounds) {:.3}   exact: {:.3e} sphere tests/s",
+            exact * 1e6,
             median(&mut b) * 1e6,
-            median(&mut ratio)
+            median(&mut ratio),
+            tests / exact
         );
     }
 }

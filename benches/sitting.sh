@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Every speed measurement of issue 15 in one sitting (docs/BENCHMARKS.md, "One sitting"), one
+# after another on an otherwise idle machine, each step's raw output kept in OUT_DIR, then
+# OUT_DIR/summary.md: each goal of the issue beside what this sitting measured
+# (examples/sitting_summary.rs reads the files below).
+#
+#   ROUNDS rounds (default 3) of, each pinned to core 1:
+#     oracle-R.txt  the batch oracle and the one-segment oracle on floor36 (item 3)
+#     prior-R.txt   prior inference, infer's kernels and burn (item 4)
+#     anchor-R.txt  the NumPy anchor's E10-shaped batch (item 1; needs PYTHON and ANCHORS)
+#     batch-R.txt   every E10 method's 320-receiver batch at budgets 1, 2, 4, 8, interleaved,
+#                   right after the anchor (items 1 and 2)
+#   PAIRS alternated pairs (default 5) of benches/frames.sh on one and on two threads:
+#     frames-T-P/   time per frame and per term, peak RSS (item 5); speedup.csv: every pair's
+#                   one-thread over two-thread batch time per size, method and frame
+#   memory.txt    benches/memory.sh: bytes per stored fact, every memory kind (item 5)
+#   pareto/       benches/pareto.sh: the matched-time front at 65,536 receivers (item 5)
+#   shadow.txt    ours, Embree and Mitsuba 3 on the same 73,728 segments (item 6; needs PYTHON)
+#
+# Usage: benches/sitting.sh [OUT_DIR] (default target/sitting). PYTHON (a venv's python with
+# numpy, embreex and mitsuba) and ANCHORS (a copy of ../shared/anchors) come from the
+# environment; without them the steps that need them are skipped and say so. SIZES (default
+# "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~35 minutes on a 2-vCPU VM with the
+# defaults; needs ~6 GiB of memory.
+set -euo pipefail
+out=${1:-target/sitting}
+sizes=${SIZES:-32x64 64x64 256x256 1024x1024}
+rounds=${ROUNDS:-3}
+pairs=${PAIRS:-5}
+mkdir -p "$out"
+: > "$out/steps.txt"
+stamp() { echo "== $1: $(date -u +%FT%TZ)" | tee -a "$out/steps.txt"; }
+{ lscpu | grep -E 'Model name|^CPU\(s\)|^CPU family|^Model:'; grep -o -w -E 'avx2|avx512f|fma' /proc/cpuinfo | sort -u | tr '\n' ' '; echo; rustc --version; git rev-parse HEAD; } > "$out/machine.txt" 2>&1 || true
+cargo build --release --quiet
+cargo build --release --quiet --example sitting_summary --example frames_figure --example pareto_figure
+cargo bench --no-run --quiet --bench batch --bench prior 2> /dev/null
+cargo bench --no-run --quiet -p datagen --bench clearance 2> /dev/null
+
+for r in $(seq 1 "$rounds"); do
+    stamp "oracle $r"
+    taskset -c 1 cargo bench --quiet -p datagen --bench clearance -- oracle/ > "$out/oracle-$r.txt" 2>&1
+    stamp "prior $r"
+    taskset -c 1 cargo bench --quiet --bench prior > "$out/prior-$r.txt" 2>&1
+    if [[ -n "${PYTHON:-}" && -n "${ANCHORS:-}" ]]; then
+        stamp "anchor $r"
+        (cd "$ANCHORS" && ANCHOR_NO_WAIT=1 OPENBLAS_NUM_THREADS=1 taskset -c 1 "$PYTHON" w1_batch.py --skip-verify) > "$out/anchor-$r.txt" 2>&1
+    else
+        echo "anchor skipped: set PYTHON and ANCHORS" | tee "$out/anchor-$r.txt"
+    fi
+    stamp "batch $r"
+    taskset -c 1 cargo bench --quiet --bench batch -- e10/ --warm-up-time 0.5 --measurement-time 1 > "$out/batch-$r.txt" 2>&1
+done
+
+echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup" > "$out/speedup.csv"
+for p in $(seq 1 "$pairs"); do
+    for t in 1 2; do
+        stamp "frames, pair $p, $t thread(s)"
+        RAYON_NUM_THREADS=$t benches/frames.sh "$out/frames-$t-$p" $sizes > "$out/frames-$t-$p.md"
+    done
+    for n in $sizes; do
+        paste -d, "$out/frames-1-$p/grid-$n/timings.csv" "$out/frames-2-$p/grid-$n/timings.csv" |
+            awk -F, -v p="$p" -v r=$((${n%x*} * ${n#*x})) '
+            NR == 1 { for (i = 1; i <= NF / 2; i++) h[$i] = i; next }
+            { w = NF / 2; a = $h["batch_us"]; b = $(h["batch_us"] + w)
+              printf "%d,%d,%s,%s,%.3f,%.3f,%.3f\n", p, r, $h["method"], $h["frame"], a / 1e3, b / 1e3, a / b }' >> "$out/speedup.csv"
+    done
+done
+stamp memory
+benches/memory.sh "$out/memory" > "$out/memory.txt"
+stamp pareto
+benches/pareto.sh "$out/pareto" > "$out/pareto.txt"
+if [[ -n "${PYTHON:-}" ]]; then
+    stamp shadow
+    target/release/aureole scene --id 100 --export "$out/s100.toml" --terms "$out/s100-terms.csv" --force > /dev/null
+    taskset -c 1 "$PYTHON" examples/side-by-side/shadow_rays.py "$out/s100.toml" "$out/s100-terms.csv" > "$out/shadow.txt" 2>&1
+else
+    echo "shadow rays skipped: set PYTHON" | tee "$out/shadow.txt"
+fi
+stamp end
+target/release/examples/sitting_summary "$out" | tee "$out/summary.md"

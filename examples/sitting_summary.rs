@@ -1,0 +1,291 @@
+//! The summary of one `benches/sitting.sh` run (docs/BENCHMARKS.md, "One sitting"): each of
+//! issue 15's speed goals beside what that sitting measured, read from its raw outputs, with
+//! every round's value and the median over rounds or pairs. Prints Markdown.
+//!
+//! ```bash
+//! benches/sitting.sh target/sitting        # runs this at the end, writing summary.md
+//! cargo run --release --example sitting_summary -- target/sitting
+//! ```
+
+use anyhow::{Context, Result, bail};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Issue 15's goals, as the issue states them.
+const BATCH_OF_NUMPY: f64 = 1.0 / 40.0;
+const SPHERE_TESTS_PER_S: f64 = 5e8;
+const PRIOR_EVALUATIONS_PER_S: f64 = 12e6;
+const TWO_CORE_SPEEDUP: f64 = 1.8;
+const SPEEDUP_FROM_RECEIVERS: u64 = 65_536;
+const BYTES_PER_GLOBAL_FACT: f64 = 16.0;
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+fn read(dir: &Path, name: &str) -> Result<String> {
+    let p: PathBuf = dir.join(name);
+    std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))
+}
+
+/// The number after `key` on `line` (e.g. `median   232.1 us` with key `median`).
+fn after(line: &str, key: &str) -> Option<f64> {
+    let mut words = line.split_whitespace();
+    words.by_ref().find(|w| *w == key)?;
+    words.next()?.parse().ok()
+}
+
+/// `(bench name, median elements per second)` of every criterion benchmark in `text`.
+fn criterion_throughputs(text: &str) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    let mut name = String::new();
+    for line in text.lines() {
+        let first = line.split_whitespace().next().unwrap_or("");
+        let starts_name = !line.starts_with(char::is_whitespace)
+            && !first.is_empty()
+            && !["Benchmarking", "Warning:", "Found", "Gnuplot"].contains(&first)
+            && first.contains('/');
+        if starts_name {
+            name = first.to_string();
+        }
+        if let Some(rest) = line.trim_start().strip_prefix("thrpt:")
+            && !rest.contains('%')
+        {
+            // [low unit median unit high unit]
+            let w: Vec<&str> = rest.trim().trim_matches(['[', ']']).split_whitespace().collect();
+            if let (Some(v), Some(unit)) = (w.get(2).and_then(|v| v.parse::<f64>().ok()), w.get(3)) {
+                let scale = match unit.trim_end_matches("elem/s") {
+                    "G" => 1e9,
+                    "M" => 1e6,
+                    "K" => 1e3,
+                    _ => 1.0,
+                };
+                out.push((name.clone(), v * scale));
+            }
+        }
+    }
+    out
+}
+
+struct Rounds {
+    /// Per round: NumPy `cert-const` and `v2-const` medians (us), if the anchor ran.
+    numpy: Vec<Option<(f64, f64)>>,
+    /// Per round: the interleaved pass's median (us) by `e10/<method>/n<k>`.
+    batch: Vec<BTreeMap<String, f64>>,
+    /// Per round: sphere tests per second by oracle path.
+    oracle: Vec<BTreeMap<String, f64>>,
+    /// Per round: evaluations per second by prior bench.
+    prior: Vec<BTreeMap<String, f64>>,
+}
+
+fn rounds(dir: &Path) -> Result<Rounds> {
+    let mut r = Rounds { numpy: vec![], batch: vec![], oracle: vec![], prior: vec![] };
+    for k in 1.. {
+        if !dir.join(format!("batch-{k}.txt")).exists() {
+            break;
+        }
+        let anchor = read(dir, &format!("anchor-{k}.txt"))?;
+        let pick = |variant: &str| {
+            anchor.lines().find(|l| l.split_whitespace().next() == Some(variant)).and_then(|l| after(l, "median"))
+        };
+        r.numpy.push(pick("cert-const").zip(pick("v2-const")));
+        let batch = read(dir, &format!("batch-{k}.txt"))?;
+        r.batch.push(
+            batch
+                .lines()
+                .filter(|l| l.trim_start().starts_with("e10/") && l.contains("median"))
+                .filter_map(|l| Some((l.split_whitespace().next()?.to_string(), after(l, "median")?)))
+                .collect(),
+        );
+        let oracle = read(dir, &format!("oracle-{k}.txt"))?;
+        r.oracle.push(
+            oracle
+                .lines()
+                .filter(|l| l.contains("sphere tests/s"))
+                .filter_map(|l| {
+                    let name = l.split("exact").next()?.trim().to_string();
+                    Some((name, after(l, "exact:")?))
+                })
+                .collect(),
+        );
+        r.prior.push(criterion_throughputs(&read(dir, &format!("prior-{k}.txt"))?).into_iter().collect());
+    }
+    if r.batch.is_empty() {
+        bail!("{} holds no batch-1.txt: run benches/sitting.sh first", dir.display());
+    }
+    Ok(r)
+}
+
+fn verdict(met: bool) -> &'static str {
+    if met { "**met**" } else { "**not met**" }
+}
+
+fn per_round(values: &[f64], fmt: impl Fn(f64) -> String) -> String {
+    values.iter().map(|&v| fmt(v)).collect::<Vec<_>>().join(", ")
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [dir] = args.as_slice() else {
+        bail!("usage: sitting_summary OUT_DIR (the directory benches/sitting.sh wrote)");
+    };
+    let dir = Path::new(dir);
+    let r = rounds(dir)?;
+    let mut s = String::new();
+    writeln!(s, "# One sitting of issue 15's measurements\n")?;
+    writeln!(s, "Machine and commit (`machine.txt`):\n\n```\n{}```\n", read(dir, "machine.txt")?)?;
+    writeln!(s, "Steps and their start times (`steps.txt`):\n\n```\n{}```\n", read(dir, "steps.txt")?)?;
+    let n = r.batch.len();
+    writeln!(s, "Per round: {n} rounds, values in round order, then the median.\n")?;
+    writeln!(s, "| item | goal | measured (rounds) | median | |\n|---|---|---|---|---|")?;
+
+    // Items 1 and 2: the 320-receiver E10 batch.
+    let batch = |m: &str, k: usize| -> Vec<f64> {
+        r.batch.iter().filter_map(|b| b.get(&format!("e10/{m}/n{k}")).copied()).collect()
+    };
+    let us = |v: f64| format!("{v:.0} us");
+    let ratio = |v: f64| format!("{v:.3}");
+    let (elim, guard) = (batch("certificate_elimination", 2), batch("guarded_active", 2));
+    if r.numpy.iter().all(Option::is_some) && r.numpy.len() == n {
+        let numpy: Vec<(f64, f64)> = r.numpy.iter().flatten().copied().collect();
+        let cert: Vec<f64> = numpy.iter().map(|p| p.0).collect();
+        let of = |ours: &[f64]| ours.iter().zip(&cert).map(|(a, b)| a / b).collect::<Vec<_>>();
+        let v2 = |ours: &[f64]| ours.iter().zip(&numpy).map(|(a, b)| a / b.1).collect::<Vec<_>>();
+        writeln!(s, "| 1 | NumPy `cert-const` (the yardstick) | {} | {} | |", per_round(&cert, us), us(median(&cert)))?;
+        let e = of(&elim);
+        writeln!(
+            s,
+            "| 1 | elimination (n = 2) / NumPy `cert-const` <= 1/40 | {} | {} | {} |",
+            per_round(&e, ratio),
+            ratio(median(&e)),
+            verdict(median(&e) <= BATCH_OF_NUMPY)
+        )?;
+        let g = of(&guard);
+        writeln!(
+            s,
+            "| 1 | v2 guard (n = 2) / NumPy `cert-const` <= 1/40 | {} | {} | {} |",
+            per_round(&g, ratio),
+            ratio(median(&g)),
+            verdict(median(&g) <= BATCH_OF_NUMPY)
+        )?;
+        let gv = v2(&guard);
+        writeln!(
+            s,
+            "| 1 | v2 guard (n = 2) / NumPy `v2-const` (reported) | {} | {} | |",
+            per_round(&gv, ratio),
+            ratio(median(&gv))
+        )?;
+    } else {
+        writeln!(s, "| 1 | elimination / NumPy `cert-const` <= 1/40 | anchor not run | | |")?;
+    }
+    writeln!(s, "| 1 | elimination batch (n = 2) | {} | {} | |", per_round(&elim, us), us(median(&elim)))?;
+    writeln!(s, "| 1 | v2 guard batch (n = 2) | {} | {} | |", per_round(&guard, us), us(median(&guard)))?;
+    for k in [1, 2, 4, 8] {
+        let q: Vec<f64> =
+            batch("certificate_elimination", k).iter().zip(batch("guarded_active", k)).map(|(e, g)| e / g).collect();
+        let goal = if k <= 4 {
+            format!("elimination / guard at n = {k} <= 1")
+        } else {
+            format!("elimination / guard at n = {k} (reported)")
+        };
+        let v = if k <= 4 { verdict(median(&q) <= 1.0) } else { "" };
+        writeln!(s, "| 2 | {goal} | {} | {} | {v} |", per_round(&q, ratio), ratio(median(&q)))?;
+    }
+
+    // Item 3: the oracle.
+    let paths: Vec<String> = r.oracle.first().map(|o| o.keys().cloned().collect()).unwrap_or_default();
+    let rate = |v: f64| format!("{:.2e}", v);
+    let mut best = 0.0f64;
+    for p in &paths {
+        let v: Vec<f64> = r.oracle.iter().filter_map(|o| o.get(p).copied()).collect();
+        if p.starts_with("batch") {
+            best = best.max(median(&v));
+        }
+        writeln!(s, "| 3 | floor36 sphere tests / s, {p} | {} | {} | |", per_round(&v, rate), rate(median(&v)))?;
+    }
+    writeln!(
+        s,
+        "| 3 | the fastest batch kernel of this CPU >= 5e8 / s | | {} | {} |",
+        rate(best),
+        verdict(best >= SPHERE_TESTS_PER_S)
+    )?;
+
+    // Item 4: inference.
+    let benches: Vec<String> = r.prior.first().map(|o| o.keys().cloned().collect()).unwrap_or_default();
+    for b in &benches {
+        let v: Vec<f64> = r.prior.iter().filter_map(|o| o.get(b).copied()).collect();
+        let goal = b.rsplit('/').next().unwrap_or(b);
+        let judged = goal == "infer";
+        let v_med = median(&v);
+        writeln!(
+            s,
+            "| 4 | prior evaluations / s, `{goal}`{} | {} | {} | {} |",
+            if judged { " (the default path) >= 12 M" } else { "" },
+            per_round(&v, |x| format!("{:.2} M", x / 1e6)),
+            format!("{:.2} M", v_med / 1e6),
+            if judged { verdict(v_med >= PRIOR_EVALUATIONS_PER_S) } else { "" }
+        )?;
+    }
+
+    // Item 5: frames on both cores.
+    let speedups = read(dir, "speedup.csv")?;
+    let mut by: BTreeMap<(u64, String, u32), (Vec<f64>, Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for line in speedups.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let [_, receivers, method, frame, one, two, speedup] = f.as_slice() else { continue };
+        let e = by.entry((receivers.parse()?, method.to_string(), frame.parse()?)).or_default();
+        e.0.push(one.parse()?);
+        e.1.push(two.parse()?);
+        e.2.push(speedup.parse()?);
+    }
+    writeln!(
+        s,
+        "\nItem 5, frames on one and two threads (`speedup.csv`, medians over pairs; 2-core speedup: median of the pairs' ratios, then their range; goal >= 1.8x at >= 65,536 receivers):\n"
+    )?;
+    writeln!(
+        s,
+        "| receivers | method | frame | 1 thread ms | 2 threads ms | ns / term, 1 thread | speedup | pairs | |\n|---|---|---|---|---|---|---|---|---|"
+    )?;
+    for ((receivers, method, frame), (one, two, sp)) in &by {
+        let judged = *receivers >= SPEEDUP_FROM_RECEIVERS;
+        let (lo, hi) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        writeln!(
+            s,
+            "| {receivers} | {method} | {} | {:.2} | {:.2} | {:.0} | {:.2}x | {lo:.2}-{hi:.2} | {} |",
+            if *frame == 0 { "0 (cold)".to_string() } else { format!("{frame} (warm)") },
+            median(one),
+            median(two),
+            median(one) * 1e6 / (*receivers as f64 * 36.0),
+            median(sp),
+            if judged { verdict(median(sp) >= TWO_CORE_SPEEDUP) } else { "" }
+        )?;
+    }
+    let frames = read(dir, "frames-1-1.md").unwrap_or_default();
+    writeln!(s, "\nPeak RSS and wall per process, first pair's one-thread run (`frames-1-1.md`):\n\n{frames}")?;
+    let memory = read(dir, "memory.txt")?;
+    let full = memory
+        .lines()
+        .filter(|l| l.starts_with("| certificate_elimination |"))
+        .filter_map(|l| l.split('|').nth(4)?.trim().parse::<f64>().ok())
+        .last();
+    writeln!(
+        s,
+        "Memory per stored fact (`memory.txt`; goal <= 16 B per term for the global-ledger store when full: {}):\n\n{memory}",
+        match full {
+            Some(b) => format!("{b} B, {}", verdict(b <= BYTES_PER_GLOBAL_FACT)),
+            None => "not found".into(),
+        }
+    )?;
+    let pareto = read(dir, "pareto.txt")?;
+    writeln!(s, "The matched-time front at 65,536 receivers (`pareto.txt`, `pareto/pareto.png`):\n\n{pareto}")?;
+    writeln!(s, "Item 6, shadow rays side by side (`shadow.txt`):\n\n```\n{}```", read(dir, "shadow.txt")?)?;
+    print!("{s}");
+    Ok(())
+}
