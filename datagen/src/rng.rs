@@ -39,6 +39,22 @@ impl SceneRng {
         (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
+    /// `out.len()` draws of [`SceneRng::uniform`] into `out`, bit for bit, in bulk: ChaCha's
+    /// words are generated as bytes and each little-endian pair is the word `next_u64` would
+    /// return (a frame's common random numbers spent ~70 instructions a uniform one call at a
+    /// time).
+    pub fn fill_uniforms(&mut self, out: &mut [f64]) {
+        let mut bytes = [0u8; 8 * 64];
+        for chunk in out.chunks_mut(64) {
+            let bytes = &mut bytes[..8 * chunk.len()];
+            self.0.fill_bytes(bytes);
+            for (u, w) in chunk.iter_mut().zip(bytes.chunks_exact(8)) {
+                let word = u64::from_le_bytes(w.try_into().expect("8 bytes"));
+                *u = (word >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            }
+        }
+    }
+
     /// Skip the next `k` draws of [`SceneRng::uniform`] (each one 64-bit word), in constant
     /// time: a clone that skips `k` then draws gives the `k`-th uniform onward, bit for bit, so
     /// a long run of uniforms can be filled in parallel chunks.
@@ -98,6 +114,28 @@ mod tests {
                 let at = start + k as usize;
                 let next: Vec<u64> = (0..40).map(|_| r.uniform().to_bits()).collect();
                 assert_eq!(next, drawn[at..at + 40], "start {start}, skip {k}");
+            }
+        }
+    }
+
+    /// Uniforms filled in bulk are the ones drawn one at a time, from any position and for any
+    /// length (chunk and ChaCha block boundaries included), and the stream goes on from where
+    /// the fill ended.
+    #[test]
+    fn filled_uniforms_are_drawn_uniforms() {
+        let mut rng = SceneRng::new("tests/rng/fill", Stream::Labels);
+        let drawn: Vec<u64> = (0..400).map(|_| rng.uniform().to_bits()).collect();
+        for start in [0usize, 1, 7, 8, 33] {
+            for len in [0usize, 1, 5, 8, 63, 64, 65, 130, 300] {
+                let mut r = SceneRng::new("tests/rng/fill", Stream::Labels);
+                (0..start).for_each(|_| {
+                    r.uniform();
+                });
+                let mut out = vec![0.0; len];
+                r.fill_uniforms(&mut out);
+                let filled: Vec<u64> = out.iter().map(|u| u.to_bits()).collect();
+                assert_eq!(filled, drawn[start..start + len], "start {start}, length {len}");
+                assert_eq!(r.uniform().to_bits(), drawn[start + len], "the next after start {start}, length {len}");
             }
         }
     }

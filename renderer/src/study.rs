@@ -700,7 +700,7 @@ fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
     let fill = |(c, chunk): (usize, &mut [f64])| {
         let mut rng = crn.clone();
         rng.skip_uniforms((c * CHUNK) as u64);
-        chunk.iter_mut().for_each(|u| *u = rng.uniform());
+        rng.fill_uniforms(chunk);
     };
     if out.len() > CHUNK {
         out.par_chunks_mut(CHUNK).enumerate().for_each(fill);
