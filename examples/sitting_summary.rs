@@ -285,7 +285,26 @@ fn main() -> Result<()> {
     )?;
     let pareto = read(dir, "pareto.txt")?;
     writeln!(s, "The matched-time front at 65,536 receivers (`pareto.txt`, `pareto/pareto.png`):\n\n{pareto}")?;
-    writeln!(s, "Item 6, shadow rays side by side (`shadow.txt`):\n\n```\n{}```", read(dir, "shadow.txt")?)?;
+    // Ours on the same segments: the oracle passes' sphere tests over the scene's spheres.
+    let spheres = read(dir, "oracle-1.txt")?
+        .lines()
+        .find_map(|l| l.split(" segments x ").nth(1)?.split_whitespace().next()?.parse::<f64>().ok());
+    writeln!(s, "Item 6, shadow rays side by side (`shadow.txt`):\n\n```\n{}```\n", read(dir, "shadow.txt")?)?;
+    if let Some(spheres) = spheres {
+        writeln!(
+            s,
+            "Ours on floor36's segments (item 3's rounds; rays / s = sphere tests / s over {spheres} spheres):\n"
+        )?;
+        for p in &paths {
+            let v: Vec<f64> = r.oracle.iter().filter_map(|o| o.get(p).map(|t| t / spheres)).collect();
+            writeln!(
+                s,
+                "- {p}: {} M rays / s (median; rounds {})",
+                format!("{:.1}", median(&v) / 1e6),
+                per_round(&v, |x| format!("{:.1}", x / 1e6))
+            )?;
+        }
+    }
     print!("{s}");
     Ok(())
 }
