@@ -136,7 +136,12 @@ fn main() -> Result<()> {
     let [dir] = args.as_slice() else {
         bail!("usage: sitting_summary OUT_DIR (the directory benches/sitting.sh wrote)");
     };
-    let dir = Path::new(dir);
+    print!("{}", summary(Path::new(dir))?);
+    Ok(())
+}
+
+/// The Markdown summary of the sitting in `dir`.
+fn summary(dir: &Path) -> Result<String> {
     let r = rounds(dir)?;
     let mut s = String::new();
     writeln!(s, "# One sitting of issue 15's measurements\n")?;
@@ -305,6 +310,49 @@ fn main() -> Result<()> {
             )?;
         }
     }
-    print!("{s}");
-    Ok(())
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every shipped sitting's `summary.md` is what its shipped raw outputs say.
+    #[test]
+    fn each_shipped_summary_is_its_raw_outputs() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sittings");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&root).unwrap() {
+            let dir = entry.unwrap().path();
+            let shipped = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+            assert_eq!(summary(&dir).unwrap(), shipped, "{}", dir.display());
+            seen += 1;
+        }
+        assert!(seen > 0, "no sitting shipped in {}", root.display());
+    }
+
+    /// The summary reads its numbers from the raw outputs: a changed NumPy median changes the
+    /// ratio it reports; a folder without a sitting is refused with what to run.
+    #[test]
+    fn the_summary_follows_the_raw_outputs() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sittings/2026-12-21");
+        let tmp = tempfile::tempdir().unwrap();
+        for entry in std::fs::read_dir(&shipped).unwrap() {
+            let p = entry.unwrap().path();
+            std::fs::copy(&p, tmp.path().join(p.file_name().unwrap())).unwrap();
+        }
+        let anchor = tmp.path().join("anchor-1.txt");
+        let text = std::fs::read_to_string(&anchor).unwrap();
+        assert!(text.contains("cert-const median   1977.3 us"));
+        std::fs::write(&anchor, text.replace("cert-const median   1977.3 us", "cert-const median   19773.0 us"))
+            .unwrap();
+        let changed = summary(tmp.path()).unwrap();
+        assert!(
+            changed.contains("| 1 | NumPy `cert-const` (the yardstick) | 19773 us, 2766 us, 2593 us | 2766 us | |"),
+            "{changed}"
+        );
+        let empty = tempfile::tempdir().unwrap();
+        let err = summary(empty.path()).unwrap_err().to_string();
+        assert!(err.contains("run benches/sitting.sh first"), "{err}");
+    }
 }
