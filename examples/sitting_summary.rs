@@ -231,17 +231,19 @@ fn summary(dir: &Path) -> Result<String> {
         let v_med = median(&v);
         writeln!(
             s,
-            "| 4 | prior evaluations / s, `{goal}`{} | {} | {} | {} |",
+            "| 4 | prior evaluations / s, `{goal}`{} | {} | {:.2} M | {} |",
             if judged { " (the default path) >= 12 M" } else { "" },
             per_round(&v, |x| format!("{:.2} M", x / 1e6)),
-            format!("{:.2} M", v_med / 1e6),
+            v_med / 1e6,
             if judged { verdict(v_med >= PRIOR_EVALUATIONS_PER_S) } else { "" }
         )?;
     }
 
     // Item 5: frames on both cores.
     let speedups = read(dir, "speedup.csv")?;
-    let mut by: BTreeMap<(u64, String, u32), (Vec<f64>, Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    // Per (receivers, method, frame): every pair's one-thread ms, two-thread ms and speedup.
+    type Pairs = (Vec<f64>, Vec<f64>, Vec<f64>);
+    let mut by: BTreeMap<(u64, String, u32), Pairs> = BTreeMap::new();
     for line in speedups.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
         let [_, receivers, method, frame, one, two, speedup] = f.as_slice() else { continue };
@@ -279,7 +281,7 @@ fn summary(dir: &Path) -> Result<String> {
         .lines()
         .filter(|l| l.starts_with("| certificate_elimination |"))
         .filter_map(|l| l.split('|').nth(4)?.trim().parse::<f64>().ok())
-        .last();
+        .next_back();
     writeln!(
         s,
         "Memory per stored fact (`memory.txt`; goal <= 16 B per term for the global-ledger store when full: {}):\n\n{memory}",
@@ -304,8 +306,8 @@ fn summary(dir: &Path) -> Result<String> {
             let v: Vec<f64> = r.oracle.iter().filter_map(|o| o.get(p).map(|t| t / spheres)).collect();
             writeln!(
                 s,
-                "- {p}: {} M rays / s (median; rounds {})",
-                format!("{:.1}", median(&v) / 1e6),
+                "- {p}: {:.1} M rays / s (median; rounds {})",
+                median(&v) / 1e6,
                 per_round(&v, |x| format!("{:.1}", x / 1e6))
             )?;
         }

@@ -845,6 +845,8 @@ fn an_export_too_large_to_write_inline_moves_its_points_beside_the_document() {
     // 700,000 receivers on the floor with unround coordinates and albedos: ~110 bytes a point
     // inline, past the 64 MiB cap; the points file (F64, one shared normal) is 34 MB.
     let n = 700_000usize;
+    // (0.318 is an arbitrary offset, not 1/π.)
+    #[allow(clippy::approx_constant)]
     let positions: Vec<[f64; 3]> = (0..n)
         .map(|k| {
             let (r, c) = ((k / 1000) as f64, (k % 1000) as f64);

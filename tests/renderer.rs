@@ -71,8 +71,9 @@ fn p14_detection_delay_bound_holds_for_the_active_proposal() {
         proposal_into(Method::ActiveWorldCv.spec(), 9, &b, &state(&memory, &screen, &prior), &mut w);
         let total: f64 = w.iter().sum();
         assert!((total - 1.0).abs() < 1e-12, "the proposal is normalised");
-        for j in 0..36 {
-            let q = w[j] / total;
+        assert_eq!(w.len(), 36, "one weight per term");
+        for (j, &wj) in w.iter().enumerate() {
+            let q = wj / total;
             assert!(q >= alpha - 1e-15, "{open} open, term {j}: q {q} below the exploration floor");
             if j >= open && open > 0 {
                 assert!((q - alpha).abs() < 1e-15, "a trusted term gets exactly the floor (the bound is tight)");

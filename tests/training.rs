@@ -306,25 +306,25 @@ fn damaged_resume_state_is_refused() {
     let state = dir.path().join("state.safetensors");
     let good = std::fs::read(&state).unwrap();
     // Rewrite the state with `edit` applied to its tensors and metadata (fresh checksum).
-    let rewrite =
-        |edit: &dyn Fn(&mut Vec<(String, Vec<usize>, Vec<f32>)>, &mut std::collections::BTreeMap<String, String>)| {
-            let (st, mut meta) = parse_verified(&state, &good).unwrap();
-            let mut t: Vec<(String, Vec<usize>, Vec<f32>)> = st
-                .names()
-                .iter()
-                .map(|n| {
-                    let v = st.tensor(n).unwrap();
-                    let f = v.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
-                    (n.to_string(), v.shape().to_vec(), f)
-                })
-                .collect();
-            meta.remove("content_sha256");
-            edit(&mut t, &mut meta);
-            let tensors: Vec<Tensor> =
-                t.iter().map(|(n, s, v)| Tensor { name: n, shape: s.clone(), data: Values::F32(v) }).collect();
-            std::fs::write(&state, encode(&tensors, &meta)).unwrap();
-            train::train(&cfg, &data, Some(dir.path()), None, |_, _| {}).unwrap_err().to_string()
-        };
+    type Tensors = Vec<(String, Vec<usize>, Vec<f32>)>;
+    let rewrite = |edit: &dyn Fn(&mut Tensors, &mut std::collections::BTreeMap<String, String>)| {
+        let (st, mut meta) = parse_verified(&state, &good).unwrap();
+        let mut t: Vec<(String, Vec<usize>, Vec<f32>)> = st
+            .names()
+            .iter()
+            .map(|n| {
+                let v = st.tensor(n).unwrap();
+                let f = v.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+                (n.to_string(), v.shape().to_vec(), f)
+            })
+            .collect();
+        meta.remove("content_sha256");
+        edit(&mut t, &mut meta);
+        let tensors: Vec<Tensor> =
+            t.iter().map(|(n, s, v)| Tensor { name: n, shape: s.clone(), data: Values::F32(v) }).collect();
+        std::fs::write(&state, encode(&tensors, &meta)).unwrap();
+        train::train(&cfg, &data, Some(dir.path()), None, |_, _| {}).unwrap_err().to_string()
+    };
     let flat = |t: &mut Vec<(String, Vec<usize>, Vec<f32>)>, _: &mut std::collections::BTreeMap<String, String>| {
         let w = t.iter_mut().find(|x| x.0 == "current.0.weight").unwrap();
         w.1 = vec![w.2.len()];

@@ -387,8 +387,8 @@ unsafe fn output_block_avx512(x: &[f32], width: usize, w: &[f32], bias: f32, ni:
         while j < ni {
             let m: __mmask16 = if ni - j >= LANES { 0xffff } else { ((1u32 << (ni - j)) - 1) as u16 };
             let wv = _mm512_maskz_loadu_ps(m, w.as_ptr().add(j));
-            for r in 0..ROWS {
-                p[r] = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, x.as_ptr().add(r * width + j)), wv, p[r]);
+            for (r, pr) in p.iter_mut().enumerate() {
+                *pr = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, x.as_ptr().add(r * width + j)), wv, *pr);
             }
             j += LANES;
         }
@@ -620,8 +620,8 @@ mod tests {
             a = (0..l.outputs)
                 .map(|o| {
                     let mut s = l.bias[o];
-                    for i in 0..l.inputs {
-                        s = a[i].mul_add(l.weight[o * l.inputs + i], s);
+                    for (x, w) in a.iter().zip(&l.weight[o * l.inputs..(o + 1) * l.inputs]) {
+                        s = x.mul_add(*w, s);
                     }
                     s.max(0.0)
                 })

@@ -1259,7 +1259,7 @@ mod tests {
                                 theirs.record(&ledger, key(i, j), p, l);
                             }
                             view.commit(&mut mine);
-                            assert_eq!(mine.len() == 0, owned, "an owned block takes its facts at once");
+                            assert_eq!(mine.is_empty(), owned, "an owned block takes its facts at once");
                         }
                         added += view.added();
                         buffers.push((mine, theirs));

@@ -818,7 +818,7 @@ impl TileBatch for MemoryBatch<'_, '_> {
             }
             .expect("every method keeps full support");
             let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
-            let mut oracle = Oracle { scene: &engine, receiver: i, queries: 0 };
+            let mut oracle = Oracle { scene: engine, receiver: i, queries: 0 };
             let batch = frozen.sample(us, &mut oracle);
             t.estimates.push(frozen.correct(&batch));
             t.queries += oracle.queries;
@@ -1062,7 +1062,7 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
             }
             let shape: &[f64] = if constant {
                 t.problems.vhat.resize(base + emitters, input.p_const);
-                &const_shape
+                const_shape
             } else {
                 t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
                 input.prior.shape(slot)
@@ -1291,6 +1291,7 @@ pub struct BenchState(MethodState);
 impl BatchBench {
     /// The state of `method` on `scene_id` after every frame before `frame` of `schedule`
     /// (`counterfactual`: the head for the counterfactual-control method).
+    #[allow(clippy::too_many_arguments)]
     pub fn warmed(
         method: Method,
         schedule: Schedule,

@@ -412,6 +412,7 @@ fn enumerate(c: &Certified, truth: &[bool], n: usize, sequential: bool) -> (Rgb,
     let i = exact(c, truth);
     let open: Vec<usize> = (0..c.b.len()).filter(|&j| c.known[j].is_none()).collect();
     let mut acc = ([0.0; 3], 0.0, 0.0);
+    #[allow(clippy::too_many_arguments)]
     fn walk(
         c: &Certified,
         truth: &[bool],

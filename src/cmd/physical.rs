@@ -524,7 +524,9 @@ fn known_motion_tables(
     let log_time = |r: &ParetoRow| r.smooth_median_batch_us.log10();
     let queries = |r: &ParetoRow| r.smooth_queries_per_receiver;
     let time_label = format!("median smooth batch (us, {VIEWPORT_RECEIVERS} receivers)");
-    let axes: [(&str, &str, &dyn Fn(&ParetoRow) -> f64); 2] = [
+    // (file, axis label, the value plotted)
+    type Axis<'a> = (&'a str, &'a str, &'a dyn Fn(&ParetoRow) -> f64);
+    let axes: [Axis; 2] = [
         ("pareto-time.png", &time_label, &log_time),
         ("pareto-queries.png", "queries per receiver (smooth)", &queries),
     ];
@@ -662,7 +664,9 @@ fn figures_for(
     let first = records.iter().filter(|r| r.phase == Phase::Relight).map(|r| r.frame).min().unwrap_or(0) as f64;
     let mse = |r: &FrameRecord| r.expected_mse;
     let queries = |r: &FrameRecord| r.queries as f64 / VIEWPORT_RECEIVERS as f64;
-    let panels: [(&str, &str, &str, bool, &dyn Fn(&FrameRecord) -> f64); 2] = [
+    // (file, title, axis label, log scale, the value plotted)
+    type Panel<'a> = (&'a str, &'a str, &'a str, bool, &'a dyn Fn(&FrameRecord) -> f64);
+    let panels: [Panel; 2] = [
         (
             "known-motion.png",
             "E10 (Figure 11): expected MSE per frame; smooth from 36, jump 52, return 60",

@@ -280,7 +280,10 @@ fn summarise(name: &str, arm: SelectionArm, cfg: &TrainConfig, dir: &Path, test:
     })
 }
 
-fn write_outputs(out: &Path, rows: &[Row], curves: &[(String, Vec<(f64, f64, bool)>)]) -> Result<()> {
+/// A run's name and its validation curve: (epoch, validation BCE, whether that epoch was selected).
+type Curve = (String, Vec<(f64, f64, bool)>);
+
+fn write_outputs(out: &Path, rows: &[Row], curves: &[Curve]) -> Result<()> {
     super::write_csv(&out.join("e7.csv"), rows)?;
     datagen::tensorfile::write_atomic(&out.join("e7.json"), serde_json::to_string_pretty(&rows)?.as_bytes(), true)?;
 
