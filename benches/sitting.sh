@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Every speed measurement of issue 15 in one sitting (docs/BENCHMARKS.md, "One sitting"), one
-# after another on an otherwise idle machine, each step's raw output kept in OUT_DIR, then
-# OUT_DIR/summary.md: each goal of the issue beside what this sitting measured
+# Every speed measurement of issue 15 in one sitting (docs/BENCHMARKS.md, "Issue 15 in one
+# sitting"), one after another on an otherwise idle machine, each step's raw output kept in
+# OUT_DIR, then OUT_DIR/summary.md: each goal of the issue beside what this sitting measured
 # (examples/sitting_summary.rs reads the files below).
 #
 #   ROUNDS rounds (default 3) of, each pinned to core 1:
@@ -20,8 +20,8 @@
 # Usage: benches/sitting.sh [OUT_DIR] (default target/sitting). PYTHON (a venv's python with
 # numpy, embreex and mitsuba) and ANCHORS (a copy of ../shared/anchors) come from the
 # environment; without them the steps that need them are skipped and say so. SIZES (default
-# "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~35 minutes on a 2-vCPU VM with the
-# defaults; needs ~6 GiB of memory.
+# "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~25 minutes on a 2-vCPU VM with the
+# defaults (2026-12-21); needs ~6 GiB of memory.
 set -euo pipefail
 out=${1:-target/sitting}
 sizes=${SIZES:-32x64 64x64 256x256 1024x1024}

@@ -1,6 +1,6 @@
-//! The summary of one `benches/sitting.sh` run (docs/BENCHMARKS.md, "One sitting"): each of
-//! issue 15's speed goals beside what that sitting measured, read from its raw outputs, with
-//! every round's value and the median over rounds or pairs. Prints Markdown.
+//! The summary of one `benches/sitting.sh` run (docs/BENCHMARKS.md, "Issue 15 in one
+//! sitting"): each of issue 15's speed goals beside what that sitting measured, read from its
+//! raw outputs, with every round's value and the median over rounds or pairs. Prints Markdown.
 //!
 //! ```bash
 //! benches/sitting.sh target/sitting        # runs this at the end, writing summary.md
@@ -131,6 +131,21 @@ fn per_round(values: &[f64], fmt: impl Fn(f64) -> String) -> String {
     values.iter().map(|&v| fmt(v)).collect::<Vec<_>>().join(", ")
 }
 
+/// One row of the goals table: every round's value, their median, and where the issue sets a
+/// goal, whether the median meets it.
+fn goal_row(
+    s: &mut String,
+    item: u8,
+    goal: &str,
+    values: &[f64],
+    fmt: impl Fn(f64) -> String,
+    meets: Option<&dyn Fn(f64) -> bool>,
+) -> std::fmt::Result {
+    let m = median(values);
+    let v = meets.map_or("", |f| verdict(f(m)));
+    writeln!(s, "| {item} | {goal} | {} | {} | {v} |", per_round(values, &fmt), fmt(m))
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [dir] = args.as_slice() else {
@@ -163,45 +178,27 @@ fn summary(dir: &Path) -> Result<String> {
         let cert: Vec<f64> = numpy.iter().map(|p| p.0).collect();
         let of = |ours: &[f64]| ours.iter().zip(&cert).map(|(a, b)| a / b).collect::<Vec<_>>();
         let v2 = |ours: &[f64]| ours.iter().zip(&numpy).map(|(a, b)| a / b.1).collect::<Vec<_>>();
-        writeln!(s, "| 1 | NumPy `cert-const` (the yardstick) | {} | {} | |", per_round(&cert, us), us(median(&cert)))?;
-        let e = of(&elim);
-        writeln!(
-            s,
-            "| 1 | elimination (n = 2) / NumPy `cert-const` <= 1/40 | {} | {} | {} |",
-            per_round(&e, ratio),
-            ratio(median(&e)),
-            verdict(median(&e) <= BATCH_OF_NUMPY)
-        )?;
-        let g = of(&guard);
-        writeln!(
-            s,
-            "| 1 | v2 guard (n = 2) / NumPy `cert-const` <= 1/40 | {} | {} | {} |",
-            per_round(&g, ratio),
-            ratio(median(&g)),
-            verdict(median(&g) <= BATCH_OF_NUMPY)
-        )?;
-        let gv = v2(&guard);
-        writeln!(
-            s,
-            "| 1 | v2 guard (n = 2) / NumPy `v2-const` (reported) | {} | {} | |",
-            per_round(&gv, ratio),
-            ratio(median(&gv))
-        )?;
+        goal_row(&mut s, 1, "NumPy `cert-const` (the yardstick)", &cert, us, None)?;
+        let within = |m: f64| m <= BATCH_OF_NUMPY;
+        goal_row(&mut s, 1, "elimination (n = 2) / NumPy `cert-const` <= 1/40", &of(&elim), ratio, Some(&within))?;
+        goal_row(&mut s, 1, "v2 guard (n = 2) / NumPy `cert-const` <= 1/40", &of(&guard), ratio, Some(&within))?;
+        goal_row(&mut s, 1, "v2 guard (n = 2) / NumPy `v2-const` (reported)", &v2(&guard), ratio, None)?;
     } else {
         writeln!(s, "| 1 | elimination / NumPy `cert-const` <= 1/40 | anchor not run | | |")?;
     }
-    writeln!(s, "| 1 | elimination batch (n = 2) | {} | {} | |", per_round(&elim, us), us(median(&elim)))?;
-    writeln!(s, "| 1 | v2 guard batch (n = 2) | {} | {} | |", per_round(&guard, us), us(median(&guard)))?;
+    goal_row(&mut s, 1, "elimination batch (n = 2)", &elim, us, None)?;
+    goal_row(&mut s, 1, "v2 guard batch (n = 2)", &guard, us, None)?;
     for k in [1, 2, 4, 8] {
         let q: Vec<f64> =
             batch("certificate_elimination", k).iter().zip(batch("guarded_active", k)).map(|(e, g)| e / g).collect();
-        let goal = if k <= 4 {
-            format!("elimination / guard at n = {k} <= 1")
+        let at_most_the_guard = |m: f64| m <= 1.0;
+        // The issue sets the goal at n = 1, 2 and 4.
+        let (goal, meets): (_, Option<&dyn Fn(f64) -> bool>) = if k <= 4 {
+            (format!("elimination / guard at n = {k} <= 1"), Some(&at_most_the_guard))
         } else {
-            format!("elimination / guard at n = {k} (reported)")
+            (format!("elimination / guard at n = {k} (reported)"), None)
         };
-        let v = if k <= 4 { verdict(median(&q) <= 1.0) } else { "" };
-        writeln!(s, "| 2 | {goal} | {} | {} | {v} |", per_round(&q, ratio), ratio(median(&q)))?;
+        goal_row(&mut s, 2, &goal, &q, ratio, meets)?;
     }
 
     // Item 3: the oracle.
@@ -213,7 +210,7 @@ fn summary(dir: &Path) -> Result<String> {
         if p.starts_with("batch") {
             best = best.max(median(&v));
         }
-        writeln!(s, "| 3 | floor36 sphere tests / s, {p} | {} | {} | |", per_round(&v, rate), rate(median(&v)))?;
+        goal_row(&mut s, 3, &format!("floor36 sphere tests / s, {p}"), &v, rate, None)?;
     }
     writeln!(
         s,
@@ -226,17 +223,15 @@ fn summary(dir: &Path) -> Result<String> {
     let benches: Vec<String> = r.prior.first().map(|o| o.keys().cloned().collect()).unwrap_or_default();
     for b in &benches {
         let v: Vec<f64> = r.prior.iter().filter_map(|o| o.get(b).copied()).collect();
-        let goal = b.rsplit('/').next().unwrap_or(b);
-        let judged = goal == "infer";
-        let v_med = median(&v);
-        writeln!(
-            s,
-            "| 4 | prior evaluations / s, `{goal}`{} | {} | {:.2} M | {} |",
-            if judged { " (the default path) >= 12 M" } else { "" },
-            per_round(&v, |x| format!("{:.2} M", x / 1e6)),
-            v_med / 1e6,
-            if judged { verdict(v_med >= PRIOR_EVALUATIONS_PER_S) } else { "" }
-        )?;
+        let name = b.rsplit('/').next().unwrap_or(b);
+        let fast_enough = |m: f64| m >= PRIOR_EVALUATIONS_PER_S;
+        // The goal is the default path's.
+        let (goal, meets): (_, Option<&dyn Fn(f64) -> bool>) = if name == "infer" {
+            (format!("prior evaluations / s, `{name}` (the default path) >= 12 M"), Some(&fast_enough))
+        } else {
+            (format!("prior evaluations / s, `{name}`"), None)
+        };
+        goal_row(&mut s, 4, &goal, &v, |x| format!("{:.2} M", x / 1e6), meets)?;
     }
 
     // Item 5: frames on both cores.
@@ -350,7 +345,7 @@ mod tests {
             .unwrap();
         let changed = summary(tmp.path()).unwrap();
         assert!(
-            changed.contains("| 1 | NumPy `cert-const` (the yardstick) | 19773 us, 2766 us, 2593 us | 2766 us | |"),
+            changed.contains("| 1 | NumPy `cert-const` (the yardstick) | 19773 us, 2766 us, 2593 us | 2766 us |  |"),
             "{changed}"
         );
         let empty = tempfile::tempdir().unwrap();

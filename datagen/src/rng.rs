@@ -1,6 +1,7 @@
 //! Counter-based, platform-independent randomness for scene generation.
 //!
-//! Every draw goes through [`SceneRng::uniform`], which maps 53 bits of a ChaCha20 word to
+//! Every draw goes through [`SceneRng::uniform`] (or its bulk form,
+//! [`SceneRng::fill_uniforms`]), which maps 53 bits of a ChaCha20 word to
 //! `[0, 1)` by our own arithmetic, so scenes do not depend on how a `rand` release happens to
 //! implement float or range sampling. The key is a SHA-256 of a human-readable tag; distinct
 //! purposes (emitters, spheres, albedo, labels) use distinct ChaCha streams, so adding draws to
@@ -9,6 +10,13 @@
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use sha2::{Digest, Sha256};
+
+/// A 64-bit word's top 53 bits as a uniform on `[0, 1)` (exact: every value is a multiple of
+/// 2^-53).
+#[inline(always)]
+fn unit(word: u64) -> f64 {
+    (word >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
 
 /// One independent stream of scene randomness.
 #[derive(Clone)]
@@ -36,7 +44,7 @@ impl SceneRng {
 
     /// Uniform on `[0, 1)` with 53 random bits.
     pub fn uniform(&mut self) -> f64 {
-        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        unit(self.0.next_u64())
     }
 
     /// `out.len()` draws of [`SceneRng::uniform`] into `out`, bit for bit, in bulk: ChaCha's
@@ -49,8 +57,7 @@ impl SceneRng {
             let bytes = &mut bytes[..8 * chunk.len()];
             self.0.fill_bytes(bytes);
             for (u, w) in chunk.iter_mut().zip(bytes.chunks_exact(8)) {
-                let word = u64::from_le_bytes(w.try_into().expect("8 bytes"));
-                *u = (word >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+                *u = unit(u64::from_le_bytes(w.try_into().expect("8 bytes")));
             }
         }
     }
