@@ -8,7 +8,8 @@
 # benches/frames.sh [OUT_DIR] [SIZES...] (sizes are ROWSxCOLS, default
 # "32x64 64x64 256x256 1024x1024"; the last takes a minute or more and ~5 GiB). The rows also
 # go to OUT_DIR/scaling.csv, and examples/frames_figure.rs draws them as OUT_DIR/scaling.png
-# (log-log: batch time against receivers x emitters).
+# (log-log: batch time against receivers x emitters). FRAMES (default 2) renders more frames;
+# the table and scaling.csv keep frames 0 and 1, each size's timings.csv has them all.
 set -euo pipefail
 out=${1:-target/frames}
 shift || true
@@ -22,7 +23,7 @@ for n in $sizes; do
     dir="$out/grid-$n"
     /usr/bin/time -f '%M %e' -o "$out/grid-$n.time" \
         "$bin" render --scene "benches/scenes/grid-$n.toml" --method certificate-elimination,guarded-active \
-        --frames 2 --budget 2 --scale 1 --out "$dir" --force > "$out/grid-$n.txt"
+        --frames "${FRAMES:-2}" --budget 2 --scale 1 --out "$dir" --force > "$out/grid-$n.txt"
     read -r rss_kb wall < "$out/grid-$n.time"
     receivers=$((${n%x*} * ${n#*x}))
     terms=$((receivers * 36))

@@ -10,7 +10,9 @@
 #     anchor-R.txt  the NumPy anchor's E10-shaped batch (item 1; needs PYTHON and ANCHORS)
 #     batch-R.txt   every E10 method's 320-receiver batch at budgets 1, 2, 4, 8, interleaved,
 #                   right after the anchor (items 1 and 2)
-#   PAIRS alternated pairs (default 5) of benches/frames.sh on one and on two threads:
+#   PAIRS alternated pairs (default 5) of benches/frames.sh on one and on two threads, FRAMES
+#   frames each (default 4: the cold frame, the first warm one, where every fact block grows
+#   to the scene's emitters, and warm frames after it):
 #     frames-T-P/   time per frame and per term, peak RSS (item 5); speedup.csv: every pair's
 #                   one-thread over two-thread batch time per size, method and frame
 #   memory.txt    benches/memory.sh: bytes per stored fact, every memory kind (item 5)
@@ -55,7 +57,7 @@ echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup" > "$out/
 for p in $(seq 1 "$pairs"); do
     for t in 1 2; do
         stamp "frames, pair $p, $t thread(s)"
-        RAYON_NUM_THREADS=$t benches/frames.sh "$out/frames-$t-$p" $sizes > "$out/frames-$t-$p.md"
+        FRAMES=${FRAMES:-4} RAYON_NUM_THREADS=$t benches/frames.sh "$out/frames-$t-$p" $sizes > "$out/frames-$t-$p.md"
     done
     for n in $sizes; do
         paste -d, "$out/frames-1-$p/grid-$n/timings.csv" "$out/frames-2-$p/grid-$n/timings.csv" |

@@ -261,7 +261,11 @@ fn summary(dir: &Path) -> Result<String> {
         writeln!(
             s,
             "| {receivers} | {method} | {} | {:.2} | {:.2} | {:.0} | {:.2}x | {lo:.2}-{hi:.2} | {} |",
-            if *frame == 0 { "0 (cold)".to_string() } else { format!("{frame} (warm)") },
+            match frame {
+                0 => "0 (cold)".to_string(),
+                1 => "1 (warm; blocks grow)".to_string(),
+                f => format!("{f} (warm)"),
+            },
             median(one),
             median(two),
             median(one) * 1e6 / (*receivers as f64 * 36.0),
