@@ -309,7 +309,7 @@ fn damaged_resume_state_is_refused() {
     type Tensors = Vec<(String, Vec<usize>, Vec<f32>)>;
     let rewrite = |edit: &dyn Fn(&mut Tensors, &mut std::collections::BTreeMap<String, String>)| {
         let (st, mut meta) = parse_verified(&state, &good).unwrap();
-        let mut t: Vec<(String, Vec<usize>, Vec<f32>)> = st
+        let mut t: Tensors = st
             .names()
             .iter()
             .map(|n| {
