@@ -617,6 +617,7 @@ mod tests {
         standardize_into(x, ck.input_mean(), ck.input_std(), &mut a);
         let (hidden, output) = ck.layers().split_at(ck.layers().len() - 1);
         for l in hidden {
+            assert_eq!(a.len(), l.inputs, "one activation per input");
             a = (0..l.outputs)
                 .map(|o| {
                     let mut s = l.bias[o];
