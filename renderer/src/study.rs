@@ -611,22 +611,34 @@ fn run_one(
     (records, timings, prior_seconds, previews)
 }
 
-/// Receivers per tile of a frame's online batch. A frame of more than one tile runs its tiles
-/// in parallel; a study's 320-receiver viewport is one tile, run inline on the caller's thread
-/// (the studies are parallel over scenes already).
+/// The most receivers a tile of a frame's online batch holds. A frame of more than one tile
+/// runs its tiles in parallel ([`tile_ranges`]).
 const BATCH_TILE: usize = 4096;
+/// Frames of at most this many receivers are one tile, run inline on the caller's thread: a
+/// study's 320-receiver viewport (the studies are parallel over scenes already), whose batch is
+/// a few hundred microseconds.
+const ONE_TILE: usize = 1024;
+/// The fewest receivers a tile of a larger frame holds, and how many tiles such a frame is cut
+/// into where [`BATCH_TILE`] allows: a frame of 2,048 or 4,096 receivers was one tile of 4,096,
+/// so a second thread had nothing to do (issue 15, item 5).
+const MIN_TILE: usize = 256;
+const TILES: usize = 16;
 
-/// A frame's online pass over receiver slots `0..slots`: `batch.tile` renders a range of
-/// slots, reading state frozen for the frame and changing only its own entry of `contexts`
-/// (one per tile of [`tile_ranges`]: a certified tile's receivers' fact blocks), and returns
+/// A frame's online pass over its receiver slots, cut into `ranges` ([`tile_ranges`]):
+/// `batch.tile` renders a range of slots, reading state frozen for the frame and changing only
+/// its own entry of `contexts` (one per range: a certified tile's receivers' fact blocks), and returns
 /// what it made. Tiles run in parallel (when there is more than one) and come back in slot
 /// order, so the frame's estimates and the facts or observations it commits are the same, in
 /// the same order, for any thread count. (A large cold frame's facts are hundreds of megabytes:
 /// what waits for a commit stays in its tile rather than being copied into one vector, which
 /// cost a second at a million receivers.) `kernel` is the instruction set the tiles are
 /// compiled for ([`run_tile`]).
-fn over_tiles<B: TileBatch>(slots: usize, batch: &B, contexts: Vec<B::Context>, kernel: Kernel) -> Vec<B::Tile> {
-    let ranges = tile_ranges(slots);
+fn over_tiles<B: TileBatch>(
+    ranges: Vec<Range<usize>>,
+    batch: &B,
+    contexts: Vec<B::Context>,
+    kernel: Kernel,
+) -> Vec<B::Tile> {
     assert_eq!(ranges.len(), contexts.len(), "one context per tile");
     if ranges.len() == 1 {
         let (range, context) = ranges.into_iter().zip(contexts).next().expect("one tile");
@@ -636,12 +648,26 @@ fn over_tiles<B: TileBatch>(slots: usize, batch: &B, contexts: Vec<B::Context>, 
 }
 
 /// The tiles of a frame of `slots` receiver slots, in order: one for a frame of at most
-/// [`BATCH_TILE`] (even an empty one), else consecutive ranges of that many.
+/// [`ONE_TILE`] (even an empty one), else consecutive ranges of [`tile_len`]. The cut depends on
+/// the frame alone, never on the thread count, and a frame's bits do not depend on it either
+/// (`a_frame_is_the_same_bits_for_any_tiling`).
 fn tile_ranges(slots: usize) -> Vec<Range<usize>> {
-    if slots <= BATCH_TILE {
+    tile_ranges_of(slots, tile_len(slots))
+}
+
+/// Receivers per tile of a frame of `slots`: [`TILES`] tiles, each between [`MIN_TILE`] and
+/// [`BATCH_TILE`] receivers (the last may hold fewer), or the whole frame up to [`ONE_TILE`].
+fn tile_len(slots: usize) -> usize {
+    if slots <= ONE_TILE { slots.max(1) } else { slots.div_ceil(TILES).clamp(MIN_TILE, BATCH_TILE) }
+}
+
+/// Consecutive ranges of `len` slots (the last may be shorter) covering `0..slots`; one empty
+/// range for an empty frame.
+fn tile_ranges_of(slots: usize, len: usize) -> Vec<Range<usize>> {
+    if slots <= len {
         return std::iter::once(0..slots).collect();
     }
-    (0..slots.div_ceil(BATCH_TILE)).map(|t| t * BATCH_TILE..((t + 1) * BATCH_TILE).min(slots)).collect()
+    (0..slots.div_ceil(len)).map(|t| t * len..((t + 1) * len).min(slots)).collect()
 }
 
 /// A frame's online batch, one tile of receiver slots at a time ([`over_tiles`]).
@@ -711,7 +737,8 @@ fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
 }
 
 pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
-    render_frame_on(input, m, state, audit_on, Kernel::detect())
+    let tiles = tile_ranges(input.receivers.len());
+    render_frame_on(input, m, state, audit_on, Kernel::detect(), tiles)
 }
 
 /// [`render_frame`] with its tiles compiled for `kernel` (the same bits on every kernel).
@@ -721,10 +748,11 @@ fn render_frame_on(
     state: &mut MethodState,
     audit_on: bool,
     kernel: Kernel,
+    tiles: Vec<Range<usize>>,
 ) -> Rendered {
     match m.spec().memory {
-        Memory::Facts(support) => certified_frame(input, m, support, state, audit_on, kernel),
-        Memory::None | Memory::Screen | Memory::World { .. } => memory_frame(input, m, state, audit_on, kernel),
+        Memory::Facts(support) => certified_frame(input, m, support, state, audit_on, kernel, tiles),
+        Memory::None | Memory::Screen | Memory::World { .. } => memory_frame(input, m, state, audit_on, kernel, tiles),
     }
 }
 
@@ -838,6 +866,7 @@ fn memory_frame(
     state: &mut MethodState,
     audit_on: bool,
     kernel: Kernel,
+    ranges: Vec<Range<usize>>,
 ) -> Rendered {
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
     let (receivers, spec) = (input.receivers, m.spec());
@@ -848,7 +877,8 @@ fn memory_frame(
     let emitters = scene.emitters.len();
     let frame = FrameShared { input, state: state_now, emitters, n, us_all: &us_all };
     let batch = MemoryBatch { frame, spec, engine: &engine };
-    let mut tiles = over_tiles(receivers.len(), &batch, vec![(); tile_ranges(receivers.len()).len()], kernel);
+    let contexts = vec![(); ranges.len()];
+    let mut tiles = over_tiles(ranges, &batch, contexts, kernel);
     let queries = tiles.iter().map(|t| t.queries).sum();
     let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
@@ -1115,6 +1145,7 @@ fn certified_frame<'a>(
     state: &mut MethodState,
     audit_on: bool,
     kernel: Kernel,
+    ranges: Vec<Range<usize>>,
 ) -> Rendered {
     let (scene, n) = (input.scene, input.sampling.rays_per_receiver);
     let (receivers, spec) = (input.receivers, m.spec());
@@ -1136,7 +1167,7 @@ fn certified_frame<'a>(
     // Each tile reads the ledger and its own part of the fact store, and stores its receivers'
     // new facts as it goes where it owns their blocks.
     let MethodState { facts, ledger, .. } = &mut *state;
-    let views = facts.split_for_tiles(receivers, &tile_ranges(receivers.len()));
+    let views = facts.split_for_tiles(receivers, &ranges);
     let batch = CertifiedBatch {
         input,
         ledger,
@@ -1150,7 +1181,7 @@ fn certified_frame<'a>(
         constant,
         draws,
     };
-    let mut tiles = over_tiles(receivers.len(), &batch, views, kernel);
+    let mut tiles = over_tiles(ranges, &batch, views, kernel);
     let queries = tiles.iter().map(|t| t.queries).sum::<usize>() as u64;
     state.facts.count_committed(tiles.iter().map(|t| t.added).sum());
     // What waits in the tiles' buffers, tiles in slot order: the same store as one commit of
@@ -1377,12 +1408,9 @@ impl BatchBench {
 mod tests {
     use super::*;
 
-    /// A frame renders to the same bits whichever kernel its tiles are compiled for: every E8
-    /// and E10 method's frame (record, estimates, exact references, and the state it leaves),
-    /// portable against AVX2 where this CPU has it. (Where it does not, only one kernel runs
-    /// and the test checks nothing beyond that frame rendering.)
-    #[test]
-    fn a_frame_is_the_same_bits_on_every_kernel() {
+    /// Every E8 and E10 method warmed to the frame its tests render (E8 frame 28 of scene 100,
+    /// E10 frame 44 of scene 400, budget 2).
+    fn warmed_cases() -> Vec<(Method, BatchBench)> {
         let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
         let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
         let cf = std::sync::Arc::new(
@@ -1392,34 +1420,86 @@ mod tests {
         let mut cases: Vec<(Method, Schedule, usize, u32)> =
             Method::E8.iter().map(|&m| (m, Schedule::UnannouncedChange, 28, 100)).collect();
         cases.extend(Method::E10.iter().map(|&m| (m, Schedule::AnnouncedMotion, 44, 400)));
+        cases
+            .into_iter()
+            .map(|(m, schedule, frame, scene)| {
+                (m, BatchBench::warmed(m, schedule, frame, 2, &prior, p_const, scene, Some(cf.clone())))
+            })
+            .collect()
+    }
+
+    /// A warmed frame rendered with its tiles compiled for `kernel` and cut into `tiles`: its
+    /// record, the bits of its estimates and exact references, and the record of the next frame
+    /// rendered from the state it left (portable, the default tiles).
+    fn frame_bits(m: Method, b: &BatchBench, kernel: Kernel, tiles: Vec<Range<usize>>) -> (String, Vec<u64>, String) {
+        let sampling = b.cfg.sampling();
+        let truth = FrameTruth::default();
+        let input = FrameInput {
+            sampling: &sampling,
+            scene: &b.scene,
+            receivers: &b.receivers,
+            unoccluded: &b.unoccluded,
+            frame: &b.frame,
+            prior: &b.prior,
+            p_const: b.p_const,
+            replicate: 0,
+            truth: &truth,
+        };
+        let mut state = b.state.clone();
+        let out = render_frame_on(&input, m, &mut state, true, kernel, tiles);
+        let bits: Vec<u64> = out.shown.iter().flat_map(|(e, r)| e.iter().chain(r).map(|x| x.to_bits())).collect();
+        let next = render_frame_on(&input, m, &mut state, true, Kernel::Portable, tile_ranges(b.receivers.len()));
+        (format!("{:?}", out.record), bits, format!("{:?}", next.record))
+    }
+
+    /// A frame renders to the same bits whichever kernel its tiles are compiled for: every E8
+    /// and E10 method's frame (record, estimates, exact references, and the state it leaves),
+    /// portable against AVX2 where this CPU has it. (Where it does not, only one kernel runs
+    /// and the test checks nothing beyond that frame rendering.)
+    #[test]
+    fn a_frame_is_the_same_bits_on_every_kernel() {
         let kernels = Kernel::available();
-        for (m, schedule, frame, scene) in cases {
-            let b = BatchBench::warmed(m, schedule, frame, 2, &prior, p_const, scene, Some(cf.clone()));
-            let sampling = b.cfg.sampling();
-            let truth = FrameTruth::default();
-            let input = FrameInput {
-                sampling: &sampling,
-                scene: &b.scene,
-                receivers: &b.receivers,
-                unoccluded: &b.unoccluded,
-                frame: &b.frame,
-                prior: &b.prior,
-                p_const: b.p_const,
-                replicate: 0,
-                truth: &truth,
-            };
-            let on = |kernel: Kernel| {
-                let mut state = b.state.clone();
-                let out = render_frame_on(&input, m, &mut state, true, kernel);
-                let bits: Vec<u64> =
-                    out.shown.iter().flat_map(|(e, r)| e.iter().chain(r).map(|x| x.to_bits())).collect();
-                let next = render_frame_on(&input, m, &mut state, true, Kernel::Portable);
-                (format!("{:?}", out.record), bits, format!("{:?}", next.record))
-            };
-            let portable = on(Kernel::Portable);
+        for (m, b) in warmed_cases() {
+            let tiles = || tile_ranges(b.receivers.len());
+            let portable = frame_bits(m, &b, Kernel::Portable, tiles());
             assert!(portable.0.contains("queries"), "{m:?}: a record");
             for &k in &kernels[1..] {
-                assert_eq!(on(k), portable, "{m:?} on {k:?}");
+                assert_eq!(frame_bits(m, &b, k, tiles()), portable, "{m:?} on {k:?}");
+            }
+        }
+    }
+
+    /// A frame renders to the same bits however its receivers are cut into tiles (one tile,
+    /// tiles of 64, of 100 with a short last one, of 7): every E8 and E10 method's record,
+    /// estimates and exact references, and the state it leaves (its facts or observations),
+    /// so [`tile_len`] may cut a frame for speed alone.
+    #[test]
+    fn a_frame_is_the_same_bits_for_any_tiling() {
+        for (m, b) in warmed_cases() {
+            let slots = b.receivers.len();
+            assert_eq!(tile_ranges(slots).len(), 1, "a study viewport is one tile");
+            let one = frame_bits(m, &b, Kernel::detect(), tile_ranges(slots));
+            for len in [64, 100, 7] {
+                let cut = tile_ranges_of(slots, len);
+                assert!(cut.len() > 1);
+                assert_eq!(frame_bits(m, &b, Kernel::detect(), cut), one, "{m:?} in tiles of {len}");
+            }
+        }
+    }
+
+    /// Tiles cover a frame's slots in order, one for a small frame, at least two for a frame
+    /// past [`ONE_TILE`], and never more than [`BATCH_TILE`] receivers.
+    #[test]
+    fn tiles_cover_a_frame_in_order() {
+        for slots in [0, 1, 320, ONE_TILE, ONE_TILE + 1, 2048, 4096, 9216, 65_536, 1 << 20, 1_000_003] {
+            let t = tile_ranges(slots);
+            assert_eq!(t.first().unwrap().start, 0);
+            assert_eq!(t.last().unwrap().end, slots);
+            assert!(t.windows(2).all(|w| w[0].end == w[1].start));
+            assert!(t.iter().all(|r| r.len() <= BATCH_TILE));
+            assert_eq!(t.len() == 1, slots <= ONE_TILE, "{slots}");
+            if slots > ONE_TILE {
+                assert!(t.iter().all(|r| !r.is_empty()) && t.len() <= slots.div_ceil(MIN_TILE), "{slots}");
             }
         }
     }
