@@ -52,7 +52,9 @@ pub struct Eliminated {
 /// can is in the support of the draws ([`Certified::unresolved`]).
 #[inline(always)]
 pub fn contributes(b: Rgb) -> bool {
-    b.iter().any(|&x| x != 0.0)
+    // One expression of all three channels, not a short-circuiting `any`: the same verdict
+    // (NaN counts as nonzero either way) without a branch per channel.
+    (b[0] != 0.0) | (b[1] != 0.0) | (b[2] != 0.0)
 }
 
 /// The terms that are uncertified (`known`) and can contribute (`lit`, one per term), in order,

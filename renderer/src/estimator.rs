@@ -21,6 +21,7 @@
 use std::borrow::Cow;
 
 use crate::Rgb;
+use crate::elimination::contributes;
 
 /// Why a frozen problem was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -159,15 +160,14 @@ impl<'a> Frozen<'a> {
         // chained `any`s cost the guard's batch 7% of its instructions). Two passes instead
         // (tests, then the proposal) measured slower: callgrind, docs/BENCHMARKS.md.
         let finite = |c: &Rgb| c[0].is_finite() & c[1].is_finite() & c[2].is_finite();
-        let nonzero = |c: &Rgb| (c[0] != 0.0) | (c[1] != 0.0) | (c[2] != 0.0);
         for (j, &w) in weights.iter().enumerate() {
             if !(w.is_finite() & (w >= 0.0) & finite(&h[j]) & finite(&b[j])) {
                 return Err(EstimatorError::NonFinite { term: j });
             }
             // A term with b == 0 contributes exactly zero (never sampled, never stored); any
             // other term, resolved or not, must be reachable by the proposal.
-            let contributes = nonzero(&b[j]) | nonzero(&h[j]);
-            if contributes && w == 0.0 {
+            let needs_mass = contributes(b[j]) | contributes(h[j]);
+            if needs_mass && w == 0.0 {
                 return Err(EstimatorError::NoSupport { term: j, mass: w });
             }
             q.push(w / total);
