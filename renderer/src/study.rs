@@ -618,10 +618,12 @@ const BATCH_TILE: usize = 4096;
 /// study's 320-receiver viewport (the studies are parallel over scenes already), whose batch is
 /// a few hundred microseconds.
 const ONE_TILE: usize = 1024;
-/// The fewest receivers a tile of a larger frame holds, and how many tiles such a frame is cut
-/// into where [`BATCH_TILE`] allows: a frame of 2,048 or 4,096 receivers was one tile of 4,096,
-/// so a second thread had nothing to do (issue 15, item 5).
+/// The fewest receivers a tile of a frame of more than [`ONE_TILE`] holds: a frame of 2,048 or
+/// 4,096 receivers was one tile of 4,096, so a second thread had nothing to do (issue 15,
+/// item 5).
 const MIN_TILE: usize = 256;
+/// How many tiles a frame of more than [`ONE_TILE`] is cut into where [`MIN_TILE`] and
+/// [`BATCH_TILE`] allow (a 65,536-receiver frame: 16 tiles of 4,096, as before the cut).
 const TILES: usize = 16;
 
 /// A frame's online pass over its receiver slots, cut into `ranges` ([`tile_ranges`]):
