@@ -23,7 +23,7 @@
 # numpy, embreex and mitsuba) and ANCHORS (a copy of ../shared/anchors) come from the
 # environment; without them the steps that need them are skipped and say so. SIZES (default
 # "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~25 minutes on a 2-vCPU VM with
-# two frames a render, 27-35 minutes with the default four (2026-12-21); needs ~6 GiB of memory.
+# two frames a render, 26-35 minutes with the default four (2026-12-21); needs ~6 GiB of memory.
 set -euo pipefail
 out=${1:-target/sitting}
 sizes=${SIZES:-32x64 64x64 256x256 1024x1024}
