@@ -20,14 +20,10 @@ const TWO_CORE_SPEEDUP: f64 = 1.8;
 const SPEEDUP_FROM_RECEIVERS: u64 = 65_536;
 const BYTES_PER_GLOBAL_FACT: f64 = 16.0;
 
+/// The studies' median (upper median for an even count, NaN for none), over a borrowed slice:
+/// one definition of "median" for the studies and the sittings.
 fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
+    renderer::studies::median(v.to_vec())
 }
 
 fn read(dir: &Path, name: &str) -> Result<String> {
