@@ -407,6 +407,33 @@ impl<'w> Walk<'w> {
         }
         viewport(f.column)
     }
+
+    /// Enters frame `f` and renders it (`audit_on`: with the audit against `truth`).
+    fn render(&mut self, f: &Frame, frame: FrameContext<'_>, m: Method, audit_on: bool) -> Rendered {
+        let receivers = self.enter(f);
+        let input = FrameInput {
+            sampling: frame.sampling,
+            scene: &self.scene,
+            receivers: &receivers,
+            unoccluded: &self.unoccluded,
+            frame: f,
+            prior: frame.prior,
+            p_const: frame.p_const,
+            replicate: frame.replicate,
+            truth: frame.truth,
+        };
+        render_frame(&input, m, &mut self.state, audit_on)
+    }
+}
+
+/// What a frame's input takes from its study rather than from the walk through the scene.
+#[derive(Clone, Copy)]
+struct FrameContext<'a> {
+    sampling: &'a Sampling<'a>,
+    prior: &'a ViewPrior,
+    p_const: f64,
+    replicate: u32,
+    truth: &'a FrameTruth,
 }
 
 /// Prior rows per frame, evaluated once per distinct (geometry, viewport) and shared by every
@@ -579,19 +606,14 @@ fn run_one(
     for &m in &cfg.methods {
         let mut walk = Walk::new(&world, m);
         for f in &schedule {
-            let receivers = walk.enter(f);
-            let input = FrameInput {
+            let context = FrameContext {
                 sampling: &sampling,
-                scene: &walk.scene,
-                receivers: &receivers,
-                unoccluded: &walk.unoccluded,
-                frame: f,
                 prior: &priors[f.index],
                 p_const,
                 replicate,
                 truth: &truths[f.index],
             };
-            let out = render_frame(&input, m, &mut walk.state, true);
+            let out = walk.render(f, context, m, true);
             timings.push(Timing {
                 scene: scene_id,
                 replicate,
@@ -1352,21 +1374,11 @@ impl BatchBench {
         let world = World::new(scene_id, schedule, None);
         let priors = frame_priors(prior, &world, &frames);
         let mut walk = Walk::new(&world, method);
-        let sampling = cfg.sampling();
+        let (sampling, truth) = (cfg.sampling(), FrameTruth::default());
         for f in &frames[..frame] {
-            let receivers = walk.enter(f);
-            let input = FrameInput {
-                sampling: &sampling,
-                scene: &walk.scene,
-                receivers: &receivers,
-                unoccluded: &walk.unoccluded,
-                frame: f,
-                prior: &priors[f.index],
-                p_const,
-                replicate: 0,
-                truth: &FrameTruth::default(),
-            };
-            render_frame(&input, method, &mut walk.state, false);
+            let context =
+                FrameContext { sampling: &sampling, prior: &priors[f.index], p_const, replicate: 0, truth: &truth };
+            walk.render(f, context, method, false);
         }
         let target = frames[frame];
         let receivers = walk.enter(&target);
@@ -1391,8 +1403,14 @@ impl BatchBench {
 
     /// One online batch from `state`; returns the number of queries made.
     pub fn batch(&self, state: &mut BenchState) -> u64 {
-        let input = FrameInput {
-            sampling: &self.cfg.sampling(),
+        let (sampling, truth) = (self.cfg.sampling(), FrameTruth::default());
+        render_frame(&self.input(&sampling, &truth), self.method, &mut state.0, false).record.queries
+    }
+
+    /// The chosen frame's input (`sampling`: the bench's own, `cfg.sampling()`).
+    fn input<'s>(&'s self, sampling: &'s Sampling<'s>, truth: &'s FrameTruth) -> FrameInput<'s> {
+        FrameInput {
+            sampling,
             scene: &self.scene,
             receivers: &self.receivers,
             unoccluded: &self.unoccluded,
@@ -1400,9 +1418,8 @@ impl BatchBench {
             prior: &self.prior,
             p_const: self.p_const,
             replicate: 0,
-            truth: &FrameTruth::default(),
-        };
-        render_frame(&input, self.method, &mut state.0, false).record.queries
+            truth,
+        }
     }
 }
 
@@ -1434,19 +1451,8 @@ mod tests {
     /// record, the bits of its estimates and exact references, and the record of the next frame
     /// rendered from the state it left (portable, the default tiles).
     fn frame_bits(m: Method, b: &BatchBench, kernel: Kernel, tiles: Vec<Range<usize>>) -> (String, Vec<u64>, String) {
-        let sampling = b.cfg.sampling();
-        let truth = FrameTruth::default();
-        let input = FrameInput {
-            sampling: &sampling,
-            scene: &b.scene,
-            receivers: &b.receivers,
-            unoccluded: &b.unoccluded,
-            frame: &b.frame,
-            prior: &b.prior,
-            p_const: b.p_const,
-            replicate: 0,
-            truth: &truth,
-        };
+        let (sampling, truth) = (b.cfg.sampling(), FrameTruth::default());
+        let input = b.input(&sampling, &truth);
         let mut state = b.state.clone();
         let out = render_frame_on(&input, m, &mut state, true, kernel, tiles);
         let bits: Vec<u64> = out.shown.iter().flat_map(|(e, r)| e.iter().chain(r).map(|x| x.to_bits())).collect();
