@@ -13,7 +13,7 @@
 //! correctly rounded like the scalar one. The NaN rules are the scalar ones (a NaN clearance
 //! propagates; the clamp keeps a NaN parameter). Lanes whose clearance falls under the
 //! near-tangency trigger go through the scalar exact-sign path, so signs are exact here too.
-//! `tests/oracle_batch.rs` checks equality of the bits on every kernel this CPU has, on floor36
+//! `datagen/tests/oracle.rs` checks equality of the bits on every kernel this CPU has, on floor36
 //! and on adversarial scales.
 
 use super::{NEAR_REL, SEGMENT_TRIM, Segment, Sphere};
@@ -160,14 +160,30 @@ impl SegmentBatch {
     }
 }
 
-/// The f64 clearance of one block of segments: per sphere, one pass over the lanes, the scalar
-/// path's operations in its order. Returns whether any lane's clearance is under the
-/// near-tangency trigger `near_zero + slack`, found after the spheres' passes as the smallest
-/// `|clearance|` of each of eight lane groups (abs and min per lane, one comparison per
-/// block). A compare per lane fused into the last sphere's pass measured cheaper only with
-/// AVX-512 on an Intel Xeon (~0% against ~2.7%) and dearer everywhere else: ~9% with AVX2
-/// there, 5-7% with AVX-512 on an AMD EPYC (Zen 4), where this pass costs ~2%
-/// (docs/BENCHMARKS.md).
+/// Lanes of a register tile: a block's segments are taken this many at a time, and a tile's
+/// running minima stay in registers while a group of spheres passes over them.
+const LANES: usize = 8;
+
+/// Spheres per pass over a block's tiles: their centres and radii stay in the first-level
+/// cache while every tile of the block reads them.
+const SPHERE_GROUP: usize = 16;
+
+/// The f64 clearance of one block of segments: lane by lane, the scalar path's operations in
+/// its order, spheres in order. Returns whether any lane's clearance is under the
+/// near-tangency trigger `near_zero + slack`, found as the smallest `|clearance|` of each of
+/// eight lane positions (abs and min per lane, one comparison per block).
+///
+/// Why tiles of [`LANES`] segments and groups of [`SPHERE_GROUP`] spheres, not one pass over
+/// the whole block per sphere: such a pass stores every lane's running minimum once per
+/// sphere, and the arrays it reads next sit at addresses whose low 12 bits match those of
+/// stores still in flight whenever `out` lies a little below them modulo 4 KiB, which the
+/// allocator decides (the batch's arrays grow by `push`). A CPU may then hold the loads as
+/// if they depended on the stores (4K aliasing), the likely reason why on an AMD EPYC (Zen 3)
+/// the same binary's AVX2 pass measured 540-1,520 us for floor36's 73,728 segments from one
+/// run to the next, with the arrays 32-192 bytes below `out` modulo 4 KiB in a probe
+/// (docs/trials/2026-12-21-oracle-tiles/). A tile loads its inputs with no store in between
+/// and stores once per sphere group: 440-540 us there, and ~3x faster with 30 to 3,000
+/// spheres.
 #[inline(always)]
 // Indexing eight parallel arrays by lane is the shape the compiler vectorises.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
@@ -188,31 +204,43 @@ fn block<const EXACT: bool>(
     // path refines, which the caller narrows to exactly those. A NaN clearance never counts,
     // as the scalar path never refines one.
     let trigger = near_max + slack;
-    let clear = |i: usize, cx: f64, cy: f64, cz: f64, r: f64| {
-        let t = ((cx - px[i]) * dx[i] + (cy - py[i]) * dy[i] + (cz - pz[i]) * dz[i]) * inv[i];
-        let u = t.clamp(SEGMENT_TRIM, 1.0 - SEGMENT_TRIM);
-        let (ex, ey, ez) = (px[i] + u * dx[i] - cx, py[i] + u * dy[i] - cy, pz[i] + u * dz[i] - cz);
-        (ex * ex + ey * ey + ez * ez).sqrt() - r
-    };
-    let Some((last, rest)) = spheres.split_last() else {
-        acc.fill(f64::INFINITY);
-        return false;
-    };
-    acc.fill(f64::INFINITY);
-    for s in rest {
+    // One lane's clearance against one sphere, from the lane's prepared segment.
+    #[inline(always)]
+    fn clear(p: [f64; 3], d: [f64; 3], inv: f64, s: &Sphere) -> f64 {
         let (cx, cy, cz, r) = (s.center.x, s.center.y, s.center.z, s.radius);
-        for i in 0..n {
-            let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
-            acc[i] = if d < a || d.is_nan() { d } else { a };
-        }
+        let t = ((cx - p[0]) * d[0] + (cy - p[1]) * d[1] + (cz - p[2]) * d[2]) * inv;
+        let u = t.clamp(SEGMENT_TRIM, 1.0 - SEGMENT_TRIM);
+        let (ex, ey, ez) = (p[0] + u * d[0] - cx, p[1] + u * d[1] - cy, p[2] + u * d[2] - cz);
+        (ex * ex + ey * ey + ez * ez).sqrt() - r
     }
-    // The last sphere's pass apart from the others: the same operations, and measured
-    // faster so (AVX2 1.06 -> 1.02 against the unrefined kernel, docs/BENCHMARKS.md), which
-    // says more about code layout than about arithmetic.
-    let (cx, cy, cz, r) = (last.center.x, last.center.y, last.center.z, last.radius);
-    for i in 0..n {
-        let (d, a) = (clear(i, cx, cy, cz, r), acc[i]);
-        acc[i] = if d < a || d.is_nan() { d } else { a };
+    // The scalar path's running minimum: a NaN clearance propagates.
+    #[inline(always)]
+    fn keep(d: f64, a: f64) -> f64 {
+        if d < a || d.is_nan() { d } else { a }
+    }
+    acc.fill(f64::INFINITY);
+    if spheres.is_empty() {
+        return false;
+    }
+    let tiles = n / LANES;
+    let tile = |v: &[f64], o: usize| -> [f64; LANES] { v[o..o + LANES].try_into().expect("one tile") };
+    for group in spheres.chunks(SPHERE_GROUP) {
+        for t in 0..tiles {
+            let o = t * LANES;
+            let (tpx, tpy, tpz) = (tile(px, o), tile(py, o), tile(pz, o));
+            let (tdx, tdy, tdz, tinv) = (tile(dx, o), tile(dy, o), tile(dz, o), tile(inv, o));
+            let mut a = tile(acc, o);
+            for s in group {
+                for l in 0..LANES {
+                    a[l] = keep(clear([tpx[l], tpy[l], tpz[l]], [tdx[l], tdy[l], tdz[l]], tinv[l], s), a[l]);
+                }
+            }
+            acc[o..o + LANES].copy_from_slice(&a);
+        }
+        for i in tiles * LANES..n {
+            let (q, d) = ([px[i], py[i], pz[i]], [dx[i], dy[i], dz[i]]);
+            acc[i] = group.iter().fold(acc[i], |a, s| keep(clear(q, d, inv[i], s), a));
+        }
     }
     if !EXACT {
         return false;
