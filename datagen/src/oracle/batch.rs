@@ -177,11 +177,11 @@ const SPHERE_GROUP: usize = 16;
 /// the whole block per sphere: such a pass stores every lane's running minimum once per
 /// sphere, and the lanes it reads next sit at addresses whose low 12 bits match those of
 /// stores still in flight whenever its input arrays lie a little below `out` modulo 4 KiB,
-/// which the allocator decides (the batch's arrays grow by `push`). A CPU may then hold the loads as
-/// if they depended on the stores (4K aliasing), the likely reason why on an AMD EPYC (Zen 3)
-/// the same binary's AVX2 pass measured 540-1,520 us for floor36's 73,728 segments from one
-/// run to the next, with the arrays 32-192 bytes below `out` modulo 4 KiB in a probe
-/// (docs/trials/2026-12-21-oracle-tiles/). A tile loads its inputs with no store in between
+/// which the allocator decides (the batch's arrays grow by `push`). A CPU may then hold the
+/// loads as if they depended on the stores (4K aliasing), the likely reason why on an AMD
+/// EPYC (Zen 3) the same binary's AVX2 pass measured 540-1,520 us for floor36's 73,728
+/// segments from one run to the next, with the arrays 32-192 bytes below `out` modulo 4 KiB
+/// in a probe (docs/trials/2026-12-21-oracle-tiles/). A tile loads its inputs with no store in between
 /// and stores once per sphere group: 440-540 us there, and ~3x faster with 30 to 3,000
 /// spheres.
 #[inline(always)]
