@@ -181,9 +181,9 @@ const SPHERE_GROUP: usize = 16;
 /// loads as if they depended on the stores (4K aliasing), the likely reason why on an AMD
 /// EPYC (Zen 3) the same binary's AVX2 pass measured 540-1,520 us for floor36's 73,728
 /// segments from one run to the next, with the arrays 32-192 bytes below `out` modulo 4 KiB
-/// in a probe (docs/trials/2026-12-21-oracle-tiles/). A tile loads its inputs with no store in between
-/// and stores once per sphere group: 440-540 us there, and ~3x faster with 30 to 3,000
-/// spheres.
+/// in a probe (docs/trials/2026-12-21-oracle-tiles/). A tile loads its inputs with no store
+/// in between and stores once per sphere group: 440-540 us there, and ~3x faster with 30 to
+/// 3,000 spheres.
 #[inline(always)]
 // Indexing eight parallel arrays by lane is the shape the compiler vectorises.
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
