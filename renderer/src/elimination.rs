@@ -106,17 +106,24 @@ impl Certified<'_> {
     }
 
     /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
-    #[inline(always)]
+    #[inline(never)]
     fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
         let mut y = [0.0; 3];
-        for ((b, k), vhat) in self.b.iter().zip(known).zip(self.vhat.iter()) {
-            add(&mut y, *b, k.map_or(*vhat, |v| v as u8 as f64));
+        for ((b, k), &vhat) in self.b.iter().zip(known).zip(self.vhat.iter()) {
+            // `vhat` or the certified value, read from a table by index, not chosen by a
+            // branch per term: which terms are certified changes from receiver to receiver,
+            // and mispredicted branches were most of this loop's time.
+            let pick = match *k {
+                Some(v) => v as usize,
+                None => 2,
+            };
+            add(&mut y, *b, [0.0, 1.0, vhat][pick]);
         }
         y
     }
 
     /// The term `u` selects under the proposal restricted to `open` (inverse CDF), and its mass.
-    #[inline(always)]
+    #[inline(never)]
     fn pick(&self, open: &[usize], u: f64) -> (usize, f64) {
         let total: f64 = open.iter().map(|&j| self.weights[j]).sum();
         // Compare unnormalised partial sums with u * total: one multiply instead of a
