@@ -8,6 +8,12 @@
 //! repeats at budgets 1, 2, 4, 8 for the matched-time comparison.
 //! Run with `taskset -c 1 cargo bench --bench batch`. `BATCH_ROUNDS=K` sets the second pass's
 //! rounds (default 2,000): an instruction count under callgrind needs only a few.
+//!
+//! The second pass also times a fixed reference workload in every round ([`reference_work`])
+//! and prints each method's median over the reference's (`per ref`). On a shared VM every
+//! method of one run moves together, by up to 1.4x between runs minutes apart; the reference
+//! moves with them, so `per ref` is what to compare between two builds measured one after the
+//! other (docs/trials/2026-12-22-spilled-sums/).
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use renderer::methods::Method;
@@ -79,6 +85,7 @@ fn bench(c: &mut Criterion) {
         Err(_) => 2000,
     };
     println!("\nper-batch percentiles over {rounds} interleaved rounds (one core):");
+    let (xs, order) = reference_data();
     let groups: Vec<(Schedule, usize)> = vec![
         (Schedule::UnannouncedChange, 2),
         (Schedule::AnnouncedMotion, 1),
@@ -106,7 +113,11 @@ fn bench(c: &mut Criterion) {
                 )
             })
             .collect();
+        if warmed.is_empty() {
+            continue;
+        }
         let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds); warmed.len()];
+        let mut reference = Vec::with_capacity(rounds);
         for _ in 0..rounds {
             for (k, (_, b)) in warmed.iter().enumerate() {
                 let mut st = b.state();
@@ -114,12 +125,50 @@ fn bench(c: &mut Criterion) {
                 std::hint::black_box(b.batch(&mut st));
                 times[k].push(t0.elapsed().as_secs_f64() * 1e6);
             }
+            let t0 = Instant::now();
+            std::hint::black_box(reference_work(std::hint::black_box(&xs), std::hint::black_box(&order)));
+            reference.push(t0.elapsed().as_secs_f64() * 1e6);
         }
+        reference.sort_by(f64::total_cmp);
+        let ref_median = reference[reference.len() / 2];
         for ((name, _), mut t) in warmed.iter().zip(times) {
             t.sort_by(f64::total_cmp);
-            println!("  {:<48} median {:>7.1} us   p99 {:>7.1} us", name, t[t.len() / 2], t[t.len() * 99 / 100]);
+            let median = t[t.len() / 2];
+            println!(
+                "  {:<48} median {:>7.1} us   p99 {:>7.1} us   per ref {:.3}",
+                name,
+                median,
+                t[t.len() * 99 / 100],
+                median / ref_median
+            );
         }
+        println!("  {:<48} median {:>7.1} us", format!("reference (n{n} rounds)"), ref_median);
     }
+}
+
+/// The reference: a fixed chain of dependent scalar operations with data-dependent branches
+/// and loads, the kind of work a batch is made of, on data that never changes. Its code is not
+/// the renderer's, so a change to the renderer does not change it.
+fn reference_work(xs: &[f64], order: &[u32]) -> f64 {
+    let mut acc = 0.0;
+    for &i in order {
+        let x = xs[i as usize];
+        acc = if x < acc { acc - 0.5 * x } else { acc + x / 3.0 };
+    }
+    acc
+}
+
+/// The reference's data: 262,144 values in [0, 1) (2 MiB, past the per-core caches, as a
+/// batch's state is) and 20,000 indices into them, from a fixed linear congruential sequence.
+fn reference_data() -> (Vec<f64>, Vec<u32>) {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        state >> 11
+    };
+    let xs = (0..1 << 18).map(|_| next() as f64 / (1u64 << 53) as f64).collect();
+    let order = (0..20_000).map(|_| (next() % (1 << 18)) as u32).collect();
+    (xs, order)
 }
 
 criterion_group!(benches_group, bench);

@@ -106,6 +106,11 @@ impl Certified<'_> {
     }
 
     /// `Σ_j b_j x_j` with `x_j` the certified value where known, `vhat_j` elsewhere.
+    ///
+    /// Out of line, as [`Certified::pick`] and [`Certified::exact_over`] are: inlined into a
+    /// frame's tile loop (one large function), their running sums were kept on the stack, so
+    /// every term's addition waited on a store and a reload of the sum; a profile of the
+    /// certified batch put a fifth of its time in this loop (docs/trials/2026-12-22-spilled-sums/).
     #[inline(never)]
     fn control_sum(&self, known: &[Option<bool>]) -> Rgb {
         let mut y = [0.0; 3];
@@ -223,20 +228,7 @@ impl Certified<'_> {
         let n = us.len();
         if open.len() <= n {
             // Support size alone decides: trace everything left, output the exact sum.
-            let mut estimate = [0.0; 3];
-            for j in 0..self.b.len() {
-                let v = match self.known[j] {
-                    Some(v) => v,
-                    None if open.contains(&j) => {
-                        let v = oracle.query(j);
-                        traced.push((j, v));
-                        v
-                    }
-                    None => false, // b == 0: contributes exactly nothing
-                };
-                add(&mut estimate, self.b[j], v as u8 as f64);
-            }
-            return (estimate, true);
+            return (self.exact_over(open, oracle, traced), true);
         }
         // Control sum: exact where known, b * vhat elsewhere; each traced term then swaps its
         // vhat for its exact value (the same sum as recomputing it, in O(1)).
@@ -253,6 +245,26 @@ impl Certified<'_> {
             open.retain(|&j| j != pick);
         }
         (estimate, false)
+    }
+
+    /// The exact sum, tracing every unresolved term of `open`. Out of line for the reason
+    /// given at [`Certified::control_sum`].
+    #[inline(never)]
+    fn exact_over(&self, open: &[usize], oracle: &mut impl PhysicalQueries, traced: &mut Vec<(usize, bool)>) -> Rgb {
+        let mut estimate = [0.0; 3];
+        for j in 0..self.b.len() {
+            let v = match self.known[j] {
+                Some(v) => v,
+                None if open.contains(&j) => {
+                    let v = oracle.query(j);
+                    traced.push((j, v));
+                    v
+                }
+                None => false, // b == 0: contributes exactly nothing
+            };
+            add(&mut estimate, self.b[j], v as u8 as f64);
+        }
+        estimate
     }
 
     /// Residual `r_j = b_j (v_j - vhat_j)` of one channel under the true visibility.

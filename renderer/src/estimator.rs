@@ -159,8 +159,12 @@ impl<'a> Frozen<'a> {
         // iterators: the same verdicts, term by term, without a branch per channel (the
         // chained `any`s cost the guard's batch 7% of its instructions). Two passes instead
         // (tests, then the proposal) measured slower: callgrind, docs/BENCHMARKS.md.
+        // Written into place, not pushed: a push's growth path is a call, and across a call
+        // the running sum `acc` was kept on the stack.
         let finite = |c: &Rgb| c[0].is_finite() & c[1].is_finite() & c[2].is_finite();
-        for (j, &w) in weights.iter().enumerate() {
+        q.resize(weights.len(), 0.0);
+        cdf.resize(weights.len(), 0.0);
+        for (j, ((&w, qj), cj)) in weights.iter().zip(q.iter_mut()).zip(cdf.iter_mut()).enumerate() {
             if !(w.is_finite() & (w >= 0.0) & finite(&h[j]) & finite(&b[j])) {
                 return Err(EstimatorError::NonFinite { term: j });
             }
@@ -170,9 +174,9 @@ impl<'a> Frozen<'a> {
             if needs_mass && w == 0.0 {
                 return Err(EstimatorError::NoSupport { term: j, mass: w });
             }
-            q.push(w / total);
+            *qj = w / total;
             acc += w / total;
-            cdf.push(acc);
+            *cj = acc;
         }
         let sum_h = h.iter().fold([0.0; 3], |s, x| [s[0] + x[0], s[1] + x[1], s[2] + x[2]]);
         Ok(Frozen { b, h, q, cdf, sum_h })
