@@ -10,10 +10,12 @@
 //! rounds (default 2,000): an instruction count under callgrind needs only a few.
 //!
 //! The second pass also times a fixed reference workload in every round ([`reference_work`])
-//! and prints each method's median over the reference's (`per ref`). On a shared VM every
-//! method of one run moves together, by up to 1.4x between runs minutes apart; the reference
-//! moves with them, so `per ref` is what to compare between two builds measured one after the
-//! other (docs/trials/2026-12-22-spilled-sums/).
+//! and prints each method's median over the reference's (`per ref`). On a shared VM all
+//! methods of one run move together, by up to 1.6x between runs minutes apart, and the
+//! reference only partly with them: over nine runs of three builds it cut one build's spread
+//! from 1.40-1.59x to 1.12-1.15x and widened a quiet build's from 1.01-1.03x to 1.07-1.10x
+//! (docs/trials/2026-12-22-spilled-sums/). Compare builds by both, over alternated runs; a
+//! method's ratio to an unchanged method of the same run is the firmest comparison.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use renderer::methods::Method;
