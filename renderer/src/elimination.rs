@@ -117,7 +117,8 @@ impl Certified<'_> {
         for ((b, k), &vhat) in self.b.iter().zip(known).zip(self.vhat.iter()) {
             // `vhat` or the certified value, read from a table by index, not chosen by a
             // branch per term: which terms are certified changes from receiver to receiver,
-            // and mispredicted branches were most of this loop's time.
+            // so the branch was often mispredicted (the table made the certified batch ~12%
+            // faster against the guard's: docs/trials/2026-12-22-spilled-sums/).
             let pick = match *k {
                 Some(v) => v as usize,
                 None => 2,
