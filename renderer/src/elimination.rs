@@ -119,11 +119,11 @@ impl Certified<'_> {
             // branch per term: which terms are certified changes from receiver to receiver,
             // so the branch was often mispredicted (the table made the certified batch ~12%
             // faster against the guard's: docs/trials/2026-12-22-spilled-sums/).
-            let pick = match *k {
+            let entry = match *k {
                 Some(v) => v as usize,
                 None => 2,
             };
-            add(&mut y, *b, [0.0, 1.0, vhat][pick]);
+            add(&mut y, *b, [0.0, 1.0, vhat][entry]);
         }
         y
     }
