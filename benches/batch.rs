@@ -9,11 +9,12 @@
 //! Run with `taskset -c 1 cargo bench --bench batch`. `BATCH_ROUNDS=K` sets the second pass's
 //! rounds (default 2,000): an instruction count under callgrind needs only a few.
 //!
-//! The second pass also times a fixed reference workload in every round ([`reference_work`])
-//! and prints each method's median over the reference's (`per ref`). On a shared VM all
-//! methods of one run move together, by up to 1.6x between runs minutes apart, and the
-//! reference only partly with them: over nine runs of three builds it cut one build's spread
-//! from 1.40-1.59x to 1.12-1.15x and widened a quiet build's from 1.01-1.03x to 1.07-1.10x
+//! The second pass also times a reference workload in every round ([`reference_work`], the
+//! same values read in new orders, [`ReferenceData`]) and prints each method's median over
+//! the reference's (`per ref`). On a shared VM all methods of one run move together, by up to
+//! 1.6x between runs minutes apart, and the reference only partly with them: over nine runs of
+//! three builds the reference of then (the same order every round) cut one build's spread from
+//! 1.40-1.59x to 1.12-1.15x and widened a quiet build's from 1.01-1.03x to 1.07-1.10x
 //! (docs/trials/2026-12-22-spilled-sums/). Compare builds by both, over alternated runs; a
 //! method's ratio to an unchanged method of the same run is the firmest comparison.
 
@@ -87,7 +88,8 @@ fn bench(c: &mut Criterion) {
         Err(_) => 2000,
     };
     println!("\nper-batch percentiles over {rounds} interleaved rounds (one core):");
-    let (xs, order) = reference_data();
+    let mut reference_input = ReferenceData::new();
+    let mut order = Vec::new();
     let groups: Vec<(Schedule, usize)> = vec![
         (Schedule::UnannouncedChange, 2),
         (Schedule::AnnouncedMotion, 1),
@@ -127,8 +129,12 @@ fn bench(c: &mut Criterion) {
                 std::hint::black_box(b.batch(&mut st));
                 times[k].push(t0.elapsed().as_secs_f64() * 1e6);
             }
+            reference_input.next_order(&mut order);
             let t0 = Instant::now();
-            std::hint::black_box(reference_work(std::hint::black_box(&xs), std::hint::black_box(&order)));
+            std::hint::black_box(reference_work(
+                std::hint::black_box(&reference_input.xs),
+                std::hint::black_box(&order),
+            ));
             reference.push(t0.elapsed().as_secs_f64() * 1e6);
         }
         reference.sort_by(f64::total_cmp);
@@ -148,9 +154,9 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-/// The reference: a fixed chain of dependent scalar operations with data-dependent branches
-/// and loads, the kind of work a batch is made of, on data that never changes. Its code is not
-/// the renderer's, so a change to the renderer does not change it.
+/// The reference: a chain of dependent scalar operations with data-dependent branches and
+/// loads, the kind of work a batch is made of, over fixed values in the round's order. Its
+/// code is not the renderer's, so a change to the renderer does not change it.
 fn reference_work(xs: &[f64], order: &[u32]) -> f64 {
     let mut acc = 0.0;
     for &i in order {
@@ -161,16 +167,33 @@ fn reference_work(xs: &[f64], order: &[u32]) -> f64 {
 }
 
 /// The reference's data: 262,144 values in [0, 1) (2 MiB, past the per-core caches, as a
-/// batch's state is) and 20,000 indices into them, from a fixed linear congruential sequence.
-fn reference_data() -> (Vec<f64>, Vec<u32>) {
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut next = || {
-        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-        state >> 11
-    };
-    let xs = (0..1 << 18).map(|_| next() as f64 / (1u64 << 53) as f64).collect();
-    let order = (0..20_000).map(|_| (next() % (1 << 18)) as u32).collect();
-    (xs, order)
+/// batch's state is), and each round 20,000 new indices into them, all from one fixed linear
+/// congruential sequence (so every run times the same rounds).
+///
+/// New indices every round: over the same indices every round, a branch predictor learned the
+/// reference's branch, and its time then depended on what ran between its rounds (15-29 us
+/// where the batches committed nothing, 133-175 us otherwise;
+/// docs/trials/2026-12-24-stage-knockouts/).
+struct ReferenceData {
+    xs: Vec<f64>,
+    state: u64,
+}
+
+impl ReferenceData {
+    fn new() -> Self {
+        let mut r = ReferenceData { xs: Vec::new(), state: 0x2545_f491_4f6c_dd1d };
+        r.xs = (0..1 << 18).map(|_| r.next() as f64 / (1u64 << 53) as f64).collect();
+        r
+    }
+    fn next(&mut self) -> u64 {
+        self.state = self.state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        self.state >> 11
+    }
+    /// The next round's indices, into `order`.
+    fn next_order(&mut self, order: &mut Vec<u32>) {
+        order.clear();
+        order.extend((0..20_000).map(|_| (self.next() % (1 << 18)) as u32));
+    }
 }
 
 criterion_group!(benches_group, bench);
