@@ -168,7 +168,7 @@ fn reference_work(xs: &[f64], order: &[u32]) -> f64 {
 
 /// The reference's data: 262,144 values in [0, 1) (2 MiB, past the per-core caches, as a
 /// batch's state is), and each round 20,000 new indices into them, all from one fixed linear
-/// congruential sequence (so every run times the same rounds).
+/// congruential sequence (so every run of the same filter times the same rounds).
 ///
 /// New indices every round: over the same indices every round, a branch predictor learned the
 /// reference's branch, and its time then depended on what ran between its rounds (15-29 us
