@@ -996,27 +996,104 @@ impl MemoryTile {
     }
 }
 
-/// Every receiver slot's sampling problem of one tile of a certified frame (certified terms,
-/// control, proposal weights), in flat buffers of `emitters` entries a slot, so the batch
-/// allocates per tile, not per receiver; the audit reads a slot's problem back as a
-/// [`Certified`] view.
+/// Every receiver slot's sampling problem of one tile of a certified frame, as far as the audit
+/// cannot freeze it again: the certified terms of every slot (`known`, a byte a term: the
+/// receiver's own commits change what its block certifies), and the control and proposal
+/// weights only where they read the fact store as it was before those commits (the
+/// counterfactual control, `keep`). Every other method's control and weights are a pure function
+/// of the frame's input and `known` ([`Freeze`]), so the tile holds one slot's, reused, and the
+/// audit freezes them again: 16 of 17 bytes a term neither written nor read back (38 MB a frame
+/// at 65,536 receivers, 640 MB at 1,048,576).
 struct Problems {
     emitters: usize,
     known: Vec<Option<bool>>,
+    /// Every slot's control and weights are kept (else only the slot being drawn's).
+    keep: bool,
     vhat: Vec<f64>,
     weights: Vec<f64>,
 }
 
 impl Problems {
-    /// Slot `k`'s problem, over the receiver's unoccluded contributions `b`.
-    fn problem<'t>(&'t self, k: usize, b: &'t [Rgb]) -> Certified<'t> {
-        let r = k * self.emitters..(k + 1) * self.emitters;
+    /// Where the next slot's control and weights go (after every kept slot's, or at the start
+    /// of the one slot's buffers).
+    fn next_controls(&mut self) -> usize {
+        if !self.keep {
+            self.vhat.clear();
+            self.weights.clear();
+        }
+        self.vhat.len()
+    }
+    /// The slot being drawn's problem (the last slot whose terms were certified), its control
+    /// and weights at `at` ([`Problems::next_controls`]).
+    fn current<'t>(&'t self, at: usize, b: &'t [Rgb]) -> Certified<'t> {
+        let known = &self.known[self.known.len() - self.emitters..];
+        let r = at..at + self.emitters;
         Certified {
             b: Cow::Borrowed(b),
-            known: Cow::Borrowed(&self.known[r.clone()]),
+            known: Cow::Borrowed(known),
             vhat: Cow::Borrowed(&self.vhat[r.clone()]),
             weights: Cow::Borrowed(&self.weights[r]),
         }
+    }
+    /// Slot `k`'s problem (tile slot `k`, frame slot `slot`), over the receiver's unoccluded
+    /// contributions `b`: kept, or frozen again as the batch froze it.
+    fn problem<'t>(&'t self, k: usize, slot: usize, b: &'t [Rgb], freeze: &Freeze<'_>) -> Certified<'t> {
+        let r = k * self.emitters..(k + 1) * self.emitters;
+        let known = &self.known[r.clone()];
+        let (vhat, weights) = if self.keep {
+            (Cow::Borrowed(&self.vhat[r.clone()]), Cow::Borrowed(&self.weights[r]))
+        } else {
+            let (mut vhat, mut weights) = (Vec::with_capacity(self.emitters), Vec::with_capacity(self.emitters));
+            freeze.controls(slot, b, known, &mut vhat, &mut weights);
+            (Cow::Owned(vhat), Cow::Owned(weights))
+        };
+        Certified { b: Cow::Borrowed(b), known: Cow::Borrowed(known), vhat, weights }
+    }
+}
+
+/// Whether certified tiles keep every slot's control and weights whatever the method: only the
+/// test that the audit's refrozen problems are the batch's sets it.
+#[cfg(test)]
+static KEEP_EVERY_PROBLEM: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+#[inline(always)]
+fn keep_every_problem() -> bool {
+    #[cfg(test)]
+    return KEEP_EVERY_PROBLEM.load(std::sync::atomic::Ordering::Relaxed);
+    #[cfg(not(test))]
+    false
+}
+
+/// How a certified method freezes a slot's control and proposal weights from the frame's input
+/// and the slot's certified terms (the counterfactual head's corrections come after, from the
+/// fact store): the batch and the audit both call it, so the audit's problem is the batch's,
+/// bit for bit.
+#[derive(Clone, Copy)]
+struct Freeze<'f> {
+    prior: &'f ViewPrior,
+    /// The constant prior's value and proposal shape, where the method's control is constant.
+    constant: Option<(f64, &'f [f64])>,
+}
+
+impl Freeze<'_> {
+    /// Append slot `slot`'s control to `vhat` and its proposal weights to `weights` (certified
+    /// terms leave the sampling problem: their weight is never read, and is 0).
+    #[inline(always)]
+    fn controls(&self, slot: usize, b: &[Rgb], known: &[Option<bool>], vhat: &mut Vec<f64>, weights: &mut Vec<f64>) {
+        let shape: &[f64] = match self.constant {
+            Some((p, shape)) => {
+                vhat.resize(vhat.len() + known.len(), p);
+                shape
+            }
+            None => {
+                vhat.extend(self.prior[slot].iter().map(|&p| p as f64));
+                self.prior.shape(slot)
+            }
+        };
+        weights.extend(known.iter().zip(b).zip(shape).map(|((&k, &b), &shape)| {
+            let w = luminance(b) * shape;
+            if k.is_none() { w } else { 0.0 }
+        }));
     }
 }
 
@@ -1036,14 +1113,16 @@ struct CertifiedTile {
 }
 
 impl CertifiedTile {
-    fn with_capacity(slots: usize, emitters: usize, budget: usize, pending: PendingFacts) -> Self {
+    fn with_capacity(slots: usize, emitters: usize, budget: usize, keep: bool, pending: PendingFacts) -> Self {
         let terms = slots * emitters;
+        let controls = if keep { terms } else { emitters };
         CertifiedTile {
             problems: Problems {
                 emitters,
                 known: Vec::with_capacity(terms),
-                vhat: Vec::with_capacity(terms),
-                weights: Vec::with_capacity(terms),
+                keep,
+                vhat: Vec::with_capacity(controls),
+                weights: Vec::with_capacity(controls),
             },
             estimates: Vec::with_capacity(slots),
             traced: Vec::with_capacity(slots * budget),
@@ -1070,10 +1149,9 @@ struct CertifiedBatch<'a, 'f> {
     n: usize,
     us_all: &'f [f64],
     support: Support,
-    const_shape: &'f [f64],
+    freeze: Freeze<'f>,
     cf_view: Option<&'f PriorView<'f>>,
     unoccluded: &'a Unoccluded,
-    constant: bool,
     draws: Draws,
 }
 
@@ -1082,24 +1160,13 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
     type Context = TileFacts<'f>;
     #[inline(always)]
     fn tile(&self, slots: Range<usize>, mut facts: TileFacts<'f>) -> CertifiedTile {
-        let CertifiedBatch {
-            input,
-            ledger,
-            emitters,
-            n,
-            us_all,
-            support,
-            const_shape,
-            cf_view,
-            unoccluded,
-            constant,
-            draws,
-        } = *self;
+        let CertifiedBatch { input, ledger, emitters, n, us_all, support, freeze, cf_view, unoccluded, draws } = *self;
         let (scene, receivers) = (input.scene, input.receivers);
         // A tile that owns its receivers' blocks stores each receiver's facts when it is done:
         // its buffer holds one receiver's.
         let pending = if matches!(facts, TileFacts::Own(_)) { n } else { slots.len() * n };
-        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, facts.pending(pending));
+        let keep = cf_view.is_some() || keep_every_problem();
+        let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, keep, facts.pending(pending));
         let mut open = Vec::with_capacity(emitters);
         for slot in slots {
             let i = receivers[slot];
@@ -1114,25 +1181,14 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
                     t.problems.known.extend((0..emitters).map(|j| block.newest_visible(j)))
                 }
             }
-            let shape: &[f64] = if constant {
-                t.problems.vhat.resize(base + emitters, input.p_const);
-                const_shape
-            } else {
-                t.problems.vhat.extend(input.prior[slot].iter().map(|&p| p as f64));
-                input.prior.shape(slot)
-            };
-            debug_assert_eq!(t.problems.vhat.len(), base + emitters, "one prior row entry per emitter");
-            // Certified terms leave the sampling problem: their weight is never read. The draws'
-            // support reads the contributes table, not `b` again.
-            let known = &t.problems.known[base..];
-            t.problems.weights.extend(known.iter().zip(b).zip(shape).map(|((&k, &b), &shape)| {
-                let w = luminance(b) * shape;
-                if k.is_none() { w } else { 0.0 }
-            }));
-            unresolved_terms(known, unoccluded.lit_row(i).iter().copied(), &mut open);
-            debug_assert_eq!(t.problems.weights.len(), base + emitters, "one weight per emitter");
+            let at = t.problems.next_controls();
+            let problems = &mut t.problems;
+            freeze.controls(slot, b, &problems.known[base..], &mut problems.vhat, &mut problems.weights);
+            debug_assert_eq!(t.problems.weights.len(), at + emitters, "one weight per emitter");
+            // The draws' support reads the contributes table, not `b` again.
+            unresolved_terms(&t.problems.known[base..], unoccluded.lit_row(i).iter().copied(), &mut open);
             if let Some(view) = &cf_view {
-                let (vhat, weights) = (&mut t.problems.vhat[base..], &mut t.problems.weights[base..]);
+                let (vhat, weights) = (&mut t.problems.vhat[at..], &mut t.problems.weights[at..]);
                 counterfactual_controls(
                     input,
                     ledger,
@@ -1145,7 +1201,7 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
                     weights,
                 );
             }
-            let c = t.problems.problem(t.estimates.len(), b);
+            let c = t.problems.current(at, b);
             let before = t.pending.len();
             let mut oracle = FactOracle { ledger, scene, receiver: i, position: None, pending: &mut t.pending };
             let us = &us_all[slot * n..(slot + 1) * n];
@@ -1186,7 +1242,10 @@ fn certified_frame<'a>(
     let cf_view = (spec.counterfactual_control() && !scene.spheres.is_empty()).then(|| PriorView::new(&scene.spheres));
     // The problems borrow `b` from the frame's table (they live until the audit).
     let unoccluded: &'a Unoccluded = input.unoccluded;
-    let constant = spec.control == ControlSource::Constant;
+    let freeze = Freeze {
+        prior: input.prior,
+        constant: (spec.control == ControlSource::Constant).then_some((input.p_const, &const_shape[..])),
+    };
     let draws = if spec.sequential() { Draws::Sequential } else { Draws::Iid };
     // Each tile reads the ledger and its own part of the fact store, and stores its receivers'
     // new facts as it goes where it owns their blocks.
@@ -1199,10 +1258,9 @@ fn certified_frame<'a>(
         n,
         us_all: &us_all,
         support,
-        const_shape: &const_shape,
+        freeze,
         cf_view: cf_view.as_ref(),
         unoccluded,
-        constant,
         draws,
     };
     let mut tiles = over_tiles(ranges, &batch, views, kernel);
@@ -1228,7 +1286,7 @@ fn certified_frame<'a>(
             .map(|(slot, (&i, &(tile, k)))| {
                 let row = slot * emitters..(slot + 1) * emitters;
                 let (truth, independent) = (&truth[row.clone()], &independent[row]);
-                let c = tile.problems.problem(k, unoccluded.row(i));
+                let c = tile.problems.problem(k, slot, unoccluded.row(i), &freeze);
                 let (r, kind) = risk(&c, truth, n, spec.sequential(), tile.traced(k));
                 // (certified, false against the engine's oracle, false against the independent one)
                 let mut counts = [0u64; 3];
@@ -1493,6 +1551,26 @@ mod tests {
                 assert_eq!(frame_bits(m, &b, Kernel::detect(), cut), one, "{m:?} in tiles of {len}");
             }
         }
+    }
+
+    /// The audit's problems, frozen again after the batch, are the ones the batch drew from: every
+    /// certified E10 method's frame (record, estimates, exact references, and the state it
+    /// leaves) is the same bits with every slot's control and weights kept. (Other tests of this
+    /// binary may run while the switch is on; it changes what a tile keeps, not what it computes.)
+    #[test]
+    fn the_audits_refrozen_problems_are_the_batchs() {
+        use std::sync::atomic::Ordering::Relaxed;
+        let mut checked = 0;
+        for (m, b) in warmed_cases().into_iter().filter(|(m, _)| m.spec().support().is_some()) {
+            let tiles = || tile_ranges_of(b.receivers.len(), 100);
+            let refrozen = frame_bits(m, &b, Kernel::detect(), tiles());
+            KEEP_EVERY_PROBLEM.store(true, Relaxed);
+            let kept = frame_bits(m, &b, Kernel::detect(), tiles());
+            KEEP_EVERY_PROBLEM.store(false, Relaxed);
+            assert_eq!(refrozen, kept, "{m:?}");
+            checked += 1;
+        }
+        assert!(checked >= 8, "every certified E10 method: {checked}");
     }
 
     /// Tiles cover a frame's slots in order, one for a small frame, at least two for a frame
