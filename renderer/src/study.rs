@@ -849,21 +849,14 @@ impl TileBatch for MemoryBatch<'_, '_> {
     fn tile(&self, slots: Range<usize>, (): ()) -> MemoryTile {
         let MemoryBatch { frame: FrameShared { input, state, emitters, n, us_all }, spec, engine } = *self;
         let receivers = input.receivers;
-        let mut t = MemoryTile::with_capacity(slots.len(), emitters, n);
+        let mut t = MemoryTile::with_capacity(slots.len(), n);
         // One control, proposal and frozen problem, refilled for every receiver.
         let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
         let mut scratch: Option<Frozen> = None;
         for slot in slots {
             let i = receivers[slot];
             let b: &[Rgb] = input.unoccluded.row(i);
-            let s = OnlineState {
-                memory: &state.memory,
-                screen: &state.screen,
-                prior: &input.prior[slot],
-                p_const: input.p_const,
-            };
-            control_into(spec, i, &s, &mut vhat);
-            proposal_into(spec, i, b, &s, &mut w);
+            memory_controls(spec, input, state, slot, &mut vhat, &mut w);
             let frozen = match scratch.take() {
                 Some(old) => old.refreeze(b, &vhat, &w),
                 None => Frozen::new(b, &vhat, &w),
@@ -875,12 +868,30 @@ impl TileBatch for MemoryBatch<'_, '_> {
             t.estimates.push(frozen.correct(&batch));
             t.queries += oracle.queries;
             t.observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));
-            t.vhat.extend_from_slice(&vhat);
-            t.weights.extend_from_slice(&w);
             scratch = Some(frozen);
         }
         t
     }
+}
+
+/// A memory method's control and proposal weights of frame slot `slot` (into `vhat` and `w`,
+/// cleared first): a pure function of the frame's input and the state frozen for the frame, so
+/// the audit, which runs before the frame's observations are committed, freezes each slot's
+/// problem again, bit for bit, instead of the batch keeping 16 bytes a term for it.
+#[inline(always)]
+fn memory_controls(
+    spec: MethodSpec,
+    input: &FrameInput<'_>,
+    state: &MethodState,
+    slot: usize,
+    vhat: &mut Vec<f64>,
+    w: &mut Vec<f64>,
+) {
+    let i = input.receivers[slot];
+    let s =
+        OnlineState { memory: &state.memory, screen: &state.screen, prior: &input.prior[slot], p_const: input.p_const };
+    control_into(spec, i, &s, vhat);
+    proposal_into(spec, i, input.unoccluded.row(i), &s, w);
 }
 
 /// E8/E9 methods and E10's v2 guard: every term stays in the sampling problem.
@@ -905,6 +916,45 @@ fn memory_frame(
     let mut tiles = over_tiles(ranges, &batch, contexts, kernel);
     let queries = tiles.iter().map(|t| t.queries).sum();
     let observed: Vec<Vec<(TermKey, bool)>> = tiles.iter_mut().map(|t| std::mem::take(&mut t.observations)).collect();
+    let batch_seconds = t0.elapsed().as_secs_f64();
+
+    // Offline audit, before the commit (it freezes every slot's problem again from the state the
+    // batch read; not timed): exact contributions of the current scene. Receivers in parallel,
+    // summed in receiver order (the same bytes for any thread count).
+    let mut t = Tally { queries, ..Tally::default() };
+    if audit_on {
+        let slots = tile_slots(&tiles, |t| t.estimates.len());
+        let truth = input.truth.engine(input);
+        let audited: Vec<(f64, Rgb)> = receivers
+            .par_iter()
+            .zip(&slots)
+            .enumerate()
+            .map(|(slot, (&i, _))| {
+                let truth = &truth[slot * emitters..(slot + 1) * emitters];
+                let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
+                memory_controls(spec, input, state_now, slot, &mut vhat, &mut w);
+                let frozen = Frozen::new(input.unoccluded.row(i), &vhat, &w).expect("it froze online");
+                let exact: Vec<Rgb> =
+                    (0..emitters).map(|j| frozen.contributions()[j].map(|x| x * truth[j] as u8 as f64)).collect();
+                let r = if spec.draws_rays() {
+                    audit::iid_risk(&frozen, &exact, n)
+                } else {
+                    audit::plug_in_risk(&frozen, &exact)
+                };
+                (r, audit::exact_sum(&exact))
+            })
+            .collect();
+        for ((r, reference), &(tile, k)) in audited.into_iter().zip(&slots) {
+            let y = tile.estimates[k];
+            t.expected += r;
+            t.observed += audit::squared_error(y, reference);
+            t.shown.push((y, reference));
+        }
+    } else {
+        std::hint::black_box(&tiles);
+    }
+
+    let t1 = Instant::now();
     // Commit after every estimate of the frame exists. The guard checks trusted facts first.
     // The observations stay in their tiles, in slot order (joining them would be a serial copy
     // of every one); a large frame's check and world-memory commit run over tiles in parallel:
@@ -927,72 +977,27 @@ fn memory_frame(
     if spec.uses_world_memory() {
         state.memory.commit_all(observed);
     }
-    let online_seconds = t0.elapsed().as_secs_f64();
-
-    let mut t = Tally { queries, ..Tally::default() };
-    if audit_on {
-        let slots = tile_slots(&tiles, |t| t.estimates.len());
-        let truth = input.truth.engine(input);
-        // Offline audit, after the frame: exact contributions of the current scene. Receivers
-        // in parallel, summed in receiver order (the same bytes for any thread count).
-        let audited: Vec<(f64, Rgb)> = receivers
-            .par_iter()
-            .zip(&slots)
-            .enumerate()
-            .map(|(slot, (&i, &(tile, k)))| {
-                let truth = &truth[slot * emitters..(slot + 1) * emitters];
-                let frozen = tile.problem(k, input.unoccluded.row(i));
-                let exact: Vec<Rgb> =
-                    (0..emitters).map(|j| frozen.contributions()[j].map(|x| x * truth[j] as u8 as f64)).collect();
-                let r = if spec.draws_rays() {
-                    audit::iid_risk(&frozen, &exact, n)
-                } else {
-                    audit::plug_in_risk(&frozen, &exact)
-                };
-                (r, audit::exact_sum(&exact))
-            })
-            .collect();
-        for ((r, reference), &(tile, k)) in audited.into_iter().zip(&slots) {
-            let y = tile.estimates[k];
-            t.expected += r;
-            t.observed += audit::squared_error(y, reference);
-            t.shown.push((y, reference));
-        }
-    } else {
-        std::hint::black_box(&tiles);
-    }
+    // The batch and the commit; the audit between them is not online work.
+    let online_seconds = batch_seconds + t1.elapsed().as_secs_f64();
     let (record, shown) = t.record(input, m, state, receivers.len());
     Rendered { record, online_seconds, shown }
 }
 
-/// One tile of a memory method's frame: its estimates, queries and observations, and every
-/// slot's control and proposal weights in flat buffers of `emitters` entries a slot, from which
-/// the audit refreezes the slot's problem (the same problem, bit for bit: freezing is a pure
-/// function), so the batch keeps two growing vectors a tile instead of three a receiver.
+/// One tile of a memory method's frame: its estimates, queries and observations (the audit
+/// freezes each slot's problem again: [`memory_controls`]).
 struct MemoryTile {
-    emitters: usize,
-    vhat: Vec<f64>,
-    weights: Vec<f64>,
     estimates: Vec<Rgb>,
     queries: u64,
     observations: Vec<(TermKey, bool)>,
 }
 
 impl MemoryTile {
-    fn with_capacity(slots: usize, emitters: usize, budget: usize) -> Self {
+    fn with_capacity(slots: usize, budget: usize) -> Self {
         MemoryTile {
-            emitters,
-            vhat: Vec::with_capacity(slots * emitters),
-            weights: Vec::with_capacity(slots * emitters),
             estimates: Vec::with_capacity(slots),
             queries: 0,
             observations: Vec::with_capacity(slots * budget),
         }
-    }
-    /// Slot `k`'s frozen problem, over the receiver's unoccluded contributions `b`.
-    fn problem<'t>(&self, k: usize, b: &'t [Rgb]) -> Frozen<'t> {
-        let r = k * self.emitters..(k + 1) * self.emitters;
-        Frozen::new(b, &self.vhat[r.clone()], &self.weights[r]).expect("it froze online")
     }
 }
 
