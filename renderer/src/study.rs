@@ -1008,7 +1008,7 @@ impl MemoryTile {
 /// counterfactual control, `keep`). Every other method's control and weights are a pure function
 /// of the frame's input and `known` ([`Freeze`]), so the tile holds one slot's, reused, and the
 /// audit freezes them again: 16 of 17 bytes a term neither written nor read back (38 MB a frame
-/// at 65,536 receivers, 640 MB at 1,048,576).
+/// at 65,536 receivers, 604 MB at 1,048,576).
 struct Problems {
     emitters: usize,
     known: Vec<Option<bool>>,
