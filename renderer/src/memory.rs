@@ -1019,6 +1019,12 @@ impl WorldMemory {
     pub fn is_trusted(&self, r: &Record) -> bool {
         r.epoch() == self.epoch
     }
+    /// [`WorldMemory::is_trusted`] of a slot that may be empty (`false`), without a branch:
+    /// a record's bits shifted right by one are its epoch plus one, and an empty slot's are 0.
+    #[inline(always)]
+    pub fn trusts(&self, slot: Option<Record>) -> bool {
+        (slot.map_or(0, |r| r.0.get()) >> 1) as u64 == self.epoch as u64 + 1
+    }
     /// A record accepted in the current trust epoch.
     pub fn trusted(&self, k: TermKey) -> Option<bool> {
         self.records.get(k).filter(|r| self.is_trusted(r)).map(|r| r.visible())
@@ -1104,6 +1110,36 @@ impl ScreenHistory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The branch-free trust test is [`WorldMemory::is_trusted`] on every slot, at the epochs
+    /// where the shift-and-compare could go wrong (0, the wrap at [`Record::MAX_EPOCH`]),
+    /// for records of neighbouring epochs and either visibility, and false on an empty slot.
+    #[test]
+    fn the_branch_free_trust_test_is_is_trusted() {
+        let epochs = [0, 1, 2, 1000, Record::MAX_EPOCH - 1, Record::MAX_EPOCH];
+        let mut memory = WorldMemory::sized_for(36);
+        let mut checked = 0;
+        // Walk the memory's own epoch through 0, 1, 2, then to the top and over its wrap.
+        for step in 0..6u32 {
+            let now = memory.epoch();
+            assert!(!memory.trusts(None), "an empty slot at epoch {now}");
+            for &e in &epochs {
+                for e in [e.saturating_sub(1), e, e.saturating_add(1)] {
+                    for visible in [false, true] {
+                        let r = Record::new(visible, e);
+                        assert_eq!(memory.trusts(Some(r)), memory.is_trusted(&r), "record epoch {e} at {now}");
+                        checked += memory.is_trusted(&r) as u32;
+                    }
+                }
+            }
+            if step == 2 {
+                memory.epoch = Record::MAX_EPOCH - 1;
+            } else {
+                memory.revoke();
+            }
+        }
+        assert!(checked > 0, "some records were trusted");
+    }
 
     /// A frame's observations accepted at once (receivers in parallel) make the world memory
     /// that accepting them one by one makes, over two epochs.

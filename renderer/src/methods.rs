@@ -9,7 +9,7 @@ use datagen::scene::luminance;
 
 use crate::Rgb;
 use crate::certificate::Rule;
-use crate::memory::{ScreenHistory, WorldMemory, key};
+use crate::memory::{Record, ScreenHistory, WorldMemory, key};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -439,6 +439,27 @@ pub fn control_into(spec: MethodSpec, receiver: usize, s: &OnlineState<'_>, out:
     }
 }
 
+/// The active proposal's first pass over one receiver: each term's luminance into `out`, zero
+/// where memory holds a trusted record, and the sums of both (open, all) in term order.
+///
+/// Out of line for the reason given at `Certified::control_sum`: inlined into the guard's tile
+/// loop, `base_sum` lived on the stack, so each term's addition waited on a store and a reload
+/// of it (a profile of the guard's batch put 24% of its tile's own samples on that pair).
+/// The trust test is a comparison, not a branch: which terms are trusted changes from receiver
+/// to receiver.
+#[inline(never)]
+fn open_luminances(b: &[Rgb], block: &[Option<Record>], memory: &WorldMemory, out: &mut [f64]) -> (f64, f64) {
+    let (mut open_sum, mut base_sum) = (0.0, 0.0);
+    for (j, (w, &c)) in out.iter_mut().zip(b).enumerate() {
+        let lum = luminance(c);
+        let open = if memory.trusts(block.get(j).copied().flatten()) { 0.0 } else { lum };
+        open_sum += open;
+        base_sum += lum;
+        *w = open;
+    }
+    (open_sum, base_sum)
+}
+
 /// Unnormalised proposal weights of one receiver of a memory method. Every term with `b != 0`
 /// keeps positive mass. (The shaped proposal depends on the certificates of the frame: the
 /// runner builds it with them, from [`shaped_weight`].)
@@ -455,8 +476,6 @@ pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineSta
     };
     match spec.proposal {
         Proposal::Active => {
-            let block = s.memory.receiver(receiver).unwrap_or(&[]);
-            let trusted = |j: usize| block.get(j).copied().flatten().is_some_and(|r| s.memory.is_trusted(&r));
             // One pass: each term's luminance goes into `out` with the trusted ones zeroed (the
             // open weights), and both sums are taken in term order. Both are only compared
             // with zero and divide only when positive, so the sign of a zero start cannot
@@ -465,17 +484,10 @@ pub fn proposal_into(spec: MethodSpec, receiver: usize, b: &[Rgb], s: &OnlineSta
             // unzeroed luminances (a dark receiver, nothing open) recompute them: the same
             // values as scaling one vector of luminances with the trusted terms zeroed when
             // any mass is open (`tests::control_and_proposal_loops_equal_their_definitions`).
+            let block = s.memory.receiver(receiver).unwrap_or(&[]);
             out.clear();
             out.resize(b.len(), 0.0);
-            let mut open_sum = 0.0;
-            let mut base_sum = 0.0;
-            for (j, (w, &c)) in out.iter_mut().zip(b).enumerate() {
-                let lum = luminance(c);
-                let open = if trusted(j) { 0.0 } else { lum };
-                open_sum += open;
-                base_sum += lum;
-                *w = open;
-            }
+            let (open_sum, base_sum) = open_luminances(b, block, s.memory, out);
             if base_sum == 0.0 {
                 luminances(out);
                 return; // a dark receiver: nothing to draw (the estimator draws nothing)
