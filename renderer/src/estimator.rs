@@ -63,7 +63,7 @@ pub struct Observation {
 }
 
 /// Draws made from one [`Frozen`] problem; only [`Frozen::correct`] can read their values.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub struct Batch {
     draws: Vec<Observation>,
 }
@@ -154,32 +154,54 @@ impl<'a> Frozen<'a> {
                 }
             };
         }
-        let mut acc = 0.0;
-        // Each test as one expression of all its operands (`&`, `|`), not short-circuiting
-        // iterators: the same verdicts, term by term, without a branch per channel (the
-        // chained `any`s cost the guard's batch 7% of its instructions). Two passes instead
-        // (tests, then the proposal) measured slower: callgrind, docs/BENCHMARKS.md.
-        // Written into place, not pushed: a push's growth path is a call, and across a call
-        // the running sum `acc` was kept on the stack.
+        // Every term's tests folded into one flag, and the proposal written into place, in a
+        // pass with no exit per term; the running sum of the cdf in a pass of its own, reading
+        // the quotients back (the same values). Measured on the guard's batch, which freezes
+        // one problem a receiver: the early exit per term and the division inside the sum's
+        // chain cost more than the second pass (docs/trials/2026-12-24-guard-passes/). A
+        // refused problem finds its first refused term again, in order ([`Frozen::refusal`]).
+        // Each test is one expression of all its operands (`&`, `|`), not short-circuiting
+        // iterators: the same verdicts without a branch per channel (the chained `any`s cost
+        // the guard's batch 7% of its instructions).
         let finite = |c: &Rgb| c[0].is_finite() & c[1].is_finite() & c[2].is_finite();
         q.resize(weights.len(), 0.0);
         cdf.resize(weights.len(), 0.0);
-        for (j, ((&w, qj), cj)) in weights.iter().zip(q.iter_mut()).zip(cdf.iter_mut()).enumerate() {
-            if !(w.is_finite() & (w >= 0.0) & finite(&h[j]) & finite(&b[j])) {
-                return Err(EstimatorError::NonFinite { term: j });
-            }
+        let mut refused = false;
+        for (j, (&w, qj)) in weights.iter().zip(q.iter_mut()).enumerate() {
             // A term with b == 0 contributes exactly zero (never sampled, never stored); any
             // other term, resolved or not, must be reachable by the proposal.
             let needs_mass = contributes(b[j]) | contributes(h[j]);
-            if needs_mass && w == 0.0 {
-                return Err(EstimatorError::NoSupport { term: j, mass: w });
-            }
+            let ok = w.is_finite() & (w >= 0.0) & finite(&h[j]) & finite(&b[j]) & !(needs_mass & (w == 0.0));
+            refused |= !ok;
             *qj = w / total;
-            acc += w / total;
+        }
+        if refused {
+            return Err(Frozen::refusal(&b, &h, weights));
+        }
+        let mut acc = 0.0;
+        for (&qj, cj) in q.iter().zip(cdf.iter_mut()) {
+            acc += qj;
             *cj = acc;
         }
         let sum_h = h.iter().fold([0.0; 3], |s, x| [s[0] + x[0], s[1] + x[1], s[2] + x[2]]);
         Ok(Frozen { b, h, q, cdf, sum_h })
+    }
+
+    /// Why [`Frozen::build`] refuses a problem: the first term, in order, that fails its tests
+    /// (a non-finite input before a missing mass).
+    #[cold]
+    #[inline(never)]
+    fn refusal(b: &[Rgb], h: &[Rgb], weights: &[f64]) -> EstimatorError {
+        let finite = |c: &Rgb| c.iter().all(|x| x.is_finite());
+        for (j, &w) in weights.iter().enumerate() {
+            if !(w.is_finite() && w >= 0.0 && finite(&h[j]) && finite(&b[j])) {
+                return EstimatorError::NonFinite { term: j };
+            }
+            if (contributes(b[j]) || contributes(h[j])) && w == 0.0 {
+                return EstimatorError::NoSupport { term: j, mass: w };
+            }
+        }
+        unreachable!("build refuses a problem only when some term fails its tests")
     }
 
     /// `H = Σ h_j`: the plug-in output of this control.
@@ -209,17 +231,23 @@ impl<'a> Frozen<'a> {
     /// A dark receiver (no proposal mass: no term can contribute) draws nothing.
     #[inline(always)]
     pub fn sample(&self, uniforms: &[f64], oracle: &mut impl PhysicalQueries) -> Batch {
+        let mut batch = Batch::default();
+        self.sample_into(uniforms, oracle, &mut batch);
+        batch
+    }
+
+    /// [`Frozen::sample`] into a batch whose draws are discarded first (a frame's tile reuses
+    /// one batch for every receiver instead of allocating its two draws each).
+    #[inline(always)]
+    pub fn sample_into(&self, uniforms: &[f64], oracle: &mut impl PhysicalQueries, batch: &mut Batch) {
+        batch.draws.clear();
         if self.cdf.last().is_none_or(|&c| c == 0.0) {
-            return Batch { draws: Vec::new() };
+            return;
         }
-        let draws = uniforms
-            .iter()
-            .map(|&u| {
-                let term = self.term_for(u);
-                Observation { term, visible: oracle.query(term) }
-            })
-            .collect();
-        Batch { draws }
+        batch.draws.extend(uniforms.iter().map(|&u| {
+            let term = self.term_for(u);
+            Observation { term, visible: oracle.query(term) }
+        }));
     }
 
     /// R1: `H + mean_k (f_J - h_J) / q_J`, with `f_J = b_J v_J` from the batch's fresh queries.

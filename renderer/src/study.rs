@@ -20,7 +20,7 @@ use crate::Rgb;
 use crate::audit;
 use crate::certificate::{Ledger, Rule, Snapshots};
 use crate::elimination::{Certified, Draws, RiskKind, contributes, risk, unresolved_terms};
-use crate::estimator::{Frozen, PhysicalQueries};
+use crate::estimator::{Batch, Frozen, PhysicalQueries};
 use crate::memory::{FactBlock, FactStore, PendingFacts, ScreenHistory, TermKey, TileFacts, WorldMemory, key};
 use crate::methods::{
     ControlSource, Memory, Method, MethodSpec, OnlineState, Support, control_into, proposal_into, residual_scale,
@@ -55,13 +55,18 @@ impl Schedule {
 struct Oracle<'a> {
     scene: &'a Visibility<'a>,
     receiver: usize,
+    /// The receiver's position, found at its first query (as [`FactOracle`]'s).
+    position: Option<glam::DVec3>,
     queries: u64,
 }
 
 impl PhysicalQueries for Oracle<'_> {
+    #[inline(always)]
     fn query(&mut self, j: usize) -> bool {
         self.queries += 1;
-        self.scene.visible(self.receiver, j)
+        let (scene, i) = (self.scene.scene, self.receiver);
+        let p = *self.position.get_or_insert_with(|| scene.receiver(i));
+        self.scene.visible_from(p, j)
     }
 }
 
@@ -83,11 +88,16 @@ impl<'a> Visibility<'a> {
     }
     #[inline(always)]
     fn visible(&self, i: usize, j: usize) -> bool {
+        self.visible_from(self.scene.receiver(i), j)
+    }
+    /// [`Visibility::visible`] of the term whose receiver sits at `p` (that receiver's
+    /// position, so the same answer).
+    #[inline(always)]
+    fn visible_from(&self, p: glam::DVec3, j: usize) -> bool {
+        let l = self.scene.emitters[j].position;
         match &self.hierarchy {
-            Some(h) => datagen::oracle::visible_from_clearance(
-                h.clearance(self.scene.receiver(i), self.scene.emitters[j].position),
-            ),
-            None => self.scene.visible(i, j),
+            Some(h) => datagen::oracle::visible_from_clearance(h.clearance(p, l)),
+            None => datagen::oracle::visible(p, l, &self.scene.spheres),
         }
     }
 }
@@ -853,6 +863,7 @@ impl TileBatch for MemoryBatch<'_, '_> {
         // One control, proposal and frozen problem, refilled for every receiver.
         let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
         let mut scratch: Option<Frozen> = None;
+        let mut batch = Batch::default();
         for slot in slots {
             let i = receivers[slot];
             let b: &[Rgb] = input.unoccluded.row(i);
@@ -863,8 +874,8 @@ impl TileBatch for MemoryBatch<'_, '_> {
             }
             .expect("every method keeps full support");
             let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
-            let mut oracle = Oracle { scene: engine, receiver: i, queries: 0 };
-            let batch = frozen.sample(us, &mut oracle);
+            let mut oracle = Oracle { scene: engine, receiver: i, position: None, queries: 0 };
+            frozen.sample_into(us, &mut oracle, &mut batch);
             t.estimates.push(frozen.correct(&batch));
             t.queries += oracle.queries;
             t.observations.extend(batch.observations().iter().map(|o| (key(i, o.term), o.visible)));

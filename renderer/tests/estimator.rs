@@ -366,3 +366,73 @@ fn refreezing_in_old_buffers_is_freezing_anew() {
         }
     }
 }
+
+/// Freezing refuses exactly the problems the plain per-term reading refuses, naming the same
+/// first term (a non-finite input before a missing mass), and otherwise keeps the plain
+/// proposal's bits (`q_j = w_j / total`, the cdf as running sums of `w_j / total`), over
+/// controls with NaN, infinite, negative and zero entries at random places.
+#[test]
+fn freezing_refuses_the_first_refused_term_and_keeps_the_plain_proposal() {
+    let reference = |b: &[Rgb], h: &[Rgb], w: &[f64]| -> Result<(Vec<f64>, Vec<f64>), EstimatorError> {
+        let total: f64 = w.iter().sum();
+        if !total.is_finite() || total < 0.0 {
+            return Err(EstimatorError::Empty);
+        }
+        let (mut q, mut cdf, mut acc) = (Vec::new(), Vec::new(), 0.0);
+        for j in 0..w.len() {
+            let finite = |c: &Rgb| c.iter().all(|x| x.is_finite());
+            if !(w[j].is_finite() && w[j] >= 0.0 && finite(&h[j]) && finite(&b[j])) {
+                return Err(EstimatorError::NonFinite { term: j });
+            }
+            let contributes = |c: &Rgb| c.iter().any(|&x| x != 0.0);
+            if (contributes(&b[j]) || contributes(&h[j])) && w[j] == 0.0 {
+                return Err(EstimatorError::NoSupport { term: j, mass: w[j] });
+            }
+            q.push(w[j] / total);
+            acc += w[j] / total;
+            cdf.push(acc);
+        }
+        Ok((q, cdf))
+    };
+    let mut rng = SceneRng::new("estimator/refusals", Stream::Labels);
+    let odd = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.5, 0.0, -0.0];
+    let (mut refused, mut frozen) = ([0usize; 2], 0);
+    for trial in 0..3_000 {
+        let k = 1 + rng.below(40) as usize;
+        let mut b: Vec<Rgb> = (0..k).map(|_| [rng.uniform(), rng.uniform(), rng.uniform()]).collect();
+        let mut h: Vec<Rgb> = (0..k).map(|_| [rng.uniform(), rng.uniform(), rng.uniform()]).collect();
+        let mut w: Vec<f64> = (0..k).map(|_| 0.01 + rng.uniform()).collect();
+        // A few entries made odd (or a term made dark), at random places.
+        for _ in 0..rng.below(4) {
+            let (j, x) = (rng.below(k as u64) as usize, odd[rng.below(odd.len() as u64) as usize]);
+            match rng.below(4) {
+                0 => b[j][rng.below(3) as usize] = x,
+                1 => h[j][rng.below(3) as usize] = x,
+                2 => w[j] = x,
+                _ => (b[j], h[j], w[j]) = ([0.0; 3], [0.0; 3], 0.0),
+            }
+        }
+        if w.iter().sum::<f64>() == 0.0 {
+            continue; // the dark-receiver rule, tested with the sampler
+        }
+        match (Frozen::with_control(b.clone(), h.clone(), &w), reference(&b, &h, &w)) {
+            (Ok(f), Ok((q, cdf))) => {
+                frozen += 1;
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(f.proposal()), bits(&q), "trial {trial}");
+                for step in 0..200 {
+                    let u = (step as f64 + 0.5) / 200.0;
+                    let k = cdf.partition_point(|&c| c <= u).min(cdf.len() - 1);
+                    let want = (0..=k).rev().find(|&j| q[j] > 0.0).unwrap();
+                    assert_eq!(f.term_for(u), want, "trial {trial}, u = {u}");
+                }
+            }
+            (Err(e), Err(r)) => {
+                assert_eq!(format!("{e:?}"), format!("{r:?}"), "trial {trial}");
+                refused[matches!(e, EstimatorError::NoSupport { .. }) as usize] += 1;
+            }
+            (f, r) => panic!("trial {trial}: {f:?} against the plain reading's {r:?}"),
+        }
+    }
+    assert!(refused[0] > 100 && refused[1] > 100 && frozen > 500, "{refused:?} refused, {frozen} frozen");
+}
