@@ -506,6 +506,16 @@ impl FactBlock {
     fn previous(&self) -> Option<&Vec<Option<Fact>>> {
         self.cold.as_ref()?.previous.as_ref()
     }
+    /// Ask the CPU to start loading the fields the global ledger's check reads (a hint: no
+    /// effect on any value). A large frame's tile calls it for a receiver a little ahead.
+    #[inline(always)]
+    pub fn prefetch(&self) {
+        #[cfg(target_arch = "x86_64")]
+        for line in self.hot.words.chunks(8) {
+            // SAFETY: a prefetch reads nothing into the program and cannot fault.
+            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(line.as_ptr().cast()) };
+        }
+    }
     /// Heap bytes of its fields' allocations.
     fn heap_bytes(&self) -> usize {
         self.hot.heap_bytes()

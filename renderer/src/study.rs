@@ -1113,6 +1113,17 @@ impl Freeze<'_> {
     }
 }
 
+/// Frames of more receivers than this have each certified tile ask for a receiver's fact
+/// block [`PREFETCH_AHEAD`] receivers before it checks it ([`FactBlock::prefetch`]). A large
+/// frame's blocks do not fit in the caches, and each is its own allocation, so the hardware's
+/// stride prefetcher does not find them: at 65,536 receivers the warm frames' batch was
+/// ~14% faster on one thread and ~22% on two. At 320 receivers, where the
+/// blocks are cached, the same prefetch made the batch ~5% slower
+/// (docs/trials/2026-12-24-guard-passes/). Values are unchanged either way: a prefetch is a hint.
+const PREFETCH_FROM: usize = 16_384;
+/// How many receivers ahead a large frame's tile prefetches (see [`PREFETCH_FROM`]).
+const PREFETCH_AHEAD: usize = 2;
+
 /// One tile of a certified frame: its problems and outcomes, and its new facts until the commit.
 struct CertifiedTile {
     problems: Problems,
@@ -1184,8 +1195,15 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
         let keep = cf_view.is_some() || keep_every_problem();
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, keep, facts.pending(pending));
         let mut open = Vec::with_capacity(emitters);
-        for slot in slots {
+        let ahead = receivers.len() > PREFETCH_FROM; // (a hint: no value depends on it)
+        for slot in slots.clone() {
             let i = receivers[slot];
+            if ahead
+                && slot + PREFETCH_AHEAD < slots.end
+                && let Some(block) = facts.receiver(receivers[slot + PREFETCH_AHEAD])
+            {
+                block.prefetch();
+            }
             let b: &[Rgb] = unoccluded.row(i);
             let base = t.problems.known.len();
             match (facts.receiver(i), support) {
