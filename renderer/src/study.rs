@@ -1117,8 +1117,8 @@ impl Freeze<'_> {
 /// block [`PREFETCH_AHEAD`] receivers before it checks it ([`FactBlock::prefetch`]). A large
 /// frame's blocks do not fit in the caches, and each is its own allocation, so the hardware's
 /// stride prefetcher does not find them: at 65,536 receivers the warm frames' batch was
-/// ~14% faster on one thread and ~22% on two. At 320 receivers, where the
-/// blocks are cached, the same prefetch made the batch ~5% slower
+/// ~14% faster on one thread and ~22% on two. At 320 receivers, where the blocks are
+/// cached, prefetching the next receiver's block made the batch ~5% slower
 /// (docs/trials/2026-12-24-guard-passes/). Values are unchanged either way: a prefetch is a hint.
 const PREFETCH_FROM: usize = 16_384;
 /// How many receivers ahead a large frame's tile prefetches (see [`PREFETCH_FROM`]).
