@@ -466,6 +466,18 @@ impl HotFields {
     fn heap_bytes(&self) -> usize {
         std::mem::size_of_val(&*self.words)
     }
+    /// The address of every cache line the words touch, from the first word's to the last
+    /// word's ([`FactBlock::prefetch`]). The words start wherever the allocator put them
+    /// (16-byte aligned), so 64-byte steps from the first word can miss the last line (a
+    /// 36-emitter block's 472 bytes do when they start 48 bytes into a line).
+    #[inline(always)]
+    fn lines(&self) -> impl Iterator<Item = usize> {
+        const LINE: usize = 64;
+        let span = self.words.as_ptr_range();
+        let (start, end) = (span.start as usize, span.end as usize);
+        let first = if start == end { end } else { start & !(LINE - 1) }; // (empty: no line)
+        (first..end).step_by(LINE)
+    }
 }
 
 /// A [`FactBlock`]'s fields for the rules other than the global ledger.
@@ -511,9 +523,10 @@ impl FactBlock {
     #[inline(always)]
     pub fn prefetch(&self) {
         #[cfg(target_arch = "x86_64")]
-        for line in self.hot.words.chunks(8) {
-            // SAFETY: a prefetch reads nothing into the program and cannot fault.
-            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(line.as_ptr().cast()) };
+        for at in self.hot.lines() {
+            // SAFETY: a prefetch reads nothing into the program and cannot fault, whatever the
+            // address (each one here is a line the block's words touch).
+            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at as *const i8) };
         }
     }
     /// Heap bytes of its fields' allocations.
@@ -1124,6 +1137,19 @@ mod tests {
     /// The branch-free trust test is [`WorldMemory::is_trusted`] on every slot, at the epochs
     /// where the shift-and-compare could go wrong (0, the wrap at [`Record::MAX_EPOCH`]),
     /// for records of neighbouring epochs and either visibility, and false on an empty slot.
+    /// A block's prefetch asks for every cache line its words touch and no other, at every
+    /// size a block is grown to (each a separate allocation, so the offsets vary).
+    #[test]
+    fn a_prefetch_covers_every_line_of_the_block() {
+        for n in 0..=80 {
+            let hot = HotFields::default().resized(n);
+            let lines: Vec<usize> = hot.lines().collect();
+            let touched: std::collections::BTreeSet<usize> =
+                hot.words.iter().map(|w| w as *const u64 as usize & !63).collect();
+            assert_eq!(lines, touched.into_iter().collect::<Vec<_>>(), "{n} slots");
+        }
+    }
+
     #[test]
     fn the_branch_free_trust_test_is_is_trusted() {
         let epochs = [0, 1, 2, 1000, Record::MAX_EPOCH - 1, Record::MAX_EPOCH];
