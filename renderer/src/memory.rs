@@ -7,7 +7,9 @@
 //! (hashed only past any scene's receiver count). A store told the scene's emitter count
 //! (`sized_for`) bounds its blocks' growth by it (a world memory's blocks are then allocated
 //! once); a slot past the end of a block is simply unknown. A frame's commit grows a block at
-//! most once, for the highest emitter among its receiver's new facts. A certificate store's new facts
+//! most once, for the highest emitter among its receiver's new facts. A renderer's fact store
+//! gets every receiver's whole block at set-up instead (`FactStore::reserve`), so its frames
+//! neither allocate nor grow blocks; an empty block reads as no block. A certificate store's new facts
 //! wait for their commit in its own [`PendingFacts`], holding only what it keeps. World memory holds one record per
 //! (receiver, emitter) term ever observed, holding the exact visibility seen last and the trust
 //! epoch it was accepted in. Nothing else is stored:
@@ -753,6 +755,32 @@ impl FactStore {
     pub fn sized_for(self, emitters: usize) -> Self {
         FactStore { emitters, ..self }
     }
+    /// Give each of receivers `0..receivers` its block of every emitter now ([`FactStore::sized_for`]'s
+    /// count; nothing without one), in parallel: a render's set-up, so that no frame allocates
+    /// a block or grows one. Stores the same facts as a store without it, and reads the same:
+    /// a block's empty slots hold no fact, like a missing block.
+    ///
+    /// Why (docs/trials/2026-12-25-fresh-pages/): blocks made by the frames are first-touch
+    /// memory. On the VM of docs/BENCHMARKS.md a fresh page costs 2-3 us and two threads fault
+    /// no faster than 1.6x (sometimes not at all), so the frame where every block grew was the
+    /// one frame that kept missing issue 15's 2-core speedup. Sizing blocks for every emitter at
+    /// their first fact instead only moved those faults into the cold frame. The price: a
+    /// store holds a whole block per receiver from the start (472 bytes for 36 emitters, the
+    /// full store's size), where a lazily grown one reaches it after its second frame.
+    pub fn reserve(&mut self, receivers: usize) {
+        use rayon::prelude::*;
+        let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
+        let top = receivers.min(DENSE_RECEIVERS);
+        if hint == 0 || top == 0 {
+            return;
+        }
+        if self.terms.dense.len() < top {
+            self.terms.dense.resize_with(top, || None);
+        }
+        self.terms.dense[..top].par_iter_mut().with_min_len(1 << 12).for_each(|slot| {
+            slot.get_or_insert_with(|| FactBlock::empty(rule, margins)).grow(hint - 1, hint);
+        });
+    }
     /// As [`FactStore::new`], also keeping every fact's clearance.
     pub fn with_margins(rule: Option<Rule>) -> Self {
         FactStore { rule, margins: true, ..FactStore::default() }
@@ -1354,6 +1382,87 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A store whose receivers got their blocks up front ([`FactStore::reserve`]) holds and
+    /// reads what a store that makes them as facts arrive does, for every kind of store, over
+    /// three frames (the frames' own commits by tile, then a shared commit, at two geometries):
+    /// every slot, every certificate check, the count of terms; an empty block reads as no
+    /// block. Filled, both hold the same bytes of blocks.
+    #[test]
+    fn blocks_made_up_front_hold_and_read_what_growing_ones_do() {
+        let scene = datagen::Scene::generate(100);
+        let frame: Vec<usize> = (0..2048).filter(|i| i % 5 != 2).collect();
+        let ranges = [0..700, 700..701, 701..frame.len()];
+        for (kind, make) in every_kind_of_store().iter().enumerate() {
+            let mut ledger = Ledger::new(&scene.spheres).unwrap();
+            let mut spheres = scene.spheres.clone();
+            let (mut grown, mut reserved) = (make().sized_for(36), make().sized_for(36));
+            reserved.reserve(2048);
+            assert!(reserved.is_empty() && reserved.receiver(2047).is_some() && reserved.receiver(2048).is_none());
+            for step in 0..3 {
+                if step == 1 {
+                    spheres[1].center.x -= 0.04;
+                    ledger.advance(&spheres).unwrap();
+                }
+                let terms = |i: usize| [(i + 5 * step) % 36, (11 * i + step) % 36];
+                for store in [&mut grown, &mut reserved] {
+                    if step < 2 {
+                        let mut views = store.split_for_tiles(&frame, &ranges);
+                        let mut added = 0;
+                        for (view, range) in views.iter_mut().zip(&ranges) {
+                            let mut pending = view.pending(2 * range.len());
+                            for &i in &frame[range.clone()] {
+                                for j in terms(i) {
+                                    pending.record(&ledger, key(i, j), scene.receiver(i), scene.emitters[j].position);
+                                }
+                                view.commit(&mut pending);
+                            }
+                            added += view.added();
+                        }
+                        drop(views);
+                        store.count_committed(added);
+                    } else {
+                        let mut pending = store.pending(0);
+                        for &i in frame.iter().rev() {
+                            for j in terms(i) {
+                                pending.record(&ledger, key(i, j), scene.receiver(i), scene.emitters[j].position);
+                            }
+                        }
+                        store.commit_pending(vec![pending]);
+                    }
+                }
+                let at = format!("store {kind}, step {step}");
+                assert_eq!(grown.len(), reserved.len(), "{at}");
+                for i in (0..2048).step_by(3) {
+                    for j in 0..36 {
+                        let slot = |s: &FactStore| format!("{:?}", s.receiver(i).and_then(|b| b.slot(j)));
+                        assert_eq!(slot(&grown), slot(&reserved), "{at}, term ({i}, {j})");
+                    }
+                    if let Some(rule) = make().rule {
+                        let check = |s: &FactStore| {
+                            let mut known = Vec::new();
+                            match s.receiver(i) {
+                                Some(b) => b.certify_into(&ledger, rule, 36, &mut known),
+                                None => known.resize(36, None),
+                            }
+                            known
+                        };
+                        assert_eq!(check(&grown), check(&reserved), "{at}, receiver {i}");
+                    }
+                }
+            }
+            // Every term filled: the lazily grown blocks have reached every emitter too.
+            for store in [&mut grown, &mut reserved] {
+                for i in 0..2048 {
+                    for j in 0..36 {
+                        store.commit(key(i, j), ledger.record(scene.receiver(i), scene.emitters[j].position));
+                    }
+                }
+            }
+            let blocks = |s: &FactStore| s.heap_bytes() - vec_bytes(&s.terms.dense);
+            assert_eq!((grown.len(), blocks(&grown)), (reserved.len(), blocks(&reserved)), "store {kind}, filled");
         }
     }
 

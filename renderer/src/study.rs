@@ -491,7 +491,13 @@ impl MethodState {
                 };
                 let store =
                     if spec.counterfactual_control() { FactStore::with_margins(rule) } else { FactStore::new(rule) };
-                store.sized_for(scene.emitters.len())
+                let mut store = store.sized_for(scene.emitters.len());
+                // Blocks up front for the methods that keep facts (`FactStore::reserve`); the
+                // global reset clears its store whenever the geometry moves, so it does not.
+                if matches!(spec.support(), Some(Support::Certificates(_) | Support::Unsafe)) {
+                    store.reserve(scene.receivers.len());
+                }
+                store
             },
             // Only the snapshot rule reads past geometry; every other method keeps the current
             // one (a long many-sphere render would otherwise hold every frame's spheres).
