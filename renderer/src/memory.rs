@@ -1162,9 +1162,6 @@ impl ScreenHistory {
 mod tests {
     use super::*;
 
-    /// The branch-free trust test is [`WorldMemory::is_trusted`] on every slot, at the epochs
-    /// where the shift-and-compare could go wrong (0, the wrap at [`Record::MAX_EPOCH`]),
-    /// for records of neighbouring epochs and either visibility, and false on an empty slot.
     /// A block's prefetch asks for every cache line its words touch and no other, at every
     /// size a block is grown to (each a separate allocation, so the offsets vary).
     #[test]
@@ -1178,6 +1175,9 @@ mod tests {
         }
     }
 
+    /// The branch-free trust test is [`WorldMemory::is_trusted`] on every slot, at the epochs
+    /// where the shift-and-compare could go wrong (0, the wrap at [`Record::MAX_EPOCH`]),
+    /// for records of neighbouring epochs and either visibility, and false on an empty slot.
     #[test]
     fn the_branch_free_trust_test_is_is_trusted() {
         let epochs = [0, 1, 2, 1000, Record::MAX_EPOCH - 1, Record::MAX_EPOCH];
