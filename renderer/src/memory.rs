@@ -762,8 +762,8 @@ impl FactStore {
     ///
     /// Why (docs/trials/2026-12-25-fresh-pages/): blocks made by the frames are first-touch
     /// memory. On the VM of docs/BENCHMARKS.md a fresh page costs 2-3 us and two threads fault
-    /// no faster than 1.6x (sometimes not at all), so the frame where every block grew was the
-    /// one frame that kept missing issue 15's 2-core speedup. Sizing blocks for every emitter at
+    /// at most 1.6-1.9x faster than one (in some rounds no faster), so the frame where every
+    /// block grew was the one frame that kept missing issue 15's 2-core speedup. Sizing blocks for every emitter at
     /// their first fact instead only moved those faults into the cold frame. The price: a
     /// store holds a whole block per receiver from the start (472 bytes for 36 emitters, the
     /// full store's size), where a lazily grown one reaches it after its second frame.
