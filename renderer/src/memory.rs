@@ -755,18 +755,19 @@ impl FactStore {
     pub fn sized_for(self, emitters: usize) -> Self {
         FactStore { emitters, ..self }
     }
-    /// Give each of receivers `0..receivers` its block of every emitter now ([`FactStore::sized_for`]'s
-    /// count; nothing without one), in parallel: a render's set-up, so that no frame allocates
-    /// a block or grows one. Stores the same facts as a store without it, and reads the same:
-    /// a block's empty slots hold no fact, like a missing block.
+    /// Give each of receivers `0..receivers` its block of every emitter now
+    /// ([`FactStore::sized_for`]'s count; nothing without one), in parallel: a render's set-up,
+    /// so that no frame allocates a block or grows one. Stores the same facts as a store
+    /// without it, and reads the same: a block's empty slots hold no fact, like a missing block.
     ///
     /// Why (docs/trials/2026-12-25-fresh-pages/): blocks made by the frames are first-touch
     /// memory. On the VM of docs/BENCHMARKS.md a fresh page costs 2-3 us and two threads fault
     /// at most 1.6-1.9x faster than one (in some rounds no faster), so the frame where every
-    /// block grew was the one frame that kept missing issue 15's 2-core speedup. Sizing blocks for every emitter at
-    /// their first fact instead only moved those faults into the cold frame. The price: a
-    /// store holds a whole block per receiver from the start (472 bytes for 36 emitters, the
-    /// full store's size), where a lazily grown one reaches it after its second frame.
+    /// block grew was the one frame that kept missing issue 15's 2-core speedup. Sizing blocks
+    /// for every emitter at their first fact instead only moved those faults into the cold
+    /// frame. The price: a store holds a whole block per receiver from the start (472 bytes for
+    /// 36 emitters, the full store's size), where a lazily grown one reaches it after its
+    /// second frame.
     pub fn reserve(&mut self, receivers: usize) {
         use rayon::prelude::*;
         let (rule, margins, hint) = (self.rule, self.margins, self.emitters);
