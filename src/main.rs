@@ -1,5 +1,8 @@
 //! `aureole`: the one command-line front end of AUREOLE-R. Library crates return typed errors;
 //! this binary turns them into messages (anyhow) and a non-zero exit status.
+// The commands' doc comments are their `--help` text (clap), written for a terminal: `<method>`
+// and `[schedule]` there are placeholders and a TOML table, not HTML or intra-doc links.
+#![allow(rustdoc::invalid_html_tags, rustdoc::broken_intra_doc_links)]
 
 use clap::{Parser, Subcommand};
 

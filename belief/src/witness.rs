@@ -112,7 +112,7 @@ pub struct E5 {
     /// values of both orders.
     pub first_query_value: f64,
     /// The causal future bit: B = ±1 independent of history; the teacher that sees B has MSE
-    /// 0, the best causal point predictor (E[B] = 0) has MSE 1.
+    /// 0, the best causal point predictor (E\[B\] = 0) has MSE 1.
     pub teacher_mse: f64,
     pub causal_mse: f64,
     /// Posterior task variance against the nuisance variance the state retained (0 = known,

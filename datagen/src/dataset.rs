@@ -2,8 +2,8 @@
 //! pairs drawn uniformly without replacement, each with its 16 prior features and its exact
 //! oracle label.
 //!
-//! File layout (safetensors, see `docs/DATASETS.md`): `features` F64 [N, 16], `label` U8 [N]
-//! (1 = visible), `clearance` F64 [N], `scene_id` / `receiver_id` / `emitter_id` U32 [N].
+//! File layout (safetensors, see `docs/DATASETS.md`): `features` F64 `[N, 16]`, `label` U8 `[N]`
+//! (1 = visible), `clearance` F64 `[N]`, `scene_id` / `receiver_id` / `emitter_id` U32 `[N]`.
 //! Metadata records family, split, scene range, rays per scene, generator version and a content
 //! checksum; [`RayDataset::load`] refuses a file in which any of them disagrees.
 

@@ -481,7 +481,7 @@ impl Checkpoint {
     }
 
     /// [`Checkpoint::predict_into`] on the path a CPU without FMA instructions takes (portable
-    /// code, every fused multiply-add [`fma_soft`]): slower, and bit-identical to the others.
+    /// code, every fused multiply-add by the module's software `fma_soft`): slower, and bit-identical to the others.
     /// For checks of the determinism contract.
     pub fn predict_without_fma_instructions(&self, features: &[f64], out: &mut [f32]) {
         assert_eq!(features.len(), out.len() * self.inputs(), "features must hold {} values per row", self.inputs());

@@ -28,6 +28,7 @@ mod forward;
 pub mod metrics;
 
 pub use checkpoint::{
-    Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION, Head, MAX_FILE_BYTES, MAX_LAYERS, MAX_WIDTH,
+    Checkpoint, CheckpointError, Dense, FORMAT, FORMAT_VERSION, Head, MAX_FILE_BYTES, MAX_HEADER_BYTES, MAX_LAYERS,
+    MAX_WIDTH,
 };
 pub use forward::{Kernel, standardize_into};

@@ -114,7 +114,7 @@ pub enum GeometryError {
 ///
 /// An advance costs O(spheres): the snapshot rule's bounds from every entry to the current
 /// geometry (O(entries x spheres)) are computed on that rule's first check after the advance
-/// ([`SnapshotBounds`]), so a ledger read only by the global or per-sphere rule never builds
+/// (the private `SnapshotBounds`), so a ledger read only by the global or per-sphere rule never builds
 /// them. Checking a fact then costs a few comparisons, not a geometry walk.
 #[derive(Clone, Debug)]
 pub struct Ledger {

@@ -83,7 +83,8 @@ pub fn shaped_weight(b: Rgb, p: f64) -> f64 {
 }
 
 /// What a method is: the choices the frame runner acts on, composed. The runner reads these
-/// fields and never names a method, so a new method is a new combination in [`TABLE`].
+/// fields and never names a method, so a new method is a new row of this module's private
+/// `TABLE` (what [`Method::spec`] reads).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MethodSpec {
     /// What the method keeps between frames, and how far it believes it.

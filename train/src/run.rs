@@ -1,4 +1,4 @@
-//! The prior's training run: the fit loop ([`crate::fit::fit`]) driven with exact resume state
+//! The prior's training run: the crate's fit loop (the private `fit::fit`) driven with exact resume state
 //! and the prior's checkpoint metadata.
 
 use std::collections::BTreeMap;
