@@ -749,31 +749,42 @@ fn tile_slots<T>(tiles: &[T], slots: impl Fn(&T) -> usize) -> Vec<(&T, usize)> {
     tiles.iter().flat_map(|t| (0..slots(t)).map(move |k| (t, k))).collect()
 }
 
-/// Common random numbers: the same uniforms for every method, per receiver slot and draw.
-fn uniforms(input: &FrameInput<'_>, receivers: usize) -> Vec<f64> {
-    let crn = SceneRng::new(
-        &format!(
+/// Common random numbers: the same uniforms for every method, per receiver slot and draw
+/// (`rays_per_receiver` a slot, slot after slot), keyed by the frame. Each tile draws its own
+/// slots' uniforms when it starts ([`FrameUniforms::fill`]), from a copy of the frame's stream
+/// skipped to its first slot: the same uniforms, bit for bit, as one run over the frame.
+///
+/// Why per tile (issue 15, item 5): drawn for the whole frame before the tiles, they were a
+/// frame-sized buffer (1 MB at 65,536 receivers, 16 MB at 1,048,576) allocated and faulted in
+/// every frame, and a pass of ~1 ms at 65,536 receivers that two threads ran only ~1.3x faster,
+/// in front of the parallel tiles. In the tiles they run in parallel with everything else, in a
+/// tile-sized buffer.
+#[derive(Clone)]
+struct FrameUniforms {
+    crn: SceneRng,
+    per_slot: usize,
+}
+
+impl FrameUniforms {
+    fn of(input: &FrameInput<'_>) -> Self {
+        let key = format!(
             "{}/scene/{}/replicate/{}/frame/{}",
             input.sampling.seed, input.scene.id, input.replicate, input.frame.index
-        ),
-        Stream::Labels,
-    );
-    let mut out = vec![0.0; receivers * input.sampling.rays_per_receiver];
-    // In parallel chunks for a large frame, each from a clone skipped to its start: the same
-    // uniforms, bit for bit, as one serial run, which was part of every frame's serial work
-    // (issue 15's 2-core speedup).
-    const CHUNK: usize = 1 << 14;
-    let fill = |(c, chunk): (usize, &mut [f64])| {
-        let mut rng = crn.clone();
-        rng.skip_uniforms((c * CHUNK) as u64);
-        rng.fill_uniforms(chunk);
-    };
-    if out.len() > CHUNK {
-        out.par_chunks_mut(CHUNK).enumerate().for_each(fill);
-    } else {
-        out.chunks_mut(CHUNK).enumerate().for_each(fill);
+        );
+        Self::keyed(&key, input.sampling.rays_per_receiver)
     }
-    out
+    fn keyed(key: &str, per_slot: usize) -> Self {
+        FrameUniforms { crn: SceneRng::new(key, Stream::Labels), per_slot }
+    }
+    /// The uniforms of frame slots `slots`, into `out` (replacing what it held): slot `s`'s are
+    /// `out[(s - slots.start) * n..][..n]`.
+    fn fill(&self, slots: Range<usize>, out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(slots.len() * self.per_slot, 0.0);
+        let mut rng = self.crn.clone();
+        rng.skip_uniforms((slots.start * self.per_slot) as u64);
+        rng.fill_uniforms(out);
+    }
 }
 
 pub(crate) fn render_frame(input: &FrameInput<'_>, m: Method, state: &mut MethodState, audit_on: bool) -> Rendered {
@@ -848,7 +859,7 @@ struct FrameShared<'a, 'f> {
     state: &'f MethodState,
     emitters: usize,
     n: usize,
-    us_all: &'f [f64],
+    uniforms: &'f FrameUniforms,
 }
 
 /// What a memory method's tiles share: the frame's, the method and the frame's oracle.
@@ -863,14 +874,18 @@ impl TileBatch for MemoryBatch<'_, '_> {
     type Context = ();
     #[inline(always)]
     fn tile(&self, slots: Range<usize>, (): ()) -> MemoryTile {
-        let MemoryBatch { frame: FrameShared { input, state, emitters, n, us_all }, spec, engine } = *self;
+        let MemoryBatch { frame: FrameShared { input, state, emitters, n, uniforms }, spec, engine } = *self;
         let receivers = input.receivers;
+        let mut us_tile = Vec::new();
+        if spec.draws_rays() {
+            uniforms.fill(slots.clone(), &mut us_tile);
+        }
         let mut t = MemoryTile::with_capacity(slots.len(), n);
         // One control, proposal and frozen problem, refilled for every receiver.
         let (mut vhat, mut w) = (Vec::with_capacity(emitters), Vec::with_capacity(emitters));
         let mut scratch: Option<Frozen> = None;
         let mut batch = Batch::default();
-        for slot in slots {
+        for slot in slots.clone() {
             let i = receivers[slot];
             let b: &[Rgb] = input.unoccluded.row(i);
             memory_controls(spec, input, state, slot, &mut vhat, &mut w);
@@ -879,7 +894,8 @@ impl TileBatch for MemoryBatch<'_, '_> {
                 None => Frozen::new(b, &vhat, &w),
             }
             .expect("every method keeps full support");
-            let us = if spec.draws_rays() { &us_all[slot * n..(slot + 1) * n] } else { &[][..] };
+            let k = slot - slots.start;
+            let us = if spec.draws_rays() { &us_tile[k * n..(k + 1) * n] } else { &[][..] };
             let mut oracle = Oracle { scene: engine, receiver: i, position: None, queries: 0 };
             frozen.sample_into(us, &mut oracle, &mut batch);
             t.estimates.push(frozen.correct(&batch));
@@ -924,10 +940,10 @@ fn memory_frame(
     let (receivers, spec) = (input.receivers, m.spec());
     let t0 = Instant::now();
     let engine = Visibility::of(scene);
-    let us_all = uniforms(input, receivers.len());
+    let uniforms = FrameUniforms::of(input);
     let state_now: &MethodState = state;
     let emitters = scene.emitters.len();
-    let frame = FrameShared { input, state: state_now, emitters, n, us_all: &us_all };
+    let frame = FrameShared { input, state: state_now, emitters, n, uniforms: &uniforms };
     let batch = MemoryBatch { frame, spec, engine: &engine };
     let contexts = vec![(); ranges.len()];
     let mut tiles = over_tiles(ranges, &batch, contexts, kernel);
@@ -1180,7 +1196,7 @@ struct CertifiedBatch<'a, 'f> {
     ledger: &'f Ledger,
     emitters: usize,
     n: usize,
-    us_all: &'f [f64],
+    uniforms: &'f FrameUniforms,
     support: Support,
     freeze: Freeze<'f>,
     cf_view: Option<&'f PriorView<'f>>,
@@ -1193,7 +1209,8 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
     type Context = TileFacts<'f>;
     #[inline(always)]
     fn tile(&self, slots: Range<usize>, mut facts: TileFacts<'f>) -> CertifiedTile {
-        let CertifiedBatch { input, ledger, emitters, n, us_all, support, freeze, cf_view, unoccluded, draws } = *self;
+        let CertifiedBatch { input, ledger, emitters, n, uniforms, support, freeze, cf_view, unoccluded, draws } =
+            *self;
         let (scene, receivers) = (input.scene, input.receivers);
         // A tile that owns its receivers' blocks stores each receiver's facts when it is done:
         // its buffer holds one receiver's.
@@ -1201,6 +1218,8 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
         let keep = cf_view.is_some() || keep_every_problem();
         let mut t = CertifiedTile::with_capacity(slots.len(), emitters, n, keep, facts.pending(pending));
         let mut open = Vec::with_capacity(emitters);
+        let mut us_tile = Vec::new();
+        uniforms.fill(slots.clone(), &mut us_tile);
         let ahead = receivers.len() > PREFETCH_FROM; // (a hint: no value depends on it)
         for slot in slots.clone() {
             let i = receivers[slot];
@@ -1244,7 +1263,8 @@ impl<'f> TileBatch for CertifiedBatch<'_, 'f> {
             let c = t.problems.current(at, b);
             let before = t.pending.len();
             let mut oracle = FactOracle { ledger, scene, receiver: i, position: None, pending: &mut t.pending };
-            let us = &us_all[slot * n..(slot + 1) * n];
+            let k = slot - slots.start;
+            let us = &us_tile[k * n..(k + 1) * n];
             let (estimate, _) = c.draw_over(draws, us, &mut oracle, &mut open, &mut t.traced);
             t.estimates.push(estimate);
             t.traced_end.push(t.traced.len());
@@ -1275,7 +1295,7 @@ fn certified_frame<'a>(
     if moved && support == Support::Reset {
         state.facts.clear();
     }
-    let us_all = uniforms(input, receivers.len());
+    let uniforms = FrameUniforms::of(input);
     let emitters = scene.emitters.len();
     let const_shape = vec![residual_scale(input.p_const); emitters];
     // The counterfactual head's features see the nearest spheres: one view per frame.
@@ -1296,7 +1316,7 @@ fn certified_frame<'a>(
         ledger,
         emitters,
         n,
-        us_all: &us_all,
+        uniforms: &uniforms,
         support,
         freeze,
         cf_view: cf_view.as_ref(),
@@ -1611,6 +1631,26 @@ mod tests {
             checked += 1;
         }
         assert!(checked >= 8, "every certified E10 method: {checked}");
+    }
+
+    /// A tile's uniforms are its slots' part of one serial run of the frame's stream, for any
+    /// cut of the slots (ChaCha block boundaries inside and across tiles, one-slot tiles, an
+    /// empty one) and budget.
+    #[test]
+    fn a_tiles_uniforms_are_its_part_of_the_frames() {
+        for per_slot in [1, 2, 3, 8] {
+            let key = format!("tests/uniforms/{per_slot}");
+            let uniforms = FrameUniforms::keyed(&key, per_slot);
+            let mut serial = SceneRng::new(&key, Stream::Labels);
+            let slots = 700;
+            let frame: Vec<u64> = (0..slots * per_slot).map(|_| serial.uniform().to_bits()).collect();
+            let mut out = vec![0.5; 3]; // what a reused buffer held before
+            for cut in [0..0, 0..1, 0..slots, 5..6, 3..67, 64..128, 411..700, 699..700] {
+                uniforms.fill(cut.clone(), &mut out);
+                let bits: Vec<u64> = out.iter().map(|u| u.to_bits()).collect();
+                assert_eq!(bits, frame[cut.start * per_slot..cut.end * per_slot], "{cut:?}, {per_slot} a slot");
+            }
+        }
     }
 
     /// Tiles cover a frame's slots in order, one for a small frame, at least two for a frame
