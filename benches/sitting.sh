@@ -15,6 +15,8 @@
 #   to the scene's emitters, and warm frames after it):
 #     frames-T-P/   time per frame and per term, peak RSS (item 5); speedup.csv: every pair's
 #                   one-thread over two-thread batch time per size, method and frame
+#     control.csv   after each pair, examples/two_core_control.rs: the machine's own two-core
+#                   speedup on in-register arithmetic in the same minutes (item 5's ceiling)
 #   memory.txt    benches/memory.sh: bytes per stored fact, every memory kind (item 5)
 #   pareto/       benches/pareto.sh: the matched-time front at 65,536 receivers (item 5)
 #   shadow.txt    ours, Embree and Mitsuba 3 on the same 73,728 segments (item 6; needs PYTHON)
@@ -34,7 +36,8 @@ mkdir -p "$out"
 stamp() { echo "== $1: $(date -u +%FT%TZ)" | tee -a "$out/steps.txt"; }
 { lscpu | grep -E 'Model name|^CPU\(s\)|^CPU family|^Model:'; grep -o -w -E 'avx2|avx512f|fma' /proc/cpuinfo | sort -u | tr '\n' ' '; echo; rustc --version; git rev-parse HEAD; } > "$out/machine.txt" 2>&1 || true
 cargo build --release --quiet
-cargo build --release --quiet --example sitting_summary --example frames_figure --example pareto_figure
+cargo build --release --quiet --example sitting_summary --example frames_figure --example pareto_figure \
+    --example two_core_control
 cargo bench --no-run --quiet --bench batch --bench prior 2> /dev/null
 cargo bench --no-run --quiet -p datagen --bench clearance 2> /dev/null
 
@@ -54,6 +57,7 @@ for r in $(seq 1 "$rounds"); do
 done
 
 echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup" > "$out/speedup.csv"
+echo "pair,kind,round,one_thread_ms,two_threads_ms,speedup" > "$out/control.csv"
 for p in $(seq 1 "$pairs"); do
     for t in 1 2; do
         stamp "frames, pair $p, $t thread(s)"
@@ -66,6 +70,8 @@ for p in $(seq 1 "$pairs"); do
             { w = NF / 2; a = $h["batch_us"]; b = $(h["batch_us"] + w)
               printf "%d,%d,%s,%s,%.3f,%.3f,%.3f\n", p, r, $h["method"], $h["frame"], a / 1e3, b / 1e3, a / b }' >> "$out/speedup.csv"
     done
+    stamp "control, pair $p"
+    target/release/examples/two_core_control 2 | sed "s/^/$p,/" >> "$out/control.csv"
 done
 stamp memory
 benches/memory.sh "$out/memory" > "$out/memory.txt"

@@ -269,6 +269,10 @@ fn summary(dir: &Path) -> Result<String> {
             if judged { verdict(median(sp) >= TWO_CORE_SPEEDUP) } else { "" }
         )?;
     }
+    // The machine's own two-core speedup in the same minutes (sittings from 2026-12-25 on).
+    if let Ok(control) = read(dir, "control.csv") {
+        write_control(&mut s, &control)?;
+    }
     let frames = read(dir, "frames-1-1.md").unwrap_or_default();
     writeln!(s, "\nPeak RSS and wall per process, first pair's one-thread run (`frames-1-1.md`):\n\n{frames}")?;
     let memory = read(dir, "memory.txt")?;
@@ -308,6 +312,34 @@ fn summary(dir: &Path) -> Result<String> {
         }
     }
     Ok(s)
+}
+
+/// The paragraph on `control.csv` (`examples/two_core_control.rs`, run after every pair of
+/// frame renders): per kind of work, the median of its rounds' speedups, their range, and how
+/// many reached item 5's 1.8x.
+fn write_control(s: &mut String, control: &str) -> Result<()> {
+    let mut by: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for line in control.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let [_, kind, _, _, _, speedup] = f.as_slice() else { bail!("control.csv: a line of 6 fields, not {line:?}") };
+        by.entry(kind.to_string()).or_default().push(speedup.parse()?);
+    }
+    writeln!(
+        s,
+        "\nThe machine's own 2-core speedup in the same minutes (`control.csv`, `examples/two_core_control.rs` after every pair: in-register arithmetic, no memory traffic; the ceiling of any code's speedup then):\n"
+    )?;
+    writeln!(s, "| work | rounds | speedup, median | range | rounds >= 1.8x |\n|---|---|---|---|---|")?;
+    for (kind, v) in &by {
+        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let what = match kind.as_str() {
+            "latency" => "one dependent chain a thread (latency-bound)",
+            "throughput" => "eight AVX2 FMA chains a thread (throughput-bound)",
+            other => other,
+        };
+        let met = v.iter().filter(|&&x| x >= TWO_CORE_SPEEDUP).count();
+        writeln!(s, "| {what} | {} | {:.2}x | {lo:.2}-{hi:.2} | {met} of {} |", v.len(), median(v), v.len())?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -351,5 +383,44 @@ mod tests {
         let empty = tempfile::tempdir().unwrap();
         let err = summary(empty.path()).unwrap_err().to_string();
         assert!(err.contains("run benches/sitting.sh first"), "{err}");
+    }
+
+    /// A sitting with the machine's own control gets its paragraph, from its rounds: per kind,
+    /// the median, the range and the rounds at 1.8x or more; a malformed line is refused.
+    #[test]
+    fn the_control_paragraph_follows_control_csv() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sittings/2026-12-21");
+        let tmp = tempfile::tempdir().unwrap();
+        for entry in std::fs::read_dir(&shipped).unwrap() {
+            let p = entry.unwrap().path();
+            std::fs::copy(&p, tmp.path().join(p.file_name().unwrap())).unwrap();
+        }
+        let without = summary(tmp.path()).unwrap();
+        assert!(!without.contains("control.csv"), "no control, no paragraph");
+        let csv = "pair,kind,round,one_thread_ms,two_threads_ms,speedup\n\
+                   1,latency,1,350.0,175.0,2.000\n1,latency,2,350.0,180.0,1.944\n\
+                   1,throughput,1,300.0,150.0,2.000\n1,throughput,2,300.0,250.0,1.200\n\
+                   2,latency,1,350.0,190.0,1.842\n2,throughput,1,300.0,200.0,1.500\n";
+        std::fs::write(tmp.path().join("control.csv"), csv).unwrap();
+        let with = summary(tmp.path()).unwrap();
+        assert!(
+            with.contains("| one dependent chain a thread (latency-bound) | 3 | 1.94x | 1.84-2.00 | 3 of 3 |"),
+            "{with}"
+        );
+        assert!(
+            with.contains("| eight AVX2 FMA chains a thread (throughput-bound) | 3 | 1.50x | 1.20-2.00 | 1 of 3 |"),
+            "{with}"
+        );
+        assert_eq!(
+            with.replace(&with[with.find("\nThe machine's own").unwrap()..with.find("\nPeak RSS").unwrap()], ""),
+            without
+        );
+        std::fs::write(
+            tmp.path().join("control.csv"),
+            "pair,kind,round,one_thread_ms,two_threads_ms,speedup\n1,latency,1\n",
+        )
+        .unwrap();
+        let err = summary(tmp.path()).unwrap_err().to_string();
+        assert!(err.contains("control.csv"), "{err}");
     }
 }
