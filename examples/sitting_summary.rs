@@ -360,16 +360,22 @@ mod tests {
         assert!(seen > 0, "no sitting shipped in {}", root.display());
     }
 
-    /// The summary reads its numbers from the raw outputs: a changed NumPy median changes the
-    /// ratio it reports; a folder without a sitting is refused with what to run.
-    #[test]
-    fn the_summary_follows_the_raw_outputs() {
+    /// A copy of the first shipped sitting, in a temporary folder, for a test to change.
+    fn copy_of_shipped_sitting() -> tempfile::TempDir {
         let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sittings/2026-12-21");
         let tmp = tempfile::tempdir().unwrap();
         for entry in std::fs::read_dir(&shipped).unwrap() {
             let p = entry.unwrap().path();
             std::fs::copy(&p, tmp.path().join(p.file_name().unwrap())).unwrap();
         }
+        tmp
+    }
+
+    /// The summary reads its numbers from the raw outputs: a changed NumPy median changes the
+    /// ratio it reports; a folder without a sitting is refused with what to run.
+    #[test]
+    fn the_summary_follows_the_raw_outputs() {
+        let tmp = copy_of_shipped_sitting();
         let anchor = tmp.path().join("anchor-1.txt");
         let text = std::fs::read_to_string(&anchor).unwrap();
         assert!(text.contains("cert-const median   1977.3 us"));
@@ -389,12 +395,7 @@ mod tests {
     /// the median, the range and the rounds at 1.8x or more; a malformed line is refused.
     #[test]
     fn the_control_paragraph_follows_control_csv() {
-        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sittings/2026-12-21");
-        let tmp = tempfile::tempdir().unwrap();
-        for entry in std::fs::read_dir(&shipped).unwrap() {
-            let p = entry.unwrap().path();
-            std::fs::copy(&p, tmp.path().join(p.file_name().unwrap())).unwrap();
-        }
+        let tmp = copy_of_shipped_sitting();
         let without = summary(tmp.path()).unwrap();
         assert!(!without.contains("control.csv"), "no control, no paragraph");
         let csv = "pair,kind,round,one_thread_ms,two_threads_ms,speedup\n\
