@@ -756,10 +756,9 @@ fn tile_slots<T>(tiles: &[T], slots: impl Fn(&T) -> usize) -> Vec<(&T, usize)> {
 ///
 /// Why per tile (issue 15, item 5): drawn for the whole frame before the tiles, they were a
 /// frame-sized buffer (1 MB at 65,536 receivers, 16 MB at 1,048,576) allocated and faulted in
-/// every frame, and a pass of ~1 ms at 65,536 receivers that two threads ran only ~1.3x faster,
-/// in front of the parallel tiles. In the tiles they run in parallel with everything else, in a
-/// tile-sized buffer.
-#[derive(Clone)]
+/// every frame, and a pass of ~1 ms at 65,536 receivers that two threads ran only 1.3-1.7x
+/// faster, in front of the parallel tiles (docs/trials/2026-12-25-tile-uniforms/). In the tiles
+/// they run in parallel with everything else, in a tile-sized buffer.
 struct FrameUniforms {
     crn: SceneRng,
     per_slot: usize,
