@@ -499,12 +499,14 @@ impl Checkpoint {
         }
     }
 
-    /// [`Self::standardize_block`] eight inputs at a time: f64 -> f32 conversion (round to
-    /// nearest, as `as f32`), subtraction and division are the same IEEE operations in vector
-    /// lanes, so the values are the same.
+    /// [`Self::standardize_block`] eight inputs at a time, on the AVX-512 and AVX2 paths: f64 ->
+    /// f32 conversion (round to nearest, as `as f32`), subtraction and division are the same
+    /// IEEE operations in vector lanes, so the values are the same. 256-bit steps serve both:
+    /// the AVX2 path's sixteen scalar divisions a row cost it ~5% (the median of 16 pairs), and
+    /// the AVX-512 path's 512-bit conversion was no faster (docs/trials/2026-12-25-avx2-prior/).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn standardize_block_avx512(&self, chunk: &[f64], rows: usize, a: &mut [f32], width: usize) {
+    #[target_feature(enable = "avx")]
+    unsafe fn standardize_block_avx(&self, chunk: &[f64], rows: usize, a: &mut [f32], width: usize) {
         use std::arch::x86_64::*;
         let n_in = self.inputs();
         let (mean, std) = (&self.input_mean[..n_in], &self.input_std[..n_in]);
@@ -515,9 +517,10 @@ impl Checkpoint {
             // SAFETY: `k + 8 <= n_in`, the length of `x`, `mean`, `std` and `out`.
             unsafe {
                 while k + 8 <= n_in {
-                    let xf = _mm512_cvtpd_ps(_mm512_loadu_pd(x.as_ptr().add(k)));
+                    let lo = _mm256_cvtpd_ps(_mm256_loadu_pd(x.as_ptr().add(k)));
+                    let hi = _mm256_cvtpd_ps(_mm256_loadu_pd(x.as_ptr().add(k + 4)));
                     let z = _mm256_div_ps(
-                        _mm256_sub_ps(xf, _mm256_loadu_ps(mean.as_ptr().add(k))),
+                        _mm256_sub_ps(_mm256_set_m128(hi, lo), _mm256_loadu_ps(mean.as_ptr().add(k))),
                         _mm256_loadu_ps(std.as_ptr().add(k)),
                     );
                     _mm256_storeu_ps(out.as_mut_ptr().add(k), z);
@@ -539,9 +542,9 @@ impl Checkpoint {
         for (chunk, outs) in features.chunks(ROWS * n_in).zip(out.chunks_mut(ROWS)) {
             let rows = outs.len();
             match path {
-                // SAFETY: as below, the path is one this CPU supports.
+                // SAFETY: as below, the path is one this CPU supports (both have AVX).
                 #[cfg(target_arch = "x86_64")]
-                Path::Avx512 => unsafe { self.standardize_block_avx512(chunk, rows, &mut a, width) },
+                Path::Avx512 | Path::Avx2 => unsafe { self.standardize_block_avx(chunk, rows, &mut a, width) },
                 _ => self.standardize_block(chunk, rows, &mut a, width),
             }
             for (k, layer) in hidden.iter().enumerate() {
@@ -701,6 +704,8 @@ mod tests {
             vec![16, 64, 20, 1],
             vec![16, 48, 33, 1],
             vec![16, 7, 1],
+            // Inputs past a multiple of 8: the vector standardisation's scalar tail.
+            vec![21, 9, 1],
             vec![3, 1],
         ] {
             let ck = random_checkpoint(&widths, &format!("{widths:?}"));
