@@ -126,11 +126,24 @@ fn dense_lanes<const L: usize, F: Fused>(
     ob
 }
 
+/// The `ROWS` rows of a block of activations (`width` apart), `ni` inputs each. A loop, not
+/// `std::array::from_fn`: inside the vector kernels (functions with target features) the
+/// closure was not inlined, and calling it four times a layer was ~3% of a forward pass on the
+/// AVX2 path (a `perf` profile, docs/trials/2026-12-25-avx2-prior/).
+#[inline(always)]
+fn block_rows(src: &[f32], width: usize, ni: usize) -> [&[f32]; ROWS] {
+    let mut rows = [&src[..0]; ROWS];
+    for (r, row) in rows.iter_mut().enumerate() {
+        *row = &src[r * width..r * width + ni];
+    }
+    rows
+}
+
 /// One hidden layer for `ROWS` rows: `dst[r] = relu(bias + src[r] · W)`, rows `width` apart.
 /// Portable path: blocks of 8 outputs, then single outputs.
 #[inline(always)]
 fn dense_block<F: Fused>(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
-    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    let srcs = block_rows(src, width, ni);
     dense_from::<F>(srcs, dst, width, w, bias, no, 0);
 }
 
@@ -227,7 +240,7 @@ unsafe fn output_block_fma(x: &[f32], width: usize, w: &[f32], bias: f32, ni: us
 #[target_feature(enable = "avx2,fma")]
 unsafe fn dense_block_avx2(src: &[f32], dst: &mut [f32], width: usize, w: &[f32], bias: &[f32], ni: usize, no: usize) {
     use std::arch::x86_64::*;
-    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    let srcs = block_rows(src, width, ni);
     assert!(w.len() >= ni * no && bias.len() >= no && dst.len() >= (ROWS - 1) * width + no);
     let mut ob = 0;
     // SAFETY: every load and store below stays inside `w`, `bias` and `dst` (asserted lengths;
@@ -322,7 +335,7 @@ unsafe fn dense_block_avx512(
     no: usize,
 ) {
     use std::arch::x86_64::*;
-    let srcs: [&[f32]; ROWS] = std::array::from_fn(|r| &src[r * width..r * width + ni]);
+    let srcs = block_rows(src, width, ni);
     assert!(w.len() >= ni * no && bias.len() >= no && dst.len() >= (ROWS - 1) * width + no);
     let mut ob = 0;
     // SAFETY: every load and store below stays inside `w`, `bias` and `dst` (asserted lengths;
