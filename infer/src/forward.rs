@@ -128,8 +128,8 @@ fn dense_lanes<const L: usize, F: Fused>(
 
 /// The `ROWS` rows of a block of activations (`width` apart), `ni` inputs each. A loop, not
 /// `std::array::from_fn`: inside the vector kernels (functions with target features) the
-/// closure was not inlined, and calling it four times a layer was ~3% of a forward pass on the
-/// AVX2 path (a `perf` profile, docs/trials/2026-12-25-avx2-prior/).
+/// closure was not inlined, and its calls were ~3% of the AVX2 path's profile; the loop made
+/// the AVX2 and AVX-512 kernels ~3% and ~7% faster (docs/trials/2026-12-25-avx2-prior/).
 #[inline(always)]
 fn block_rows(src: &[f32], width: usize, ni: usize) -> [&[f32]; ROWS] {
     let mut rows = [&src[..0]; ROWS];
