@@ -26,6 +26,11 @@ fn median(v: &[f64]) -> f64 {
     renderer::studies::median(v.to_vec())
 }
 
+/// The smallest and largest of `v` (`(inf, -inf)` for none).
+fn range(v: &[f64]) -> (f64, f64) {
+    v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)))
+}
+
 fn read(dir: &Path, name: &str) -> Result<String> {
     let p: PathBuf = dir.join(name);
     std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))
@@ -253,7 +258,7 @@ fn summary(dir: &Path) -> Result<String> {
     )?;
     for ((receivers, method, frame), (one, two, sp)) in &by {
         let judged = *receivers >= SPEEDUP_FROM_RECEIVERS;
-        let (lo, hi) = sp.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = range(sp);
         writeln!(
             s,
             "| {receivers} | {method} | {} | {:.2} | {:.2} | {:.0} | {:.2}x | {lo:.2}-{hi:.2} | {} |",
@@ -330,7 +335,7 @@ fn write_control(s: &mut String, control: &str) -> Result<()> {
     )?;
     writeln!(s, "| work | rounds | speedup, median | range | rounds >= 1.8x |\n|---|---|---|---|---|")?;
     for (kind, v) in &by {
-        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = range(v);
         let what = match kind.as_str() {
             "latency" => "one dependent chain a thread (latency-bound)",
             "throughput" => "eight AVX2 FMA chains a thread (throughput-bound)",
