@@ -26,6 +26,7 @@
 # environment; without them the steps that need them are skipped and say so. SIZES (default
 # "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~25 minutes on a 2-vCPU VM with
 # two frames a render, 26-35 minutes with the default four (2026-12-21); needs ~6 GiB of memory.
+# Leave the tree alone while it runs: a step that finds a tracked source changed stops it.
 set -euo pipefail
 out=${1:-target/sitting}
 sizes=${SIZES:-32x64 64x64 256x256 1024x1024}
@@ -33,7 +34,20 @@ rounds=${ROUNDS:-3}
 pairs=${PAIRS:-5}
 mkdir -p "$out"
 : > "$out/steps.txt"
-stamp() { echo "== $1: $(date -u +%FT%TZ)" | tee -a "$out/steps.txt"; }
+# What every step measures: `cargo bench` and frames.sh rebuild before they run, so a tracked
+# file edited during the sitting would silently change the build its later steps time (it
+# happened: docs/trials/2026-12-25-plan-chunks/). Each step first checks that the tracked
+# files a build reads (all but docs/ and Markdown) hold what they held when the sitting began,
+# and stops the sitting if not.
+tree_state() { git ls-files -z -- . ':!docs' ':!*.md' | xargs -0 sha256sum | sha256sum; }
+tree=$(tree_state)
+stamp() {
+    if [[ "$(tree_state)" != "$tree" ]]; then
+        echo "sitting stopped before \"$1\": tracked files changed since it began, so this step would rebuild and measure another build; revert the edits or start a new sitting" | tee -a "$out/steps.txt" >&2
+        exit 1
+    fi
+    echo "== $1: $(date -u +%FT%TZ)" | tee -a "$out/steps.txt"
+}
 { lscpu | grep -E 'Model name|^CPU\(s\)|^CPU family|^Model:'; grep -o -w -E 'avx2|avx512f|fma' /proc/cpuinfo | sort -u | tr '\n' ' '; echo; rustc --version; git rev-parse HEAD; } > "$out/machine.txt" 2>&1 || true
 cargo build --release --quiet
 cargo build --release --quiet --example sitting_summary --example frames_figure --example pareto_figure \
