@@ -39,7 +39,8 @@ mkdir -p "$out"
 # happened: docs/trials/2026-12-25-plan-chunks/). Each step first checks that the tracked
 # files a build reads (all but docs/ and Markdown) hold what they held when the sitting began,
 # and stops the sitting if not.
-tree_state() { git ls-files -z -- . ':!docs' ':!*.md' | xargs -0 sha256sum | sha256sum; }
+# (Outside a git checkout nothing is listed, and the check never fires.)
+tree_state() { (git ls-files -z -- . ':!docs' ':!*.md' 2> /dev/null || true) | xargs -0 -r sha256sum | sha256sum; }
 tree=$(tree_state)
 stamp() {
     if [[ "$(tree_state)" != "$tree" ]]; then
