@@ -284,11 +284,35 @@ impl<B> Receivers<B> {
 
 /// Slots of the receivers touched so far: one block per receiver, allocated on first use and
 /// grown to the highest emitter stored.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Blocks<T: Copy> {
     slots: Receivers<Vec<Option<T>>>,
     /// The scene's emitter count where known (0: unknown; [`Blocks::sized_for`]).
     emitters: usize,
+}
+
+/// A copy whose blocks keep their capacity, so a frame rendered from a copy grows them as it
+/// would the original's. Why: the benches time batches on copies of a method's state, and a
+/// derived copy held only each block's stored slots, so every warm frame of the v2 guard (which
+/// adds a receiver's newly traced emitters) reallocated every block it grew, work the real
+/// frame never does, since a block's first allocation holds every emitter. On the
+/// 65,536-receiver grid the copies' commit took 2.3-5.5 ms on one thread and 5.7-12.3 ms on
+/// two, the render's own 0.9-1.2 ms (docs/trials/2026-12-25-frame-speedup/).
+impl<T: Copy> Clone for Blocks<T> {
+    fn clone(&self) -> Self {
+        let keep = |b: &Vec<Option<T>>| {
+            let mut copy = Vec::with_capacity(b.capacity());
+            copy.extend_from_slice(b);
+            copy
+        };
+        let Receivers { dense, sparse, len } = &self.slots;
+        let slots = Receivers {
+            dense: dense.iter().map(|b| b.as_ref().map(keep)).collect(),
+            sparse: sparse.iter().map(|(&r, b)| (r, keep(b))).collect(),
+            len: *len,
+        };
+        Blocks { slots, emitters: self.emitters }
+    }
 }
 
 impl<T: Copy> Default for Blocks<T> {
@@ -1162,6 +1186,29 @@ impl ScreenHistory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A copy of a world memory's blocks (dense and sparse receivers) holds the same slots in
+    /// blocks of the same capacity, so the copy grows a block in place where the original would.
+    #[test]
+    fn a_copy_keeps_every_block_and_its_capacity() {
+        let mut b = Blocks::<bool>::sized_for(36);
+        let receivers = [3, DENSE_RECEIVERS + 1];
+        for &r in &receivers {
+            b.upsert(key(r, 0), true, |_| {});
+            b.upsert(key(r, 4), false, |_| {});
+        }
+        let mut c = b.clone();
+        assert_eq!(c.len(), b.len());
+        for &r in &receivers {
+            let (x, y) = (b.slots.receiver(r).unwrap(), c.slots.receiver(r).unwrap());
+            assert_eq!(x, y);
+            assert_eq!(x.capacity(), y.capacity());
+            assert!(y.capacity() >= 36 && y.len() == 5, "{r}: {} slots of {}", y.len(), y.capacity());
+            let at = y.as_ptr();
+            c.upsert(key(r, 35), true, |_| {});
+            assert_eq!(c.slots.receiver(r).unwrap().as_ptr(), at, "{r}: grown in place");
+        }
+    }
 
     /// A block's prefetch asks for every cache line its words touch and no other, at every
     /// size a block is grown to (each a separate allocation, so the offsets vary).
