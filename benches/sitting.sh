@@ -17,6 +17,11 @@
 #                   one-thread over two-thread batch time per size, method and frame
 #     control.csv   after each pair, examples/two_core_control.rs: the machine's own two-core
 #                   speedup on in-register arithmetic in the same minutes (item 5's ceiling)
+#     interleaved.csv after each pair, examples/frame_speedup.rs on each grid, one process per
+#                   grid and pair: every frame on one thread and on two in the same process,
+#                   seconds apart, each with the machine's own speedup of the same second
+#                   (one round a process: at 1,048,576 receivers, the states of more rounds
+#                   held at once slowed every frame; docs/trials/2026-12-25-frame-speedup/)
 #   memory.txt    benches/memory.sh: bytes per stored fact, every memory kind (item 5)
 #   pareto/       benches/pareto.sh: the matched-time front at 65,536 receivers (item 5)
 #   shadow.txt    ours, Embree and Mitsuba 3 on the same 73,728 segments (item 6; needs PYTHON)
@@ -25,7 +30,8 @@
 # numpy, embreex and mitsuba) and ANCHORS (a copy of ../shared/anchors) come from the
 # environment; without them the steps that need them are skipped and say so. SIZES (default
 # "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~25 minutes on a 2-vCPU VM with
-# two frames a render, 26-35 minutes with the default four (2026-12-21); needs ~6 GiB of memory.
+# two frames a render, 26-35 minutes with the default four (2026-12-21), and ~3 more for the
+# interleaved frames (2026-12-25); needs ~6 GiB of memory.
 # Leave the tree alone while it runs: a step that finds a tracked source changed stops it.
 set -euo pipefail
 out=${1:-target/sitting}
@@ -52,7 +58,7 @@ stamp() {
 { lscpu | grep -E 'Model name|^CPU\(s\)|^CPU family|^Model:'; grep -o -w -E 'avx2|avx512f|fma' /proc/cpuinfo | sort -u | tr '\n' ' '; echo; rustc --version; git rev-parse HEAD; } > "$out/machine.txt" 2>&1 || true
 cargo build --release --quiet
 cargo build --release --quiet --example sitting_summary --example frames_figure --example pareto_figure \
-    --example two_core_control
+    --example two_core_control --example frame_speedup
 cargo bench --no-run --quiet --bench batch --bench prior 2> /dev/null
 cargo bench --no-run --quiet -p datagen --bench clearance 2> /dev/null
 
@@ -73,6 +79,7 @@ done
 
 echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup" > "$out/speedup.csv"
 echo "pair,kind,round,one_thread_ms,two_threads_ms,speedup" > "$out/control.csv"
+echo "pair,receivers,method,frame,round,one_thread_ms,two_threads_ms,speedup,control_speedup,render_ms" > "$out/interleaved.csv"
 for p in $(seq 1 "$pairs"); do
     for t in 1 2; do
         stamp "frames, pair $p, $t thread(s)"
@@ -87,6 +94,11 @@ for p in $(seq 1 "$pairs"); do
     done
     stamp "control, pair $p"
     target/release/examples/two_core_control 2 | sed "s/^/$p,/" >> "$out/control.csv"
+    stamp "interleaved frames, pair $p"
+    for n in $sizes; do
+        target/release/examples/frame_speedup "benches/scenes/grid-$n.toml" "${FRAMES:-4}" 1 2>> "$out/interleaved.log" |
+            sed "s/^/$p,/" >> "$out/interleaved.csv"
+    done
 done
 stamp memory
 benches/memory.sh "$out/memory" > "$out/memory.txt"

@@ -278,6 +278,11 @@ fn summary(dir: &Path) -> Result<String> {
     if let Ok(control) = read(dir, "control.csv") {
         write_control(&mut s, &control)?;
     }
+    // The same frames timed on both thread counts inside one process (sittings from
+    // 2026-12-25 14:00 on).
+    if let Ok(interleaved) = read(dir, "interleaved.csv") {
+        write_interleaved(&mut s, &interleaved)?;
+    }
     let frames = read(dir, "frames-1-1.md").unwrap_or_default();
     writeln!(s, "\nPeak RSS and wall per process, first pair's one-thread run (`frames-1-1.md`):\n\n{frames}")?;
     let memory = read(dir, "memory.txt")?;
@@ -347,6 +352,49 @@ fn write_control(s: &mut String, control: &str) -> Result<()> {
     Ok(())
 }
 
+/// The paragraph on `interleaved.csv` (`examples/frame_speedup.rs`, one process per grid after
+/// every pair of frame renders): per (receivers, method, frame), the medians over processes of
+/// the one- and two-thread batch, of the speedups and of the machine's own speedup measured
+/// just before each, and the verdict on the median speedup from 65,536 receivers on.
+fn write_interleaved(s: &mut String, csv: &str) -> Result<()> {
+    // (receivers, method, frame) -> one-thread ms, two-thread ms, speedup, control speedup.
+    type Runs = [Vec<f64>; 4];
+    let mut by: BTreeMap<(u64, String, u32), Runs> = BTreeMap::new();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let [_, receivers, method, frame, _, one, two, speedup, control, _] = f.as_slice() else {
+            bail!("interleaved.csv: a line of 10 fields, not {line:?}")
+        };
+        let e = by.entry((receivers.parse()?, method.to_string(), frame.parse()?)).or_default();
+        for (v, x) in e.iter_mut().zip([one, two, speedup, control]) {
+            v.push(x.parse()?);
+        }
+    }
+    writeln!(
+        s,
+        "\nItem 5 in one process (`interleaved.csv`, `examples/frame_speedup.rs` on each grid after every pair: each frame on one thread and on two, seconds apart, medians over the processes; control: the machine's own speedup on in-register AVX2 work just before):\n"
+    )?;
+    writeln!(
+        s,
+        "| receivers | method | frame | processes | 1 thread ms | 2 threads ms | speedup | range | control | |\n|---|---|---|---|---|---|---|---|---|---|"
+    )?;
+    for ((receivers, method, frame), [one, two, sp, control]) in &by {
+        let (lo, hi) = range(sp);
+        let judged = *receivers >= SPEEDUP_FROM_RECEIVERS;
+        writeln!(
+            s,
+            "| {receivers} | {method} | {frame} | {} | {:.2} | {:.2} | {:.2}x | {lo:.2}-{hi:.2} | {:.2}x | {} |",
+            sp.len(),
+            median(one),
+            median(two),
+            median(sp),
+            median(control),
+            if judged { verdict(median(sp) >= TWO_CORE_SPEEDUP) } else { "" }
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -394,6 +442,37 @@ mod tests {
         let empty = tempfile::tempdir().unwrap();
         let err = summary(empty.path()).unwrap_err().to_string();
         assert!(err.contains("run benches/sitting.sh first"), "{err}");
+    }
+
+    /// A sitting with interleaved frames gets their paragraph: per frame, the medians over the
+    /// processes and the verdict from 65,536 receivers on; a malformed line is refused.
+    #[test]
+    fn the_interleaved_paragraph_follows_interleaved_csv() {
+        let tmp = copy_of_shipped_sitting();
+        let without = summary(tmp.path()).unwrap();
+        let head = "pair,receivers,method,frame,round,one_thread_ms,two_threads_ms,speedup,control_speedup,render_ms\n";
+        let csv = format!(
+            "{head}1,65536,guarded_active,2,0,30.0,15.0,2.000,1.900,16.0\n\
+             2,65536,guarded_active,2,0,30.0,20.0,1.500,1.100,16.0\n\
+             3,65536,guarded_active,2,0,33.0,18.0,1.833,2.000,16.0\n\
+             1,4096,guarded_active,2,0,2.0,2.0,1.000,1.950,1.0\n"
+        );
+        std::fs::write(tmp.path().join("interleaved.csv"), csv).unwrap();
+        let with = summary(tmp.path()).unwrap();
+        assert!(
+            with.contains("| 65536 | guarded_active | 2 | 3 | 30.00 | 18.00 | 1.83x | 1.50-2.00 | 1.90x | **met** |"),
+            "{with}"
+        );
+        assert!(
+            with.contains("| 4096 | guarded_active | 2 | 1 | 2.00 | 2.00 | 1.00x | 1.00-1.00 | 1.95x |  |"),
+            "{with}"
+        );
+        let start = with.find("\nItem 5 in one process").unwrap();
+        let end = with[start..].find("\nPeak RSS").unwrap() + start;
+        assert_eq!(with.replace(&with[start..end], ""), without);
+        std::fs::write(tmp.path().join("interleaved.csv"), format!("{head}1,65536,guarded_active\n")).unwrap();
+        let err = summary(tmp.path()).unwrap_err().to_string();
+        assert!(err.contains("interleaved.csv"), "{err}");
     }
 
     /// A sitting with the machine's own control gets its paragraph, from its rounds: per kind,

@@ -16,91 +16,10 @@
 //! Prints CSV: `kind,round,one_thread_ms,two_threads_ms,speedup` (with `--header` first, its
 //! header line). `benches/sitting.sh` runs it after every pair of frame renders.
 
-use std::hint::black_box;
-use std::time::Instant;
+#[path = "shared/two_core_work.rs"]
+mod two_core_work;
 
-/// Work per round: ~0.2-0.4 s on one thread of the 2-vCPU VMs of docs/BENCHMARKS.md.
-const LATENCY_STEPS: u64 = 200_000_000;
-const THROUGHPUT_STEPS: u64 = 2_000_000_000;
-
-#[derive(Clone, Copy)]
-enum Kind {
-    Latency,
-    Throughput,
-}
-
-impl Kind {
-    fn name(self) -> &'static str {
-        match self {
-            Kind::Latency => "latency",
-            Kind::Throughput => "throughput",
-        }
-    }
-    fn available(self) -> bool {
-        match self {
-            Kind::Latency => true,
-            #[cfg(target_arch = "x86_64")]
-            Kind::Throughput => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
-            #[cfg(not(target_arch = "x86_64"))]
-            Kind::Throughput => false,
-        }
-    }
-    /// `steps` steps of this kind's work; returns a value that depends on every step.
-    fn run(self, steps: u64) -> f64 {
-        match self {
-            Kind::Latency => {
-                let (m, c) = (black_box(1.000_000_1), black_box(1e-9));
-                let mut x = 1.0f64;
-                for _ in 0..steps {
-                    x = x * m + c;
-                }
-                x
-            }
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `available` found AVX2 and FMA before any round runs this kind.
-            Kind::Throughput => unsafe { fma_chains(steps) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Kind::Throughput => unreachable!("not available"),
-        }
-    }
-}
-
-/// Eight independent chains of 4-lane fused multiply-adds, `steps` in all.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn fma_chains(steps: u64) -> f64 {
-    use std::arch::x86_64::*;
-    let mut a = [_mm256_set1_pd(1.0); 8];
-    for (i, v) in a.iter_mut().enumerate() {
-        *v = _mm256_set1_pd(1.0 + i as f64 * 1e-3);
-    }
-    let (m, c) = (_mm256_set1_pd(black_box(0.999_999_9)), _mm256_set1_pd(black_box(1e-9)));
-    for _ in 0..steps / 8 {
-        for v in a.iter_mut() {
-            *v = _mm256_fmadd_pd(*v, m, c);
-        }
-    }
-    let mut s = 0.0;
-    for v in a {
-        let mut lanes = [0.0f64; 4];
-        // SAFETY: `lanes` holds four f64, the unaligned store's width.
-        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), v) };
-        s += lanes[0];
-    }
-    s
-}
-
-/// Wall milliseconds for `steps` of `kind` split evenly over `threads` threads.
-fn timed(kind: Kind, steps: u64, threads: u64) -> f64 {
-    let start = Instant::now();
-    let sum: f64 = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads).map(|_| s.spawn(move || kind.run(steps / threads))).collect();
-        handles.into_iter().map(|h| h.join().expect("a control thread panicked")).sum()
-    });
-    let ms = start.elapsed().as_secs_f64() * 1e3;
-    black_box(sum);
-    ms
-}
+use two_core_work::{Kind, LATENCY_STEPS, THROUGHPUT_STEPS, timed};
 
 fn main() {
     let mut rounds = 3u32;

@@ -279,6 +279,98 @@ pub fn render(
     p_const: f64,
     tick: impl Fn(),
 ) -> Result<SceneRender, RenderError> {
+    render_watched(scene, cfg, prior, p_const, tick, |_, _, _| {})
+}
+
+/// One frame's online batch timed again on thread pools of different sizes
+/// ([`time_thread_counts`]).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ThreadTiming {
+    pub method: Method,
+    pub frame: usize,
+    /// Round of the alternation (0-based).
+    pub round: usize,
+    /// Threads of the pool that ran it.
+    pub threads: usize,
+    pub batch_us: f64,
+    /// Physical queries the timed batch made (the frame's own, [`FrameSummary::queries`]).
+    pub queries: u64,
+}
+
+/// The 2-core speedup of a render's frames, measured in one process with the thread counts in
+/// alternation (issue 15, item 5). Beside the render's own methods' states, each of `rounds`
+/// rounds keeps one more state per pool of `pools`, made with the render's (empty) state at a
+/// method's first frame; before each frame of [`render`], every round renders that frame (its
+/// online batch, without the audit) from each of its states on that state's pool, pools in
+/// turn and their order reversed every other round. So every state goes through the frames the
+/// render's does, built by the threads that time it, and the runs compared are seconds apart.
+/// Then the frame is rendered as usual: the render returned is [`render`]'s, bit for bit.
+/// `before_round(method, frame, round)` runs just before each round's runs (a caller's own
+/// measurement of the machine in the same seconds: `examples/frame_speedup.rs`).
+///
+/// Why (docs/BENCHMARKS.md): pairs of whole `aureole render` processes, one thread then two,
+/// compare frames minutes apart, and on the 2-vCPU VMs of the sittings one process's frame
+/// varied 433-883 ms from one run to the next, more than the speedup being measured. (Copies
+/// of one state per run were tried first: a copy is allocated by one thread in receiver order,
+/// which no render's state is, and its two-thread frames at 1,048,576 receivers seemed slower
+/// than plain renders'. At that size, too, the states of several rounds held at once slowed
+/// every frame, so `benches/sitting.sh` runs one round a process;
+/// docs/trials/2026-12-25-frame-speedup/.)
+pub fn time_thread_counts(
+    scene: &Scene,
+    cfg: &RenderConfig,
+    prior: &infer::Checkpoint,
+    p_const: f64,
+    pools: &[rayon::ThreadPool],
+    rounds: usize,
+    mut before_round: impl FnMut(Method, usize, usize),
+) -> Result<(SceneRender, Vec<ThreadTiming>), RenderError> {
+    let mut timings = Vec::new();
+    // states[round][pool] of the method being rendered.
+    let mut states: Vec<Vec<MethodState>> = Vec::new();
+    let watched = render_watched(
+        scene,
+        cfg,
+        prior,
+        p_const,
+        || {},
+        |input, m, state| {
+            if input.frame.index == 0 {
+                // A method's first frame: its state is still the empty one it starts from.
+                states = (0..rounds).map(|_| vec![state.clone(); pools.len()]).collect();
+            }
+            for (round, own) in states.iter_mut().enumerate() {
+                before_round(m, input.frame.index, round);
+                let mut order: Vec<usize> = (0..pools.len()).collect();
+                if round % 2 == 1 {
+                    order.reverse();
+                }
+                for p in order {
+                    let out = pools[p].install(|| render_frame(input, m, &mut own[p], false));
+                    timings.push(ThreadTiming {
+                        method: m,
+                        frame: input.frame.index,
+                        round,
+                        threads: pools[p].current_num_threads(),
+                        batch_us: out.online_seconds * 1e6,
+                        queries: out.record.queries,
+                    });
+                }
+            }
+        },
+    )?;
+    Ok((watched, timings))
+}
+
+/// [`render`], showing `watch` each frame's input, method and state just before the frame.
+fn render_watched(
+    scene: &Scene,
+    cfg: &RenderConfig,
+    prior: &infer::Checkpoint,
+    p_const: f64,
+    tick: impl Fn(),
+    mut watch: impl FnMut(&FrameInput<'_>, Method, &MethodState),
+) -> Result<SceneRender, RenderError> {
     cfg.check(scene)?;
     let still = Announced::still(cfg.frames);
     let schedule = cfg.schedule.as_deref().unwrap_or(&still);
@@ -330,6 +422,7 @@ pub fn render(
                 replicate: 0,
                 truth: &truths[epoch],
             };
+            watch(&input, m, &state);
             let out = render_frame(&input, m, &mut state, true);
             // NaN-propagating: a NaN estimate must show, not be skipped by `f64::max`.
             let max_abs_error = out
@@ -458,6 +551,39 @@ mod tests {
         assert!(keeps_every_epoch(2, &long, &scene), "three spheres: every frame fits");
         assert!(!keeps_every_epoch(2, &long, &many), "10,000 spheres: the geometry copies do not");
         assert!(reuse_bytes(&long, &many) > long.epoch_terms.len() * per_epoch_geometry);
+    }
+
+    /// Timing the thread counts leaves the render bit for bit as it was, and each timed batch
+    /// made the frame's own queries, on the pool it names, in alternating order.
+    #[test]
+    fn timing_thread_counts_renders_the_same_frames() {
+        let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        let prior = infer::Checkpoint::load(&root.join("checkpoints/prior.safetensors")).unwrap();
+        let p_const = prior.train_mean_visibility().unwrap();
+        let scene = Scene::generate(100);
+        let c = cfg(vec![Method::CertificateElimination, Method::GuardedActive]);
+        let plain = render(&scene, &c, &prior, p_const, || {}).unwrap();
+        let pools: Vec<rayon::ThreadPool> =
+            [1, 2].iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
+        let mut rounds = Vec::new();
+        let (timed, timings) =
+            time_thread_counts(&scene, &c, &prior, p_const, &pools, 2, |m, f, r| rounds.push((m, f, r))).unwrap();
+        let each: Vec<_> = timings.iter().step_by(2).map(|t| (t.method, t.frame, t.round)).collect();
+        assert_eq!(rounds, each, "before_round runs once before each round's runs");
+        assert_eq!(plain.reference, timed.reference);
+        for (a, b) in plain.methods.iter().zip(&timed.methods) {
+            assert_eq!(a.estimate, b.estimate);
+            assert_eq!(serde_json::to_string(&a.frames).unwrap(), serde_json::to_string(&b.frames).unwrap());
+        }
+        assert_eq!(timings.len(), 2 * 2 * 2 * 2, "methods x frames x rounds x pools");
+        for (k, t) in timings.iter().enumerate() {
+            let m = plain.methods.iter().find(|r| r.method == t.method).unwrap();
+            assert_eq!(t.queries, m.frames[t.frame].queries, "{t:?}");
+            assert!(t.batch_us > 0.0);
+            // Round 0 runs the pools in order, round 1 reversed.
+            let expect = if (k / 2) % 2 == 0 { [1, 2][k % 2] } else { [2, 1][k % 2] };
+            assert_eq!(t.threads, expect, "{t:?}");
+        }
     }
 
     #[test]
