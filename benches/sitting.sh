@@ -32,7 +32,7 @@
 # "32x64 64x64 256x256 1024x1024") are frames.sh's grids. ~25 minutes on a 2-vCPU VM with
 # two frames a render, 26-35 minutes with the default four (2026-12-21), and ~3 more for the
 # interleaved frames (2026-12-25); needs ~6 GiB of memory.
-# Leave the tree alone while it runs: a step that finds a tracked source changed stops it.
+# Leave the tree alone while it runs: a step that finds a source changed or added stops it.
 set -euo pipefail
 out=${1:-target/sitting}
 sizes=${SIZES:-32x64 64x64 256x256 1024x1024}
@@ -42,15 +42,25 @@ mkdir -p "$out"
 : > "$out/steps.txt"
 # What every step measures: `cargo bench` and frames.sh rebuild before they run, so a tracked
 # file edited during the sitting would silently change the build its later steps time (it
-# happened: docs/trials/2026-12-25-plan-chunks/). Each step first checks that the tracked
-# files a build reads (all but docs/ and Markdown) hold what they held when the sitting began,
-# and stops the sitting if not.
+# happened: docs/trials/2026-12-25-plan-chunks/). Each step first checks that the files a
+# build reads (all but docs/ and Markdown) hold what they held when the sitting began, and
+# stops the sitting if not.
+# Untracked files count too (a new source file is built as soon as a module names it), except
+# ignored ones (target/) and this sitting's own outputs where they lie inside the tree.
 # (Outside a git checkout nothing is listed, and the check never fires.)
-tree_state() { (git ls-files -z -- . ':!docs' ':!*.md' 2> /dev/null || true) | xargs -0 -r sha256sum | sha256sum; }
+rel_out=$(realpath -m --relative-to=. "$out")
+case $rel_out in
+    .. | ../* | /*) own_outputs=() ;;
+    *) own_outputs=(":!$rel_out") ;;
+esac
+tree_state() {
+    (git ls-files -z --cached --others --exclude-standard -- . ':!docs' ':!*.md' ${own_outputs[@]+"${own_outputs[@]}"} 2> /dev/null || true) |
+        xargs -0 -r sha256sum | sha256sum
+}
 tree=$(tree_state)
 stamp() {
     if [[ "$(tree_state)" != "$tree" ]]; then
-        echo "sitting stopped before \"$1\": tracked files changed since it began, so this step would rebuild and measure another build; revert the edits or start a new sitting" | tee -a "$out/steps.txt" >&2
+        echo "sitting stopped before \"$1\": files a build reads changed since it began, so this step would rebuild and measure another build; revert the edits or start a new sitting" | tee -a "$out/steps.txt" >&2
         exit 1
     fi
     echo "== $1: $(date -u +%FT%TZ)" | tee -a "$out/steps.txt"
