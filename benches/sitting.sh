@@ -20,8 +20,7 @@
 #     interleaved.csv after each pair, examples/frame_speedup.rs on each grid, one process per
 #                   grid and pair: every frame on one thread and on two in the same process,
 #                   seconds apart, each with the machine's own speedup of the same second
-#                   (one round a process: at 1,048,576 receivers, the states of more rounds
-#                   held at once slowed every frame; docs/trials/2026-12-25-frame-speedup/)
+#                   (docs/trials/2026-12-25-frame-speedup/)
 #   memory.txt    benches/memory.sh: bytes per stored fact, every memory kind (item 5)
 #   pareto/       benches/pareto.sh: the matched-time front at 65,536 receivers (item 5)
 #   shadow.txt    ours, Embree and Mitsuba 3 on the same 73,728 segments (item 6; needs PYTHON)
@@ -89,7 +88,7 @@ done
 
 echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup" > "$out/speedup.csv"
 echo "pair,kind,round,one_thread_ms,two_threads_ms,speedup" > "$out/control.csv"
-echo "pair,receivers,method,frame,round,one_thread_ms,two_threads_ms,speedup,control_speedup,render_ms" > "$out/interleaved.csv"
+echo "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup,control_speedup" > "$out/interleaved.csv"
 for p in $(seq 1 "$pairs"); do
     for t in 1 2; do
         stamp "frames, pair $p, $t thread(s)"
@@ -106,7 +105,7 @@ for p in $(seq 1 "$pairs"); do
     target/release/examples/two_core_control 2 | sed "s/^/$p,/" >> "$out/control.csv"
     stamp "interleaved frames, pair $p"
     for n in $sizes; do
-        target/release/examples/frame_speedup "benches/scenes/grid-$n.toml" "${FRAMES:-4}" 1 2>> "$out/interleaved.log" |
+        target/release/examples/frame_speedup "benches/scenes/grid-$n.toml" "${FRAMES:-4}" 2>> "$out/interleaved.log" |
             sed "s/^/$p,/" >> "$out/interleaved.csv"
     done
 done

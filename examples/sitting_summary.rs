@@ -362,8 +362,10 @@ fn write_interleaved(s: &mut String, csv: &str) -> Result<()> {
     let mut by: BTreeMap<(u64, String, u32), Runs> = BTreeMap::new();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        let [_, receivers, method, frame, _, one, two, speedup, control, _] = f.as_slice() else {
-            bail!("interleaved.csv: a line of 10 fields, not {line:?}")
+        // Sittings of 2026-12-25 14:10 wrote a round and the render's own batch too.
+        let (receivers, method, frame, one, two, speedup, control) = match f.as_slice() {
+            [_, r, m, f, o, t, s, c] | [_, r, m, f, _, o, t, s, c, _] => (r, m, f, o, t, s, c),
+            _ => bail!("interleaved.csv: a line of 8 fields (or 10), not {line:?}"),
         };
         let e = by.entry((receivers.parse()?, method.to_string(), frame.parse()?)).or_default();
         for (v, x) in e.iter_mut().zip([one, two, speedup, control]) {
@@ -450,12 +452,12 @@ mod tests {
     fn the_interleaved_paragraph_follows_interleaved_csv() {
         let tmp = copy_of_shipped_sitting();
         let without = summary(tmp.path()).unwrap();
-        let head = "pair,receivers,method,frame,round,one_thread_ms,two_threads_ms,speedup,control_speedup,render_ms\n";
+        let head = "pair,receivers,method,frame,one_thread_ms,two_threads_ms,speedup,control_speedup\n";
         let csv = format!(
-            "{head}1,65536,guarded_active,2,0,30.0,15.0,2.000,1.900,16.0\n\
-             2,65536,guarded_active,2,0,30.0,20.0,1.500,1.100,16.0\n\
-             3,65536,guarded_active,2,0,33.0,18.0,1.833,2.000,16.0\n\
-             1,4096,guarded_active,2,0,2.0,2.0,1.000,1.950,1.0\n"
+            "{head}1,65536,guarded_active,2,30.0,15.0,2.000,1.900\n\
+             2,65536,guarded_active,2,30.0,20.0,1.500,1.100\n\
+             3,65536,guarded_active,2,33.0,18.0,1.833,2.000\n\
+             1,4096,guarded_active,2,2.0,2.0,1.000,1.950\n"
         );
         std::fs::write(tmp.path().join("interleaved.csv"), csv).unwrap();
         let with = summary(tmp.path()).unwrap();

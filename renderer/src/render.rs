@@ -32,7 +32,9 @@ use crate::Rgb;
 use crate::elimination::RiskKind;
 use crate::methods::Method;
 use crate::schedule::{Frame, Phase};
-use crate::study::{FrameInput, FrameTruth, MethodState, Sampling, Unoccluded, ViewPrior, prior_rows, render_frame};
+use crate::study::{
+    FrameInput, FrameTruth, MethodState, Rendered, Sampling, Unoccluded, ViewPrior, prior_rows, render_frame,
+};
 
 /// Most frames one render may ask for (as many as a schedule may announce).
 pub const MAX_FRAMES: usize = datagen::announced::MAX_FRAMES;
@@ -279,97 +281,97 @@ pub fn render(
     p_const: f64,
     tick: impl Fn(),
 ) -> Result<SceneRender, RenderError> {
-    render_watched(scene, cfg, prior, p_const, tick, |_, _, _| {})
+    render_with(scene, cfg, prior, p_const, tick, |input, m, state| render_frame(input, m, state, true))
 }
 
-/// One frame's online batch timed again on thread pools of different sizes
-/// ([`time_thread_counts`]).
+/// One frame's online batch on a pool of a given size ([`time_thread_counts`]).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ThreadTiming {
     pub method: Method,
     pub frame: usize,
-    /// Round of the alternation (0-based).
-    pub round: usize,
     /// Threads of the pool that ran it.
     pub threads: usize,
     pub batch_us: f64,
-    /// Physical queries the timed batch made (the frame's own, [`FrameSummary::queries`]).
+    /// Physical queries the batch made (the frame's own, [`FrameSummary::queries`]).
     pub queries: u64,
 }
 
-/// The 2-core speedup of a render's frames, measured in one process with the thread counts in
-/// alternation (issue 15, item 5). Beside the render's own methods' states, each of `rounds`
-/// rounds keeps one more state per pool of `pools`, made with the render's (empty) state at a
-/// method's first frame; before each frame of [`render`], every round renders that frame (its
-/// online batch, without the audit) from each of its states on that state's pool, pools in
-/// turn and their order reversed every other round. So every state goes through the frames the
-/// render's does, built by the threads that time it, and the runs compared are seconds apart.
-/// Then the frame is rendered as usual: the render returned is [`render`]'s, bit for bit.
-/// `before_round(method, frame, round)` runs just before each round's runs (a caller's own
-/// measurement of the machine in the same seconds: `examples/frame_speedup.rs`).
+/// The 2-core speedup of a render's frames, measured in one process (issue 15, item 5): the
+/// render's own frames run on the pool `two`, and beside them one more state per method goes
+/// through the same frames on the pool `one` (online batch only, no audit), made with the
+/// render's empty state at the method's first frame. Of each frame, the extra state's run
+/// comes first on even frames and after the render's on odd ones, so the two runs compared are
+/// seconds apart and neither always goes first. `before_frame(method, frame)` runs just before
+/// each frame's pair (a caller's own measurement of the machine in the same seconds:
+/// `examples/frame_speedup.rs`). The render returned is [`render`]'s, bit for bit, and its
+/// [`Timing`]s are the runs on `two`.
 ///
 /// Why (docs/BENCHMARKS.md): pairs of whole `aureole render` processes, one thread then two,
 /// compare frames minutes apart, and on the 2-vCPU VMs of the sittings one process's frame
-/// varied 433-883 ms from one run to the next, more than the speedup being measured. (Copies
-/// of one state per run were tried first: a copy is allocated by one thread in receiver order,
-/// which no render's state is, and its two-thread frames at 1,048,576 receivers seemed slower
-/// than plain renders'. At that size, too, the states of several rounds held at once slowed
-/// every frame, so `benches/sitting.sh` runs one round a process;
-/// docs/trials/2026-12-25-frame-speedup/.)
+/// varied 433-883 ms from one run to the next, more than the speedup being measured. Why only
+/// one extra state (docs/trials/2026-12-25-frame-speedup/): copies of one state per run were
+/// tried first, then one state per pool beside the render's own, and at 1,048,576 receivers
+/// every further state held at once went with slower two-thread frames.
 pub fn time_thread_counts(
     scene: &Scene,
     cfg: &RenderConfig,
     prior: &infer::Checkpoint,
     p_const: f64,
-    pools: &[rayon::ThreadPool],
-    rounds: usize,
-    mut before_round: impl FnMut(Method, usize, usize),
+    one: &rayon::ThreadPool,
+    two: &rayon::ThreadPool,
+    mut before_frame: impl FnMut(Method, usize),
 ) -> Result<(SceneRender, Vec<ThreadTiming>), RenderError> {
     let mut timings = Vec::new();
-    // states[round][pool] of the method being rendered.
-    let mut states: Vec<Vec<MethodState>> = Vec::new();
-    let watched = render_watched(
+    // The extra state of the method being rendered.
+    let mut extra: Option<MethodState> = None;
+    let watched = render_with(
         scene,
         cfg,
         prior,
         p_const,
         || {},
         |input, m, state| {
-            if input.frame.index == 0 {
+            let frame = input.frame.index;
+            if frame == 0 {
                 // A method's first frame: its state is still the empty one it starts from.
-                states = (0..rounds).map(|_| vec![state.clone(); pools.len()]).collect();
+                extra = Some(state.clone());
             }
-            for (round, own) in states.iter_mut().enumerate() {
-                before_round(m, input.frame.index, round);
-                let mut order: Vec<usize> = (0..pools.len()).collect();
-                if round % 2 == 1 {
-                    order.reverse();
-                }
-                for p in order {
-                    let out = pools[p].install(|| render_frame(input, m, &mut own[p], false));
-                    timings.push(ThreadTiming {
-                        method: m,
-                        frame: input.frame.index,
-                        round,
-                        threads: pools[p].current_num_threads(),
-                        batch_us: out.online_seconds * 1e6,
-                        queries: out.record.queries,
-                    });
-                }
+            let own = extra.as_mut().expect("made at the method's first frame");
+            let timing = |pool: &rayon::ThreadPool, out: &Rendered| ThreadTiming {
+                method: m,
+                frame,
+                threads: pool.current_num_threads(),
+                batch_us: out.online_seconds * 1e6,
+                queries: out.record.queries,
+            };
+            before_frame(m, frame);
+            let mut beside = || {
+                let out = one.install(|| render_frame(input, m, own, false));
+                timing(one, &out)
+            };
+            if frame % 2 == 0 {
+                timings.push(beside());
             }
+            let out = two.install(|| render_frame(input, m, state, true));
+            timings.push(timing(two, &out));
+            if frame % 2 == 1 {
+                timings.push(beside());
+            }
+            out
         },
     )?;
     Ok((watched, timings))
 }
 
-/// [`render`], showing `watch` each frame's input, method and state just before the frame.
-fn render_watched(
+/// [`render`], each frame rendered by `frame(input, method, state)`, which returns
+/// `render_frame(input, method, state, true)`'s result (and may do more around it).
+fn render_with(
     scene: &Scene,
     cfg: &RenderConfig,
     prior: &infer::Checkpoint,
     p_const: f64,
     tick: impl Fn(),
-    mut watch: impl FnMut(&FrameInput<'_>, Method, &MethodState),
+    mut frame: impl FnMut(&FrameInput<'_>, Method, &mut MethodState) -> Rendered,
 ) -> Result<SceneRender, RenderError> {
     cfg.check(scene)?;
     let still = Announced::still(cfg.frames);
@@ -422,8 +424,7 @@ fn render_watched(
                 replicate: 0,
                 truth: &truths[epoch],
             };
-            watch(&input, m, &state);
-            let out = render_frame(&input, m, &mut state, true);
+            let out = frame(&input, m, &mut state);
             // NaN-propagating: a NaN estimate must show, not be skipped by `f64::max`.
             let max_abs_error = out
                 .shown
@@ -553,8 +554,9 @@ mod tests {
         assert!(reuse_bytes(&long, &many) > long.epoch_terms.len() * per_epoch_geometry);
     }
 
-    /// Timing the thread counts leaves the render bit for bit as it was, and each timed batch
-    /// made the frame's own queries, on the pool it names, in alternating order.
+    /// Timing the thread counts leaves the render bit for bit as it was (its own batches are
+    /// the two-thread runs), and each timed batch made the frame's own queries, on the pool it
+    /// names, in alternating order.
     #[test]
     fn timing_thread_counts_renders_the_same_frames() {
         let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
@@ -563,25 +565,28 @@ mod tests {
         let scene = Scene::generate(100);
         let c = cfg(vec![Method::CertificateElimination, Method::GuardedActive]);
         let plain = render(&scene, &c, &prior, p_const, || {}).unwrap();
-        let pools: Vec<rayon::ThreadPool> =
-            [1, 2].iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
-        let mut rounds = Vec::new();
+        let [one, two] = [1, 2].map(|t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap());
+        let mut frames = Vec::new();
         let (timed, timings) =
-            time_thread_counts(&scene, &c, &prior, p_const, &pools, 2, |m, f, r| rounds.push((m, f, r))).unwrap();
-        let each: Vec<_> = timings.iter().step_by(2).map(|t| (t.method, t.frame, t.round)).collect();
-        assert_eq!(rounds, each, "before_round runs once before each round's runs");
+            time_thread_counts(&scene, &c, &prior, p_const, &one, &two, |m, f| frames.push((m, f))).unwrap();
         assert_eq!(plain.reference, timed.reference);
         for (a, b) in plain.methods.iter().zip(&timed.methods) {
             assert_eq!(a.estimate, b.estimate);
             assert_eq!(serde_json::to_string(&a.frames).unwrap(), serde_json::to_string(&b.frames).unwrap());
+            // The render's own batches are the runs on the two-thread pool.
+            let on_two: Vec<f64> =
+                timings.iter().filter(|t| t.method == b.method && t.threads == 2).map(|t| t.batch_us).collect();
+            assert_eq!(on_two, b.timings.iter().map(|t| t.batch_us).collect::<Vec<_>>());
         }
-        assert_eq!(timings.len(), 2 * 2 * 2 * 2, "methods x frames x rounds x pools");
+        let each: Vec<_> = timings.iter().step_by(2).map(|t| (t.method, t.frame)).collect();
+        assert_eq!(frames, each, "before_frame runs once before each frame's pair");
+        assert_eq!(timings.len(), 2 * 2 * 2, "methods x frames x pools");
         for (k, t) in timings.iter().enumerate() {
             let m = plain.methods.iter().find(|r| r.method == t.method).unwrap();
             assert_eq!(t.queries, m.frames[t.frame].queries, "{t:?}");
             assert!(t.batch_us > 0.0);
-            // Round 0 runs the pools in order, round 1 reversed.
-            let expect = if (k / 2) % 2 == 0 { [1, 2][k % 2] } else { [2, 1][k % 2] };
+            // The one-thread run first on even frames, second on odd ones.
+            let expect = if t.frame % 2 == 0 { [1, 2][k % 2] } else { [2, 1][k % 2] };
             assert_eq!(t.threads, expect, "{t:?}");
         }
     }
