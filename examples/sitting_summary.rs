@@ -279,7 +279,7 @@ fn summary(dir: &Path) -> Result<String> {
         write_control(&mut s, &control)?;
     }
     // The same frames timed on both thread counts inside one process (sittings from
-    // 2026-12-25 14:00 on).
+    // 2026-12-25 14:10 on).
     if let Ok(interleaved) = read(dir, "interleaved.csv") {
         write_interleaved(&mut s, &interleaved)?;
     }

@@ -324,7 +324,7 @@ pub fn time_thread_counts(
     let mut timings = Vec::new();
     // The extra state of the method being rendered.
     let mut extra: Option<MethodState> = None;
-    let watched = render_with(
+    let rendered = render_with(
         scene,
         cfg,
         prior,
@@ -360,7 +360,7 @@ pub fn time_thread_counts(
             out
         },
     )?;
-    Ok((watched, timings))
+    Ok((rendered, timings))
 }
 
 /// [`render`], each frame rendered by `frame(input, method, state)`, which returns
